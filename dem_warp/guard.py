@@ -1,0 +1,48 @@
+"""Checks before a run and the divergence guard during it (MODEL.md §5)."""
+from __future__ import annotations
+
+
+class DivergenceError(RuntimeError):
+    """The run blew up. ``cause`` names the likely reason and ``remedy`` what to change."""
+
+    def __init__(self, what: str, cause: str, remedy: str, step: int):
+        self.what, self.cause, self.remedy, self.step = what, cause, remedy, step
+        super().__init__(f"run diverged at step {step}: {what}. Likely cause: {cause}. Remedy: {remedy}.")
+
+
+class ContactCapacityError(RuntimeError):
+    """A contact row needs more slots than the run was given."""
+
+
+def diagnose(what: str, step: int, dt: float, dt_critical: float, damping: float) -> DivergenceError:
+    ratio = dt / dt_critical if dt_critical > 0 else float("inf")
+    if ratio > 1.0:
+        cause = (f"time step too large: dt = {dt:.3e} s is {ratio:.2f} x the critical estimate "
+                 f"sqrt(m/K_eq) = {dt_critical:.3e} s")
+        remedy = "leave dt unset and use a safety factor p <= 1 (default 0.5), or lower dt below the estimate"
+    elif damping == 0.0:
+        cause = (f"undamped dynamics with dt at {ratio:.2f} x the estimate: energy is fed faster than "
+                 "links can carry it (loading too fast, or new stiff contacts)")
+        remedy = "add local damping (0.1-0.4), slow the loading, or lower p"
+    else:
+        cause = (f"a bad parameter (dt is {ratio:.2f} x the estimate, damping {damping}): e.g. a zero or "
+                 "tiny mass, an extreme stiffness, or a contact much stiffer than the links")
+        remedy = "check E, nu, density and compactness, lower p, and check the specimen for tiny spheres"
+    return DivergenceError(what, cause, remedy, step)
+
+
+def check_run_parameters(safety_factor: float, damping: float, time_step: float | None, chunk: int,
+                         skin: float, contact_radius: float) -> None:
+    if not (0.0 < safety_factor <= 1.0):
+        raise ValueError(f"safety factor p = {safety_factor} must be in (0, 1]: dt = p sqrt(m/K_eq), "
+                         "and p > 1 passes the stability limit of the explicit scheme.")
+    if not (0.0 <= damping < 1.0):
+        raise ValueError(f"local damping = {damping} must be in [0, 1).")
+    if time_step is not None and not (time_step > 0.0):
+        raise ValueError(f"time_step = {time_step} must be > 0 s.")
+    if not (isinstance(chunk, int) and chunk >= 1):
+        raise ValueError(f"chunk = {chunk} must be an integer >= 1.")
+    if not (skin > 0.0):
+        raise ValueError(f"skin = {skin} must be > 0 (fraction of R_min).")
+    if not (contact_radius >= 1.0):
+        raise ValueError(f"contact interaction radius lambda_c = {contact_radius} must be >= 1.")

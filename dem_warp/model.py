@@ -1,0 +1,203 @@
+"""The static model: spheres, links and the law table in structure-of-arrays form (MODEL.md §2-§5).
+
+Precision: sphere reference positions are kept in float64 on the host (``Model.centers``) and in
+float32 relative to ``Model.origin`` on the device; the time-varying displacement lives in
+``State.u``. Each link stores its reference branch vector d0 = G_b - G_a, computed in float64,
+so a link's stretch never subtracts two large positions (see kernels.geometry).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from dem_warp.linking import find_links
+from dem_warp.materials import MORTAR, Material, MicroMacro, law_table, validate_material
+from kernels.diagnostics import link_pair_stiffness
+from kernels.laws import InteractionLaw
+
+
+def morton_order(centers: np.ndarray, bits: int = 10) -> np.ndarray:
+    """Permutation that sorts points along a Z-order curve, so neighbours sit near in memory."""
+    lo = centers.min(axis=0)
+    span = np.maximum(centers.max(axis=0) - lo, 1e-300)
+    q = np.minimum(((centers - lo) / span * (2 ** bits - 1)).astype(np.uint64), 2 ** bits - 1)
+    code = np.zeros(len(centers), dtype=np.uint64)
+    for bit in range(bits):
+        for axis in range(3):
+            code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
+    return np.argsort(code, kind="stable")
+
+
+def _check_inputs(centers: np.ndarray, radii: np.ndarray, phase: np.ndarray, n_materials: int) -> None:
+    if centers.ndim != 2 or centers.shape[1] != 3:
+        raise ValueError(f"centers must have shape (N, 3); got {centers.shape}.")
+    if radii.shape != (centers.shape[0],):
+        raise ValueError(f"radii must have shape ({centers.shape[0]},) to match centers; got {radii.shape}.")
+    if phase.shape != radii.shape:
+        raise ValueError(f"phase must have shape {radii.shape} to match radii; got {phase.shape}.")
+    if len(radii) < 2:
+        raise ValueError("a model needs at least two spheres.")
+    if not np.all(np.isfinite(centers)):
+        raise ValueError("centers contain non-finite values.")
+    bad = np.flatnonzero(~(radii > 0.0) | ~np.isfinite(radii))
+    if len(bad):
+        raise ValueError(f"radius of sphere {bad[0]} is {radii[bad[0]]}: radii must be positive and finite "
+                         f"({len(bad)} bad radii).")
+    if phase.min() < 0 or phase.max() >= n_materials:
+        raise ValueError(f"phase indices must be in [0, {n_materials - 1}] (one per material); "
+                         f"got range [{phase.min()}, {phase.max()}].")
+
+
+@dataclass
+class Links:
+    """Link arrays on the device (SoA). State-dependent link arrays are in :class:`State`."""
+
+    a: wp.array
+    b: wp.array
+    d0: wp.array        # reference branch vector G_b - G_a, m
+    d_eq: wp.array      # D_eq, m
+    k_n: wp.array       # N/m
+    k_s: wp.array       # N/m
+    s_int: wp.array     # m2
+    law: wp.array       # row of the law table
+
+    @property
+    def count(self) -> int:
+        return self.a.shape[0]
+
+
+class Model:
+    """Spheres, links and laws that do not change during a run.
+
+    Build one with :meth:`from_spheres`. Sphere order on the device is Morton order;
+    ``order[i]`` is the input index of device sphere i.
+    """
+
+    def __init__(self, *, centers, radii, phase, materials, micro_macro, link_set, compactness,
+                 strength_factor, order, device):
+        self.device = wp.get_device(device)
+        self.materials = list(materials)
+        self.micro_macro = micro_macro
+        self.order = order
+        self.centers = centers
+        self.radii = radii
+        self.phase_host = phase
+        self.origin = 0.5 * (centers.min(axis=0) + centers.max(axis=0))
+        self.compactness = compactness
+        self.interaction_radius = link_set.interaction_radius
+        self.links_per_sphere = link_set.links_per_sphere
+        rows, pair = law_table(self.materials, strength_factor)
+        for row in rows:
+            validate_material(row, micro_macro)
+        self.law_rows = rows
+        n = len(radii)
+        self.n_spheres = n
+        self.r_min = float(radii.min())
+        self.r_max = float(radii.max())
+        dev = self.device
+        volume = 4.0 / 3.0 * np.pi * radii ** 3
+        rho = np.array([m.density for m in self.materials])[phase]
+        mass = rho / compactness * volume
+        inertia = 0.4 * mass * radii ** 2
+        self.mass_host = mass
+        self.x0 = wp.array((centers - self.origin).astype(np.float32), dtype=wp.vec3, device=dev)
+        self.radius = wp.array(radii.astype(np.float32), dtype=float, device=dev)
+        self.mass = wp.array(mass.astype(np.float32), dtype=float, device=dev)
+        self.inertia = wp.array(inertia.astype(np.float32), dtype=float, device=dev)
+        self.inv_mass = wp.array((1.0 / mass).astype(np.float32), dtype=float, device=dev)
+        self.inv_inertia = wp.array((1.0 / inertia).astype(np.float32), dtype=float, device=dev)
+        self.phase = wp.array(phase.astype(np.int32), dtype=wp.int32, device=dev)
+        self.flags = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.n_phases = len(self.materials)
+        self.pair_law = wp.array(np.array(pair, dtype=np.int32).ravel(), dtype=wp.int32, device=dev)
+        laws = []
+        for r in rows:
+            s = InteractionLaw()
+            s.young, s.poisson, s.cohesion = r.young, r.poisson, r.cohesion
+            s.tensile_strength, s.softening = r.tensile_strength, r.softening
+            s.tan_internal_friction = float(np.tan(np.radians(r.internal_friction_angle)))
+            s.tan_contact_friction = float(np.tan(np.radians(r.contact_friction_angle)))
+            laws.append(s)
+        self.laws = wp.array(laws, dtype=InteractionLaw, device=dev)
+        # links
+        la, lb = link_set.a, link_set.b
+        d0 = centers[lb] - centers[la]
+        d_eq = np.linalg.norm(d0, axis=1)
+        law = np.array(pair, dtype=np.int32)[phase[la], phase[lb]] if len(la) else np.zeros(0, np.int32)
+        L = len(la)
+        self.links = Links(
+            a=wp.array(la, dtype=wp.int32, device=dev), b=wp.array(lb, dtype=wp.int32, device=dev),
+            d0=wp.array(d0.astype(np.float32).reshape(-1, 3), dtype=wp.vec3, device=dev),
+            d_eq=wp.array(d_eq.astype(np.float32), dtype=float, device=dev),
+            k_n=wp.zeros(L, dtype=float, device=dev), k_s=wp.zeros(L, dtype=float, device=dev),
+            s_int=wp.zeros(L, dtype=float, device=dev), law=wp.array(law, dtype=wp.int32, device=dev))
+        self.assign_link_stiffness()
+        # adjacency (CSR, both ends) so the contact search skips linked pairs
+        ends = np.concatenate([la, lb])
+        others = np.concatenate([lb, la])
+        srt = np.lexsort((others, ends))
+        offsets = np.zeros(n + 1, dtype=np.int32)
+        np.add.at(offsets, ends + 1, 1)
+        self.adj_offsets = wp.array(np.cumsum(offsets).astype(np.int32), dtype=wp.int32, device=dev)
+        self.adj_other = wp.array(others[srt].astype(np.int32) if L else np.zeros(1, np.int32),
+                                  dtype=wp.int32, device=dev)
+
+    def assign_link_stiffness(self) -> None:
+        """K_n, K_s, S_int of every link from the micro-macro relation (MODEL.md §4)."""
+        if self.links.count == 0:
+            return
+        mm = self.micro_macro
+        L = self.links
+        wp.launch(link_pair_stiffness, L.count,
+                  inputs=[L.a, L.b, L.d_eq, L.law, self.laws, self.radius, mm.alpha, mm.beta, mm.gamma,
+                          L.k_n, L.k_s, L.s_int], device=self.device)
+
+    @classmethod
+    def from_spheres(cls, centers, radii, materials: list[Material] | tuple = (MORTAR,), phase=None, *,
+                     links_per_sphere: float = 12.0, tolerance: float = 0.1,
+                     interaction_radius: float | None = None, compactness: float | None = None,
+                     micro_macro: MicroMacro = MicroMacro(), strength_factor: float = 3.0,
+                     sort: bool = True, device: str | None = "cpu") -> "Model":
+        """Model of spheres (centres in m, radii in m) with links made at t = 0 (MODEL.md §3).
+
+        ``interaction_radius`` fixes lambda; otherwise lambda is searched so that the mean
+        number of links per sphere is ``links_per_sphere`` within ``tolerance``.
+        ``compactness`` c corrects masses (thesis eq. 3.12); by default it is the solid
+        fraction of the spheres' bounding box.
+        """
+        centers = np.ascontiguousarray(centers, dtype=np.float64)
+        radii = np.ascontiguousarray(radii, dtype=np.float64)
+        materials = list(materials)
+        if not materials:
+            raise ValueError("at least one material is needed.")
+        phase = np.zeros(len(radii), dtype=np.int32) if phase is None else np.asarray(phase, dtype=np.int32)
+        _check_inputs(centers, radii, phase, len(materials))
+        for m in materials:
+            validate_material(m, micro_macro)
+        if compactness is None:
+            extent = (centers + radii[:, None]).max(axis=0) - (centers - radii[:, None]).min(axis=0)
+            compactness = float(np.sum(4.0 / 3.0 * np.pi * radii ** 3) / np.prod(extent))
+        if not (0.0 < compactness <= 1.0):
+            raise ValueError(f"compactness c = {compactness} must be in (0, 1].")
+        order = morton_order(centers) if sort else np.arange(len(radii))
+        centers, radii, phase = centers[order], radii[order], phase[order]
+        dev = wp.get_device(device)
+        x = wp.array((centers - 0.5 * (centers.min(0) + centers.max(0))).astype(np.float32), dtype=wp.vec3,
+                     device=dev)
+        r = wp.array(radii.astype(np.float32), dtype=float, device=dev)
+        link_set = find_links(centers, radii, x, r, dev, links_per_sphere, tolerance, interaction_radius)
+        return cls(centers=centers, radii=radii, phase=phase, materials=materials, micro_macro=micro_macro,
+                   link_set=link_set, compactness=compactness, strength_factor=strength_factor, order=order,
+                   device=dev)
+
+    # host-side views -------------------------------------------------------------------------
+    def link_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.links.a.numpy(), self.links.b.numpy()
+
+    def summary(self) -> dict:
+        return {"n_spheres": self.n_spheres, "n_links": self.links.count,
+                "links_per_sphere": self.links_per_sphere, "interaction_radius": self.interaction_radius,
+                "compactness": self.compactness, "r_min": self.r_min, "r_max": self.r_max,
+                "device": str(self.device)}

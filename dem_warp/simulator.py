@@ -1,0 +1,273 @@
+"""The stepper: runs the explicit loop in chunks (MODEL.md §5).
+
+One step: clear forces, link forces, contact forces (when the scene has contacts), the
+protocol's own force kernels, then the leapfrog update. Steps run in chunks of ``chunk``
+steps with no host synchronisation inside a chunk; on CUDA a chunk is one captured graph.
+After each chunk one small read-back serves the divergence guard and the Verlet-skin test
+that decides when the contact rows are rebuilt.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import warp as wp
+
+from dem_warp.guard import ContactCapacityError, check_run_parameters, diagnose
+from dem_warp.linking import grid_dims
+from dem_warp.state import State
+from kernels import contacts as C
+from kernels import diagnostics as D
+from kernels.constants import STATUS_CONTACT_OVERFLOW, STATUS_NONFINITE
+from kernels.integrate import leapfrog
+from kernels.links import link_forces
+
+
+class Simulator:
+    """Runs a :class:`~dem_warp.model.Model` from a :class:`~dem_warp.state.State`.
+
+    Parameters (SI):
+      safety_factor   p of dt = p min sqrt(m / K_eq), in (0, 1] (thesis eq. 3.11)
+      damping         Cundall local damping coefficient, in [0, 1)
+      time_step       fixed dt in s instead of the p rule (checked by the divergence guard)
+      contacts        search and compute new contacts between unlinked spheres
+      rotations       integrate rotations (off: spheres only translate, no torques)
+      contact_interaction_radius  lambda_c (MODEL.md §3)
+      skin            Verlet skin as a fraction of R_min
+      contact_capacity  contact slots per sphere; overflow stops the run with an error
+      chunk           steps between two host checks (one CUDA graph)
+      energy_growth   divergence if the mechanical energy grows more than this factor in one chunk
+    """
+
+    def __init__(self, model, state: State | None = None, *, safety_factor: float = 0.5, damping: float = 0.2,
+                 time_step: float | None = None, contacts: bool = True, rotations: bool = True,
+                 contact_interaction_radius: float = 1.0, skin: float = 0.2, contact_capacity: int = 16,
+                 chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True):
+        check_run_parameters(safety_factor, damping, time_step, chunk, skin, contact_interaction_radius)
+        self.model = model
+        self.state = state if state is not None else State(model, contact_capacity)
+        self.device = model.device
+        self.safety_factor = safety_factor
+        self.time_step = time_step
+        self.damping = damping
+        self.contacts = contacts
+        self.rotations = rotations
+        self.contact_radius = contact_interaction_radius
+        self.skin = skin * model.r_min
+        self.chunk = chunk
+        self.energy_growth = energy_growth
+        self.use_graph = use_graph and self.device.is_cuda
+        self.force_hooks: list[Callable[["Simulator"], None]] = []   # protocol kernels, run every step
+        self._graph = None
+        self._graph_steps = 0
+        self._motion = wp.zeros(2, dtype=float, device=self.device)
+        self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
+        self._last_energy = None
+        self._need_rebuild = contacts
+        dims = grid_dims(model.n_spheres)
+        self._grid = wp.HashGrid(dims, dims, dims, device=self.device) if contacts else None
+        self._x = wp.zeros(model.n_spheres, dtype=wp.vec3, device=self.device) if contacts else None
+        self.rebuilds = 0
+        if contacts:
+            self._rebuild_contacts()
+        self.dt_critical = self.critical_time_step()
+        if time_step is None and not np.isfinite(self.dt_critical):
+            raise ValueError("no link or touching contact gives any stiffness, so the critical time step is "
+                             "undefined: give time_step explicitly.")
+        self.dt = float(time_step) if time_step is not None else safety_factor * self.dt_critical
+        self.state.dt.assign(np.array([self.dt], dtype=np.float32))
+
+    # time step ---------------------------------------------------------------------------------
+    def critical_time_step(self) -> float:
+        """min over spheres and directions of sqrt(m / K_eq) from the links and touching contacts."""
+        m, s = self.model, self.state
+        n = m.n_spheres
+        k_t = wp.zeros(n, dtype=wp.vec3, device=self.device)
+        k_r = wp.zeros(n, dtype=wp.vec3, device=self.device)
+        L = m.links
+        if L.count:
+            wp.launch(D.link_stiffness, L.count, inputs=[L.a, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius,
+                                                         s.u, k_t, k_r], device=self.device)
+        if self.contacts:
+            mm = m.micro_macro
+            wp.launch(D.contact_stiffness, n,
+                      inputs=[s.contact_capacity, s.contact_other, s.contact_count, m.x0, s.u, m.radius, m.phase,
+                              m.n_phases, m.pair_law, m.laws, self.contact_radius, mm.alpha, mm.beta, mm.gamma,
+                              k_t, k_r], device=self.device)
+        per_sphere = wp.zeros(n, dtype=float, device=self.device)
+        out = wp.array([1.0e30], dtype=float, device=self.device)
+        wp.launch(D.critical_time_step, n, inputs=[m.mass, m.inertia, k_t, k_r, per_sphere, out], device=self.device)
+        value = float(out.numpy()[0])
+        return value if value < 1.0e29 else float("inf")
+
+    # contacts ----------------------------------------------------------------------------------
+    def _rebuild_contacts(self) -> None:
+        m, s = self.model, self.state
+        n = m.n_spheres
+        wp.launch(C.current_positions, n, inputs=[m.x0, s.u, self._x], device=self.device)
+        reach = self.contact_radius * 2.0 * m.r_max + self.skin
+        self._grid.build(self._x, reach)
+        cap = s.contact_capacity
+        new_other = wp.zeros_like(s.contact_other)
+        new_shear = wp.zeros_like(s.contact_shear)
+        new_count = wp.zeros_like(s.contact_count)
+        wp.launch(C.build_contact_rows, n,
+                  inputs=[self._grid.id, self._x, m.radius, m.r_max, self.contact_radius, self.skin, m.adj_offsets,
+                          m.adj_other, cap, s.contact_other, s.contact_shear, s.contact_count, new_other, new_shear,
+                          new_count, s.status], device=self.device)
+        needed = float(s.status.numpy()[STATUS_CONTACT_OVERFLOW])
+        if needed > 0:
+            raise ContactCapacityError(
+                f"a sphere has {int(needed)} contact candidates but contact_capacity is {cap}; "
+                f"rerun with contact_capacity >= {int(needed * 1.25) + 1} (nothing was dropped: the run stopped "
+                f"at step {s.step}).")
+        # copy (not swap) so a captured graph keeps pointing at the same arrays
+        wp.copy(s.contact_other, new_other)
+        wp.copy(s.contact_shear, new_shear)
+        wp.copy(s.contact_count, new_count)
+        wp.copy(s.u_build, s.u)
+        self.rebuilds += 1
+        self._need_rebuild = False
+
+    # the step ----------------------------------------------------------------------------------
+    def _step_kernels(self) -> None:
+        m, s = self.model, self.state
+        s.force.zero_()
+        if self.rotations:
+            s.torque.zero_()
+        self._force_kernels()
+        wp.launch(leapfrog, m.n_spheres,
+                  inputs=[m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, self.damping, s.dt,
+                          1 if self.rotations else 0, s.u, s.v, s.w, s.status], device=self.device)
+
+    def _force_kernels(self) -> None:
+        m, s = self.model, self.state
+        dev = self.device
+        rot = 1 if self.rotations else 0
+        L = m.links
+        if L.count:
+            wp.launch(link_forces, L.count,
+                      inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws, m.radius, s.u, s.v, s.w,
+                              s.dt, rot, s.link_state, s.link_shear, s.link_u_max, s.link_f_n, s.force, s.torque],
+                      device=dev)
+        if self.contacts:
+            mm = m.micro_macro
+            wp.launch(C.contact_forces, m.n_spheres,
+                      inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.x0, s.u, s.v,
+                              s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
+                              mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque], device=dev)
+        for hook in self.force_hooks:
+            hook(self)
+
+    def evaluate_forces(self) -> None:
+        """Forces and torques of the current configuration, without moving anything.
+
+        The link laws update their history (shear, softening memory, state) as in a step.
+        """
+        m, s = self.model, self.state
+        s.force.zero_()
+        s.torque.zero_()
+        rot = self.rotations
+        self.rotations = True
+        try:
+            self._force_kernels()
+        finally:
+            self.rotations = rot
+
+    def link_strains(self) -> np.ndarray:
+        """(D_ab - D_eq) / D_eq of every link, positive in extension."""
+        m, s = self.model, self.state
+        out = wp.zeros(m.links.count, dtype=float, device=self.device)
+        L = m.links
+        wp.launch(D.link_strain, L.count, inputs=[L.a, L.b, L.d0, L.d_eq, s.u, out], device=self.device)
+        return out.numpy()
+
+    def _launch(self, steps: int) -> None:
+        if self.use_graph:
+            if self._graph is None or self._graph_steps != steps:
+                with wp.ScopedCapture(device=self.device) as capture:
+                    for _ in range(steps):
+                        self._step_kernels()
+                self._graph, self._graph_steps = capture.graph, steps
+            wp.capture_launch(self._graph)
+        else:
+            for _ in range(steps):
+                self._step_kernels()
+
+    def invalidate_graph(self) -> None:
+        """Call after changing what the step launches (hooks, physics switches)."""
+        self._graph = None
+
+    def mechanical_energy(self, free_only: bool = False) -> float:
+        """Kinetic plus recoverable elastic energy of the links, J (float64 sums).
+
+        ``free_only`` leaves out the kinetic energy of the degrees of freedom a protocol drives.
+        """
+        m, s = self.model, self.state
+        self._energy.zero_()
+        wp.launch(D.kinetic_energy, m.n_spheres,
+                  inputs=[m.mass, m.inertia, s.v, s.w, m.flags, int(free_only), self._energy], device=self.device)
+        L = m.links
+        if L.count:
+            wp.launch(D.link_elastic_energy, L.count,
+                      inputs=[L.a, L.b, L.d0, L.d_eq, L.k_s, s.link_state, s.link_shear, s.link_f_n, s.u,
+                              self._energy], device=self.device)
+        return float(self._energy.numpy()[0])
+
+    def _after_chunk(self, steps: int) -> None:
+        m, s = self.model, self.state
+        status = s.status.numpy()
+        if status[STATUS_NONFINITE] > 0:
+            raise diagnose("a position or velocity became non-finite", s.step, self.dt, self.dt_critical,
+                           self.damping)
+        energy = self.mechanical_energy(free_only=True)
+        floor = self._energy_floor()
+        if self._last_energy is not None and energy > floor and energy > self.energy_growth * max(
+                self._last_energy, floor):
+            raise diagnose(f"mechanical energy grew from {self._last_energy:.3e} J to {energy:.3e} J in "
+                           f"{steps} steps", s.step, self.dt, self.dt_critical, self.damping)
+        self._last_energy = energy
+        if self.contacts:
+            self._motion.zero_()
+            wp.launch(D.max_displacements, m.n_spheres, inputs=[s.u, s.u_build, s.u_chunk, self._motion],
+                      device=self.device)
+            since_build, this_chunk = (float(x) for x in self._motion.numpy())
+            # rebuild while even a chunk 1.5x faster than this one keeps every pair within the skin
+            if since_build + 1.5 * this_chunk > 0.5 * self.skin:
+                self._need_rebuild = True
+            if this_chunk > 0.25 * self.skin and self.chunk > 1:
+                self.chunk = max(1, self.chunk // 2)
+
+    def _energy_floor(self) -> float:
+        """Energy stored at a link strain of 1e-5: below it energy ratios mean nothing."""
+        if not hasattr(self, "_floor"):
+            L = self.model.links
+            k_n = L.k_n.numpy().astype(np.float64)
+            d_eq = L.d_eq.numpy().astype(np.float64)
+            self._floor = float(0.5 * np.sum(k_n * (1e-5 * d_eq) ** 2)) if L.count else 0.0
+        return self._floor
+
+    def run(self, steps: int, on_chunk: Callable[["Simulator"], None] | None = None) -> None:
+        """Advance ``steps`` steps; ``on_chunk(sim)`` is called after every chunk (protocols, output)."""
+        s = self.state
+        done = 0
+        while done < steps:
+            if self.contacts and self._need_rebuild:
+                self._rebuild_contacts()
+                self.dt_critical = self.critical_time_step()
+                if self.time_step is None and self.safety_factor * self.dt_critical < self.dt:
+                    self.set_time_step(self.safety_factor * self.dt_critical)
+            n = min(self.chunk, steps - done)
+            if self.contacts:
+                wp.copy(s.u_chunk, s.u)
+            self._launch(n)
+            done += n
+            s.step += n
+            s.time += n * self.dt
+            self._after_chunk(n)
+            if on_chunk is not None:
+                on_chunk(self)
+
+    def set_time_step(self, dt: float) -> None:
+        self.dt = float(dt)
+        self.state.dt.assign(np.array([self.dt], dtype=np.float32))

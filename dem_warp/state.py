@@ -1,0 +1,56 @@
+"""The time-varying state: sphere kinematics, link history and contact rows (SoA on the device)."""
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from kernels.constants import STATUS_SIZE
+
+
+class State:
+    """Everything that changes during a run. All arrays live on the model's device.
+
+    Spheres: displacement ``u`` from the reference position (m), velocity ``v`` at the half
+    step (m/s), angular velocity ``w`` (rad/s), ``force`` and ``torque`` of the last step.
+    Links: ``link_state`` (kernels.constants), ``link_shear`` F_s (N, on b), ``link_u_max``
+    the softening memory (largest stretch reached, m) and ``link_f_n`` (N, tension positive).
+    Contacts: ``contact_capacity`` slots per sphere with partner, shear force and count.
+    """
+
+    def __init__(self, model, contact_capacity: int = 16):
+        if not (isinstance(contact_capacity, int) and contact_capacity >= 1):
+            raise ValueError(f"contact_capacity = {contact_capacity} must be an integer >= 1.")
+        dev = model.device
+        n = model.n_spheres
+        L = model.links.count
+        self.device = dev
+        self.u = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.v = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.w = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.force = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.torque = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.link_state = wp.zeros(L, dtype=wp.int32, device=dev)
+        self.link_shear = wp.zeros(L, dtype=wp.vec3, device=dev)
+        self.link_u_max = wp.zeros(L, dtype=float, device=dev)
+        self.link_f_n = wp.zeros(L, dtype=float, device=dev)
+        self.contact_capacity = contact_capacity
+        self.contact_other = wp.zeros(n * contact_capacity, dtype=wp.int32, device=dev)
+        self.contact_shear = wp.zeros(n * contact_capacity, dtype=wp.vec3, device=dev)
+        self.contact_count = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.u_build = wp.zeros(n, dtype=wp.vec3, device=dev)   # u at the last contact rebuild
+        self.u_chunk = wp.zeros(n, dtype=wp.vec3, device=dev)   # u at the start of the chunk
+        self.status = wp.zeros(STATUS_SIZE, dtype=float, device=dev)
+        self.dt = wp.zeros(1, dtype=float, device=dev)
+        self.step = 0
+        self.time = 0.0
+
+    # views for users (float64 on the host) -----------------------------------------------------
+    def positions(self, model) -> np.ndarray:
+        """Current centres in m, float64: reference + displacement."""
+        return model.centers + self.u.numpy().astype(np.float64)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every array of the state, copied to the host (checkpoints, determinism checks)."""
+        names = ["u", "v", "w", "force", "torque", "link_state", "link_shear", "link_u_max", "link_f_n",
+                 "contact_other", "contact_shear", "contact_count", "u_build", "dt"]
+        return {k: getattr(self, k).numpy().copy() for k in names}

@@ -1,0 +1,13 @@
+"""Warp kernels and the interaction laws of MODEL.md as pure ``@wp.func``s.
+
+One file per law, so that each reads next to its equation:
+
+- :mod:`kernels.geometry`     branch vectors and the cancellation-free stretch (MODEL.md §1)
+- :mod:`kernels.stiffness`    Hentz micro-macro relation (MODEL.md §4)
+- :mod:`kernels.normal_law`   tension, softening, secant unloading, rupture (MODEL.md §4)
+- :mod:`kernels.shear_law`    incremental shear force and Mohr-Coulomb caps (MODEL.md §4)
+- :mod:`kernels.links`        cohesive-link kernels: pair search and link forces
+- :mod:`kernels.contacts`     Verlet contact rows and contact forces (MODEL.md §3)
+- :mod:`kernels.integrate`    leapfrog 6-DOF motion with Cundall damping (MODEL.md §5)
+- :mod:`kernels.diagnostics`  energies, critical time step, reductions
+"""

@@ -1,0 +1,124 @@
+"""New contacts between spheres that share no link (MODEL.md §3-§4).
+
+Candidates are kept in fixed-capacity rows, one row per sphere a holding partners b > a, and
+are rebuilt with a hash grid only when some sphere has moved more than the Verlet skin allows.
+A rebuild carries the shear force of every pair that stays in the row.
+"""
+import warp as wp
+
+from kernels.constants import STATUS_CONTACT_OVERFLOW
+from kernels.geometry import contact_arms, relative_velocity, step_geometry
+from kernels.laws import InteractionLaw
+from kernels.normal_law import contact_normal_force
+from kernels.shear_law import cap_shear, contact_shear_limit, rotate_shear, shear_increment
+from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
+
+
+@wp.func
+def is_linked(adj_offsets: wp.array(dtype=wp.int32), adj_other: wp.array(dtype=wp.int32), a: int, b: int):
+    for k in range(adj_offsets[a], adj_offsets[a + 1]):
+        if adj_other[k] == b:
+            return 1
+    return 0
+
+
+@wp.kernel
+def current_positions(x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    x[i] = x0[i] + u[i]
+
+
+@wp.kernel
+def build_contact_rows(
+    grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: wp.array(dtype=float), r_max: float,
+    contact_radius: float, skin: float,
+    adj_offsets: wp.array(dtype=wp.int32), adj_other: wp.array(dtype=wp.int32), capacity: int,
+    old_other: wp.array(dtype=wp.int32), old_shear: wp.array(dtype=wp.vec3), old_count: wp.array(dtype=wp.int32),
+    new_other: wp.array(dtype=wp.int32), new_shear: wp.array(dtype=wp.vec3), new_count: wp.array(dtype=wp.int32),
+    status: wp.array(dtype=float),
+):
+    """Row a: unlinked b > a with D_ab <= lambda_c (R_a + R_b) + skin."""
+    a = wp.tid()
+    xa = x[a]
+    ra = radius[a]
+    query = wp.hash_grid_query(grid, xa, contact_radius * (ra + r_max) + skin)
+    b = int(0)
+    count = int(0)
+    base = a * capacity
+    while wp.hash_grid_query_next(query, b):
+        if b > a:
+            if wp.length(x[b] - xa) <= contact_radius * (ra + radius[b]) + skin:
+                if is_linked(adj_offsets, adj_other, a, b) == 0:
+                    if count < capacity:
+                        shear = wp.vec3(0.0)
+                        for k in range(old_count[a]):
+                            if old_other[base + k] == b:
+                                shear = old_shear[base + k]
+                        new_other[base + count] = b
+                        new_shear[base + count] = shear
+                    count += 1
+    if count > capacity:
+        wp.atomic_max(status, STATUS_CONTACT_OVERFLOW, float(count))
+        count = capacity
+    new_count[a] = count
+
+
+@wp.kernel
+def contact_forces(
+    capacity: int, contact_other: wp.array(dtype=wp.int32), contact_count: wp.array(dtype=wp.int32),
+    contact_shear: wp.array(dtype=wp.vec3),
+    x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=float), phase: wp.array(dtype=wp.int32), n_phases: int,
+    pair_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
+    contact_radius: float, alpha: float, beta: float, gamma: float,
+    dt_value: wp.array(dtype=float), rotations: int,
+    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
+):
+    """Frictional contacts: f_n = K_n (D - lambda_c (R_a + R_b)) <= 0, |F_s| <= -tan(phi_c) f_n.
+
+    K_n, K_s follow the micro-macro relation with D_eq = lambda_c (R_a + R_b) and the E, nu of
+    the pair's law (MODEL.md §4).
+    """
+    a = wp.tid()
+    count = contact_count[a]
+    if count == 0:
+        return
+    dt = dt_value[0]
+    ra = radius[a]
+    xa = x0[a]
+    ua = u[a]
+    va = v[a]
+    wa = w[a]
+    fa_total = wp.vec3(0.0)
+    ta_total = wp.vec3(0.0)
+    for k in range(count):
+        s = a * capacity + k
+        b = contact_other[s]
+        rb = radius[b]
+        d = (x0[b] - xa) + (u[b] - ua)
+        d_c = contact_radius * (ra + rb)
+        dist = wp.length(d)
+        if dist >= d_c:
+            contact_shear[s] = wp.vec3(0.0)
+            continue
+        law = laws[pair_law[phase[a] * n_phases + phase[b]]]
+        k_n = normal_stiffness(law.young, law.poisson, interaction_area(ra, rb), d_c, alpha, beta, gamma)
+        f_n = contact_normal_force(dist - d_c, k_n)
+        n, arm_a, arm_b = contact_arms(d, ra, rb)
+        vb = v[b]
+        wb = w[b]
+        n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, ra, rb)
+        shear = rotate_shear(contact_shear[s], n_old, n, wa, wb, dt)
+        shear = shear_increment(shear, shear_stiffness(k_n, law.poisson, alpha), dt,
+                                relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
+        shear = cap_shear(shear, contact_shear_limit(law.tan_contact_friction, f_n))
+        contact_shear[s] = shear
+        f = f_n * n - shear
+        fa_total += f
+        wp.atomic_sub(force, b, f)
+        if rotations != 0:
+            ta_total -= wp.cross(arm_a, shear)
+            wp.atomic_add(torque, b, wp.cross(arm_b, shear))
+    wp.atomic_add(force, a, fa_total)
+    if rotations != 0:
+        wp.atomic_add(torque, a, ta_total)

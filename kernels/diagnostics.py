@@ -1,0 +1,168 @@
+"""Energies, the critical time step (MODEL.md §5) and small reductions."""
+import warp as wp
+
+from kernels.constants import BROKEN, DRIVEN_ROT, DRIVEN_X
+from kernels.geometry import contact_arms, stretch
+from kernels.laws import InteractionLaw
+from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
+
+
+@wp.kernel
+def kinetic_energy(mass: wp.array(dtype=float), inertia: wp.array(dtype=float), v: wp.array(dtype=wp.vec3),
+                   w: wp.array(dtype=wp.vec3), flags: wp.array(dtype=wp.int32), free_only: int,
+                   out: wp.array(dtype=wp.float64)):
+    """Kinetic energy; with free_only, degrees of freedom driven by a protocol are left out."""
+    i = wp.tid()
+    mask = flags[i] * free_only
+    e = float(0.0)
+    for k in range(3):
+        if (mask & (DRIVEN_X << k)) == 0:
+            e += 0.5 * mass[i] * v[i][k] * v[i][k]
+    if (mask & DRIVEN_ROT) == 0:
+        e += 0.5 * inertia[i] * wp.dot(w[i], w[i])
+    wp.atomic_add(out, 0, wp.float64(e))
+
+
+@wp.kernel
+def momentum(mass: wp.array(dtype=float), inertia: wp.array(dtype=float), x0: wp.array(dtype=wp.vec3),
+             u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
+             out: wp.array(dtype=wp.float64, ndim=2)):
+    """Linear momentum (row 0) and angular momentum about the origin (row 1), float64 sums."""
+    i = wp.tid()
+    p = mass[i] * v[i]
+    x = x0[i] + u[i]
+    h = wp.cross(x, p) + inertia[i] * w[i]
+    for k in range(3):
+        wp.atomic_add(out, 0, k, wp.float64(p[k]))
+        wp.atomic_add(out, 1, k, wp.float64(h[k]))
+
+
+@wp.kernel
+def link_elastic_energy(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+                        link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
+                        link_k_s: wp.array(dtype=float), link_state: wp.array(dtype=wp.int32),
+                        link_shear: wp.array(dtype=wp.vec3), link_f_n: wp.array(dtype=float),
+                        u: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.float64)):
+    """Recoverable energy 1/2 f_n u_n + 1/2 |F_s|^2 / K_s (secant branches are linear)."""
+    l = wp.tid()
+    if link_state[l] == BROKEN:
+        return
+    du = u[link_b[l]] - u[link_a[l]]
+    u_n = stretch(link_d0[l], link_d_eq[l], du, link_d0[l] + du)
+    e = 0.5 * link_f_n[l] * u_n
+    k_s = link_k_s[l]
+    if k_s > 0.0:
+        s = link_shear[l]
+        e += 0.5 * wp.dot(s, s) / k_s
+    wp.atomic_add(out, 0, wp.float64(e))
+
+
+@wp.func
+def add_pair_stiffness(k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3), i: int,
+                       n: wp.vec3, arm: wp.vec3, k_n: float, k_s: float):
+    """Equivalent stiffness of a pair projected on the three axes, for translation and rotation."""
+    nn = wp.cw_mul(n, n)
+    ones = wp.vec3(1.0)
+    wp.atomic_add(k_t, i, k_n * nn + k_s * (ones - nn))
+    wp.atomic_add(k_r, i, k_s * wp.dot(arm, arm) * (ones - nn))
+
+
+@wp.kernel
+def link_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+                   link_d0: wp.array(dtype=wp.vec3), link_k_n: wp.array(dtype=float),
+                   link_k_s: wp.array(dtype=float), link_state: wp.array(dtype=wp.int32),
+                   radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3),
+                   k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3)):
+    l = wp.tid()
+    if link_state[l] == BROKEN:
+        return
+    ia = link_a[l]
+    ib = link_b[l]
+    d = link_d0[l] + u[ib] - u[ia]
+    n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
+    add_pair_stiffness(k_t, k_r, ia, n, arm_a, link_k_n[l], link_k_s[l])
+    add_pair_stiffness(k_t, k_r, ib, n, arm_b, link_k_n[l], link_k_s[l])
+
+
+@wp.kernel
+def contact_stiffness(capacity: int, contact_other: wp.array(dtype=wp.int32),
+                      contact_count: wp.array(dtype=wp.int32), x0: wp.array(dtype=wp.vec3),
+                      u: wp.array(dtype=wp.vec3), radius: wp.array(dtype=float),
+                      phase: wp.array(dtype=wp.int32), n_phases: int, pair_law: wp.array(dtype=wp.int32),
+                      laws: wp.array(dtype=InteractionLaw), contact_radius: float,
+                      alpha: float, beta: float, gamma: float,
+                      k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3)):
+    """Stiffness of the contacts that touch now (same law as kernels.contacts)."""
+    a = wp.tid()
+    for k in range(contact_count[a]):
+        b = contact_other[a * capacity + k]
+        d = (x0[b] - x0[a]) + (u[b] - u[a])
+        d_c = contact_radius * (radius[a] + radius[b])
+        if wp.length(d) < d_c:
+            law = laws[pair_law[phase[a] * n_phases + phase[b]]]
+            k_n = normal_stiffness(law.young, law.poisson, interaction_area(radius[a], radius[b]), d_c,
+                                   alpha, beta, gamma)
+            k_s = shear_stiffness(k_n, law.poisson, alpha)
+            n, arm_a, arm_b = contact_arms(d, radius[a], radius[b])
+            add_pair_stiffness(k_t, k_r, a, n, arm_a, k_n, k_s)
+            add_pair_stiffness(k_t, k_r, b, n, arm_b, k_n, k_s)
+
+
+@wp.kernel
+def critical_time_step(mass: wp.array(dtype=float), inertia: wp.array(dtype=float),
+                       k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3),
+                       per_sphere: wp.array(dtype=float), out: wp.array(dtype=float)):
+    """min over spheres and six directions of sqrt(m / K_eq) (thesis eq. 3.11 with p = 1)."""
+    i = wp.tid()
+    dt = float(1.0e30)
+    for k in range(3):
+        if k_t[i][k] > 0.0:
+            dt = wp.min(dt, wp.sqrt(mass[i] / k_t[i][k]))
+        if k_r[i][k] > 0.0:
+            dt = wp.min(dt, wp.sqrt(inertia[i] / k_r[i][k]))
+    per_sphere[i] = dt
+    wp.atomic_min(out, 0, dt)
+
+
+@wp.kernel
+def link_pair_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+                        link_d_eq: wp.array(dtype=float), link_law: wp.array(dtype=wp.int32),
+                        laws: wp.array(dtype=InteractionLaw), radius: wp.array(dtype=float),
+                        alpha: float, beta: float, gamma: float,
+                        k_n: wp.array(dtype=float), k_s: wp.array(dtype=float), s_int: wp.array(dtype=float)):
+    """K_n, K_s and S_int of every link from its law's E and nu (MODEL.md §4)."""
+    l = wp.tid()
+    law = laws[link_law[l]]
+    area = interaction_area(radius[link_a[l]], radius[link_b[l]])
+    kn = normal_stiffness(law.young, law.poisson, area, link_d_eq[l], alpha, beta, gamma)
+    s_int[l] = area
+    k_n[l] = kn
+    k_s[l] = shear_stiffness(kn, law.poisson, alpha)
+
+
+@wp.kernel
+def max_displacements(u: wp.array(dtype=wp.vec3), u_build: wp.array(dtype=wp.vec3),
+                      u_chunk: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
+    """out[0] = max |u - u_build| (Verlet skin test), out[1] = max |u - u_chunk| (one chunk's motion)."""
+    i = wp.tid()
+    wp.atomic_max(out, 0, wp.length(u[i] - u_build[i]))
+    wp.atomic_max(out, 1, wp.length(u[i] - u_chunk[i]))
+
+
+@wp.kernel
+def group_force(group: wp.array(dtype=wp.int32), force: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.float64)):
+    """Sum of the forces on a group of spheres (float64): the reaction on a driven group."""
+    k = wp.tid()
+    f = force[group[k]]
+    for c in range(3):
+        wp.atomic_add(out, c, wp.float64(f[c]))
+
+
+@wp.kernel
+def link_strain(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+                link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
+                u: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
+    """(D_ab - D_eq) / D_eq of every link, positive in extension."""
+    l = wp.tid()
+    du = u[link_b[l]] - u[link_a[l]]
+    out[l] = stretch(link_d0[l], link_d_eq[l], du, link_d0[l] + du) / link_d_eq[l]

@@ -1,0 +1,57 @@
+"""Explicit 6-DOF motion (MODEL.md §5).
+
+Leapfrog, the kick-drift form of velocity Verlet: velocities live at half steps,
+v(t + dt/2) = v(t - dt/2) + dt F(t)/m, then u(t + dt) = u(t) + dt v(t + dt/2). Second order,
+symplectic, and the shear increment K_s dt V_s uses exactly the mid-step velocity that moved
+the spheres from t - dt to t. Cundall's local non-viscous damping removes damping |F| per
+component against the sign of the velocity (predicted at t).
+"""
+import warp as wp
+
+from kernels.constants import DRIVEN_ROT, DRIVEN_X, STATUS_NONFINITE
+
+
+@wp.func
+def sign_or_zero(x: float):
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return 0.0
+
+
+@wp.func
+def damped_kick(v: wp.vec3, f: wp.vec3, inv_m: float, damping: float, dt: float, driven_mask: int):
+    """v + dt (F - damping |F| sign(v)) / m for every component not driven (bits 0-2)."""
+    out = v
+    for k in range(3):
+        if (driven_mask & (DRIVEN_X << k)) == 0:
+            fk = f[k]
+            predicted = v[k] + 0.5 * dt * fk * inv_m
+            fk = fk - damping * wp.abs(fk) * sign_or_zero(predicted)
+            out[k] = v[k] + dt * fk * inv_m
+    return out
+
+
+@wp.kernel
+def leapfrog(
+    flags: wp.array(dtype=wp.int32), inv_mass: wp.array(dtype=float), inv_inertia: wp.array(dtype=float),
+    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3), damping: float,
+    dt_value: wp.array(dtype=float), rotations: int,
+    u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
+    status: wp.array(dtype=float),
+):
+    i = wp.tid()
+    dt = dt_value[0]
+    mask = flags[i]
+    vi = damped_kick(v[i], force[i], inv_mass[i], damping, dt, mask)
+    ui = u[i] + dt * vi
+    v[i] = vi
+    u[i] = ui
+    ok = wp.isfinite(ui) and wp.isfinite(vi)
+    if rotations != 0 and (mask & DRIVEN_ROT) == 0:
+        wi = damped_kick(w[i], torque[i], inv_inertia[i], damping, dt, 0)
+        w[i] = wi
+        ok = ok and wp.isfinite(wi)
+    if not ok:
+        wp.atomic_max(status, STATUS_NONFINITE, 1.0)

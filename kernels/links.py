@@ -1,0 +1,115 @@
+"""Cohesive links: pair search at t = 0 and the link force kernel (MODEL.md §3-§4)."""
+import warp as wp
+
+from kernels.constants import BROKEN, CONTACT, SOFTENING, STATUS_PAIR_ERROR
+from kernels.geometry import contact_arms, relative_velocity, step_geometry, stretch
+from kernels.laws import InteractionLaw
+from kernels.normal_law import cohesive_normal_force, contact_normal_force
+from kernels.shear_law import (cap_shear, cohesive_shear_limit, contact_shear_limit, rotate_shear,
+                               shear_increment)
+
+
+@wp.kernel
+def count_candidate_pairs(grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: wp.array(dtype=float),
+                          r_max: float, interaction_radius: float, counts: wp.array(dtype=wp.int32),
+                          status: wp.array(dtype=float)):
+    """Number of spheres j > i with D_ij <= lambda (R_i + R_j); flags coincident centres."""
+    i = wp.tid()
+    xi = x[i]
+    ri = radius[i]
+    query = wp.hash_grid_query(grid, xi, interaction_radius * (ri + r_max))
+    j = int(0)
+    n = int(0)
+    while wp.hash_grid_query_next(query, j):
+        if j != i:
+            dist = wp.length(x[j] - xi)
+            reach = ri + radius[j]
+            if dist < 1.0e-6 * reach:
+                wp.atomic_max(status, STATUS_PAIR_ERROR, 1.0)
+            if j > i and dist <= interaction_radius * reach:
+                n += 1
+    counts[i] = n
+
+
+@wp.kernel
+def write_candidate_pairs(grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: wp.array(dtype=float),
+                          r_max: float, interaction_radius: float, offsets: wp.array(dtype=wp.int32),
+                          pair_a: wp.array(dtype=wp.int32), pair_b: wp.array(dtype=wp.int32)):
+    """Writes the pairs counted by :func:`count_candidate_pairs` (offsets: exclusive scan)."""
+    i = wp.tid()
+    xi = x[i]
+    ri = radius[i]
+    query = wp.hash_grid_query(grid, xi, interaction_radius * (ri + r_max))
+    j = int(0)
+    k = offsets[i]
+    while wp.hash_grid_query_next(query, j):
+        if j > i:
+            if wp.length(x[j] - xi) <= interaction_radius * (ri + radius[j]):
+                pair_a[k] = i
+                pair_b[k] = j
+                k += 1
+
+
+@wp.kernel
+def link_forces(
+    link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+    link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
+    link_k_n: wp.array(dtype=float), link_k_s: wp.array(dtype=float), link_s_int: wp.array(dtype=float),
+    link_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
+    radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+    w: wp.array(dtype=wp.vec3), dt_value: wp.array(dtype=float), rotations: int,
+    link_state: wp.array(dtype=wp.int32), link_shear: wp.array(dtype=wp.vec3),
+    link_u_max: wp.array(dtype=float), link_f_n: wp.array(dtype=float),
+    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
+):
+    """Force of every link; adds +f_n n - F_s to a and -f_n n + F_s to b (MODEL.md §1, §4)."""
+    l = wp.tid()
+    state = link_state[l]
+    ia = link_a[l]
+    ib = link_b[l]
+    du = u[ib] - u[ia]
+    d = link_d0[l] + du
+    d_eq = link_d_eq[l]
+    if state == BROKEN:
+        if wp.length(d) > d_eq:
+            return
+        state = CONTACT  # the broken pair touches again: revived as a contact from the old D_eq
+        link_shear[l] = wp.vec3(0.0)
+    dt = dt_value[0]
+    u_n = stretch(link_d0[l], d_eq, du, d)
+    va = v[ia]
+    vb = v[ib]
+    wa = w[ia]
+    wb = w[ib]
+    n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
+    n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, radius[ia], radius[ib])
+    k_n = link_k_n[l]
+    law = laws[link_law[l]]
+    shear = rotate_shear(link_shear[l], n_old, n, wa, wb, dt)
+    shear = shear_increment(shear, link_k_s[l], dt, relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
+    f_n = float(0.0)
+    if state == CONTACT:
+        f_n = contact_normal_force(u_n, k_n)
+        shear = cap_shear(shear, contact_shear_limit(law.tan_contact_friction, f_n))
+    else:
+        s_int = link_s_int[l]
+        f, memory, broken = cohesive_normal_force(u_n, k_n, s_int, law.tensile_strength, law.softening,
+                                                  link_u_max[l])
+        if broken == 1:
+            state = BROKEN
+            shear = wp.vec3(0.0)
+        else:
+            f_n = f
+            link_u_max[l] = memory
+            if memory * k_n > s_int * law.tensile_strength:
+                state = SOFTENING
+            shear = cap_shear(shear, cohesive_shear_limit(s_int, law.cohesion, law.tan_internal_friction, f_n))
+    link_state[l] = state
+    link_shear[l] = shear
+    link_f_n[l] = f_n
+    fa = f_n * n - shear
+    wp.atomic_add(force, ia, fa)
+    wp.atomic_sub(force, ib, fa)
+    if rotations != 0:
+        wp.atomic_sub(torque, ia, wp.cross(arm_a, shear))
+        wp.atomic_add(torque, ib, wp.cross(arm_b, shear))

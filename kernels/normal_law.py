@@ -1,0 +1,51 @@
+"""Normal force of a cohesive link: tension, softening, secant unloading, rupture (MODEL.md §4).
+
+f_n is positive in tension. With u_e = S_int T / K_n the elastic limit and
+u_r = (1 + zeta) u_e the rupture stretch (D_max - D_eq), the envelope is
+
+    f_n = K_n u_n                      for u_n <= u_e
+    f_n = (K_n / zeta) (u_r - u_n)     for u_e < u_n < u_r   (linear softening)
+
+The softening memory is the largest stretch reached, u_max. Below it the link unloads and
+reloads on the secant f_n = f_env(u_max) / u_max * u_n, back to the origin with no residual
+strain. Compression (u_n <= 0) is elastic with K_n.
+"""
+import warp as wp
+
+
+@wp.func
+def softening_envelope(u_n: float, k_n: float, u_e: float, softening: float):
+    """Tension envelope: elastic up to u_e, then linear softening to zero at (1 + zeta) u_e."""
+    if u_n <= u_e:
+        return k_n * u_n
+    return k_n / softening * ((1.0 + softening) * u_e - u_n)
+
+
+@wp.func
+def cohesive_normal_force(u_n: float, k_n: float, s_int: float, tensile_strength: float,
+                          softening: float, u_max: float):
+    """Returns (f_n, new u_max, broken) for stretch u_n; broken is 1 at D_ab >= D_max.
+
+    softening <= 0 is the brittle limit (zeta -> 0): rupture as soon as f_n would exceed S_int T.
+    """
+    u_e = s_int * tensile_strength / k_n
+    if u_n <= 0.0:
+        return k_n * u_n, u_max, 0
+    if softening <= 0.0:
+        if u_n > u_e:
+            return 0.0, u_max, 1
+        return k_n * u_n, wp.max(u_max, u_n), 0
+    if u_n >= (1.0 + softening) * u_e:
+        return 0.0, u_max, 1
+    if u_n >= u_max:
+        return softening_envelope(u_n, k_n, u_e, softening), u_n, 0
+    # below the memory: secant through the origin (equals K_n while u_max <= u_e)
+    return softening_envelope(u_max, k_n, u_e, softening) / u_max * u_n, u_max, 0
+
+
+@wp.func
+def contact_normal_force(u_n: float, k_n: float):
+    """Frictional contact: no tension, f_n = K_n u_n for u_n < 0 (MODEL.md §4)."""
+    if u_n >= 0.0:
+        return 0.0
+    return k_n * u_n

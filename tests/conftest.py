@@ -1,0 +1,39 @@
+import numpy as np
+import pytest
+import warp as wp
+
+import dem_warp as dw
+from kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z
+
+ALL_DRIVEN = DRIVEN_X | DRIVEN_Y | DRIVEN_Z | DRIVEN_ROT
+R = 1.0e-3
+
+
+def cuda_available() -> bool:
+    return wp.get_cuda_device_count() > 0
+
+
+def pytest_collection_modifyitems(config, items):
+    if cuda_available():
+        return
+    skip = pytest.mark.skip(reason="no CUDA device")
+    for item in items:
+        if "gpu" in item.keywords:
+            item.add_marker(skip)
+
+
+def pair_model(material=dw.MORTAR, gap=0.0, radii=(R, R), linked=True, **kw):
+    """Two spheres along x, centre distance R_a + R_b + gap, both fully driven."""
+    ra, rb = radii
+    centers = np.array([[0.0, 0.0, 0.0], [ra + rb + gap, 0.0, 0.0]])
+    lam = 1.01 if linked else 0.5
+    model = dw.Model.from_spheres(centers, np.array(radii), [material], interaction_radius=lam, sort=False,
+                                  compactness=1.0)
+    model.flags.assign(np.full(2, ALL_DRIVEN, dtype=np.int32))
+    return model
+
+
+def set_kinematics(state, u=None, v=None, w=None):
+    for name, value in (("u", u), ("v", v), ("w", w)):
+        if value is not None:
+            getattr(state, name).assign(np.asarray(value, dtype=np.float32).reshape(-1, 3))
