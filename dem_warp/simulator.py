@@ -36,7 +36,7 @@ class Simulator:
       skin            Verlet skin as a fraction of R_min
       contact_capacity  contact slots per sphere; overflow stops the run with an error
       chunk           steps between two host checks (one CUDA graph)
-      energy_growth   divergence if the mechanical energy grows more than this factor in one chunk
+      energy_growth   divergence if the free kinetic energy grows more than this factor in one chunk
     """
 
     def __init__(self, model, state: State | None = None, *, safety_factor: float = 0.5, damping: float = 0.2,
@@ -198,15 +198,20 @@ class Simulator:
         """Call after changing what the step launches (hooks, physics switches)."""
         self._graph = None
 
-    def mechanical_energy(self, free_only: bool = False) -> float:
-        """Kinetic plus recoverable elastic energy of the links, J (float64 sums).
-
-        ``free_only`` leaves out the kinetic energy of the degrees of freedom a protocol drives.
-        """
+    def kinetic_energy(self, free_only: bool = False) -> float:
+        """Kinetic energy, J; ``free_only`` leaves out the degrees of freedom a protocol drives."""
         m, s = self.model, self.state
         self._energy.zero_()
         wp.launch(D.kinetic_energy, m.n_spheres,
                   inputs=[m.mass, m.inertia, s.v, s.w, m.flags, int(free_only), self._energy], device=self.device)
+        return float(self._energy.numpy()[0])
+
+    def mechanical_energy(self) -> float:
+        """Kinetic plus recoverable elastic energy of the links, J (float64 sums)."""
+        m, s = self.model, self.state
+        self._energy.zero_()
+        wp.launch(D.kinetic_energy, m.n_spheres, inputs=[m.mass, m.inertia, s.v, s.w, m.flags, 0, self._energy],
+                  device=self.device)
         L = m.links
         if L.count:
             wp.launch(D.link_elastic_energy, L.count,
@@ -220,11 +225,12 @@ class Simulator:
         if status[STATUS_NONFINITE] > 0:
             raise diagnose("a position or velocity became non-finite", s.step, self.dt, self.dt_critical,
                            self.damping)
-        energy = self.mechanical_energy(free_only=True)
+        # runaway: the kinetic energy of the free degrees of freedom jumps within one chunk
+        # (external work by driven spheres raises it smoothly, an unstable mode exponentially)
+        energy = self.kinetic_energy(free_only=True)
         floor = self._energy_floor()
-        if self._last_energy is not None and energy > floor and energy > self.energy_growth * max(
-                self._last_energy, floor):
-            raise diagnose(f"mechanical energy grew from {self._last_energy:.3e} J to {energy:.3e} J in "
+        if energy > floor and energy > self.energy_growth * max(self._last_energy, floor):
+            raise diagnose(f"kinetic energy grew from {self._last_energy:.3e} J to {energy:.3e} J in "
                            f"{steps} steps", s.step, self.dt, self.dt_critical, self.damping)
         self._last_energy = energy
         if self.contacts:
@@ -251,6 +257,8 @@ class Simulator:
         """Advance ``steps`` steps; ``on_chunk(sim)`` is called after every chunk (protocols, output)."""
         s = self.state
         done = 0
+        if self._last_energy is None:
+            self._last_energy = self.kinetic_energy(free_only=True)
         while done < steps:
             if self.contacts and self._need_rebuild:
                 self._rebuild_contacts()

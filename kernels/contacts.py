@@ -88,7 +88,9 @@ def contact_forces(
     xa = x0[a]
     ua = u[a]
     va = v[a]
-    wa = w[a]
+    wa = wp.vec3(0.0)
+    if rotations != 0:
+        wa = w[a]
     fa_total = wp.vec3(0.0)
     ta_total = wp.vec3(0.0)
     for k in range(count):
@@ -106,7 +108,9 @@ def contact_forces(
         f_n = contact_normal_force(dist - d_c, k_n)
         n, arm_a, arm_b = contact_arms(d, ra, rb)
         vb = v[b]
-        wb = w[b]
+        wb = wp.vec3(0.0)
+        if rotations != 0:
+            wb = w[b]
         n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, ra, rb)
         shear = rotate_shear(contact_shear[s], n_old, n, wa, wb, dt)
         shear = shear_increment(shear, shear_stiffness(k_n, law.poisson, alpha), dt,

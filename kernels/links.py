@@ -79,8 +79,11 @@ def link_forces(
     u_n = stretch(link_d0[l], d_eq, du, d)
     va = v[ia]
     vb = v[ib]
-    wa = w[ia]
-    wb = w[ib]
+    wa = wp.vec3(0.0)
+    wb = wp.vec3(0.0)
+    if rotations != 0:
+        wa = w[ia]
+        wb = w[ib]
     n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
     n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, radius[ia], radius[ib])
     k_n = link_k_n[l]

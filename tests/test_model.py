@@ -1,0 +1,124 @@
+"""Model building: links per sphere, precision of link strains, determinism, bad input."""
+import numpy as np
+import pytest
+
+import dem_warp as dw
+from conftest import R
+from dem_warp.packings import fcc_lattice, random_packing
+
+SIDE = 0.025  # the thesis' 2.5 cm cube
+
+
+@pytest.fixture(scope="module")
+def cube():
+    centers, radii = random_packing(1500, SIDE, polydispersity=0.5, seed=3)
+    return centers, radii
+
+
+def test_lambda_search_reaches_twelve_links_per_sphere(cube):
+    centers, radii = cube
+    model = dw.Model.from_spheres(centers, radii)
+    assert abs(model.links_per_sphere - 12.0) <= 0.1
+    assert 2.0 * model.links.count / model.n_spheres == pytest.approx(model.links_per_sphere)
+    # every pair within lambda (R_a + R_b) is linked, and no other (brute force, float64)
+    a, b = model.link_pairs()
+    c, r = model.centers, model.radii
+    d = np.linalg.norm(c[:, None] - c[None], axis=-1) / (r[:, None] + r[None])
+    iu = np.triu_indices(len(r), 1)
+    expected = set(zip(*[x[d[iu] <= model.interaction_radius] for x in iu]))
+    assert set(zip(a.tolist(), b.tolist())) == expected
+    other = dw.Model.from_spheres(centers, radii, links_per_sphere=8.0)
+    assert abs(other.links_per_sphere - 8.0) <= 0.1 and other.interaction_radius < model.interaction_radius
+
+
+def test_float32_link_strains_match_float64_at_1e_minus_6(cube):
+    centers, radii = cube
+    centers = centers + 0.1  # a specimen away from the origin, as in a real mesh (m)
+    model = dw.Model.from_spheres(centers, radii)
+    sim = dw.Simulator(model, contacts=False)
+    strain = 1e-6 * np.array([[1.0, 0.3, -0.2], [0.3, -0.5, 0.4], [-0.2, 0.4, 0.8]])
+    u = (model.centers - model.centers.mean(axis=0)) @ strain.T
+    sim.state.u.assign(u.astype(np.float32))
+    a, b = model.link_pairs()
+    d0 = model.centers[b] - model.centers[a]
+    ref = (np.linalg.norm(d0 + u[b] - u[a], axis=1) - np.linalg.norm(d0, axis=1)) / np.linalg.norm(d0, axis=1)
+    got = sim.link_strains()
+    assert np.linalg.norm(got - ref) / np.linalg.norm(ref) < 1e-3
+    assert np.abs(got - ref).max() < 1e-3 * 1e-6
+    # what the design avoids: float32 absolute positions lose these strains
+    x32 = (model.centers + u).astype(np.float32)
+    naive = (np.linalg.norm(x32[b] - x32[a], axis=1) - np.linalg.norm(d0, axis=1).astype(np.float32)) / \
+        np.linalg.norm(d0, axis=1)
+    assert np.linalg.norm(naive - ref) / np.linalg.norm(ref) > 1e-2
+
+
+def run_scene(cube):
+    centers, radii = cube
+    model = dw.Model.from_spheres(centers[:400], radii[:400], links_per_sphere=4.0)
+    sim = dw.Simulator(model, damping=0.1, contacts=True)
+    rng = np.random.default_rng(5)
+    x = model.centers - model.centers.mean(axis=0)
+    v = -2000.0 * x + rng.normal(size=x.shape) * 2.0  # implode the specimen: breaks links, makes contacts
+    sim.state.v.assign(v.astype(np.float32))
+    sim.run(600)
+    return sim.state.arrays()
+
+
+def test_cpu_runs_are_bit_for_bit_identical(cube):
+    first, second = run_scene(cube), run_scene(cube)
+    assert first.keys() == second.keys()
+    for key in first:
+        assert np.array_equal(first[key], second[key]), key
+    assert (first["link_state"] > 0).any()  # the scene broke links
+    assert first["contact_count"].sum() > 0  # and has contact candidates
+
+
+def test_contact_capacity_overflow_stops_with_a_clear_error():
+    centers, radii = fcc_lattice((3, 3, 3), 2.0 * np.sqrt(2.0) * R)   # touching, but not linked
+    model = dw.Model.from_spheres(centers, radii, interaction_radius=0.9)
+    assert model.links.count == 0
+    with pytest.raises(dw.ContactCapacityError, match=r"has 9 contact candidates but contact_capacity is 2"):
+        dw.Simulator(model, contact_capacity=2, contacts=True, time_step=1e-8)
+    sim = dw.Simulator(model, contact_capacity=9, contacts=True, time_step=1e-8)
+    assert sim.state.contact_count.numpy().max() == 9
+
+
+@pytest.mark.parametrize("radii, message", [
+    ([R, 0.0], "radius of sphere 1 is 0.0"),
+    ([R, -R], "radius of sphere 1 is"),
+    ([R], "radii must have shape"),
+])
+def test_bad_radii(radii, message):
+    with pytest.raises(ValueError, match=message):
+        dw.Model.from_spheres(np.array([[0, 0, 0], [2 * R, 0, 0]]), np.array(radii))
+
+
+def test_coincident_centres():
+    with pytest.raises(ValueError, match="coincident sphere centres"):
+        dw.Model.from_spheres(np.array([[0, 0, 0], [2 * R, 0, 0], [2 * R, 0, 0]]), np.full(3, R),
+                              interaction_radius=1.1)
+
+
+def test_poisson_above_one_over_alpha():
+    with pytest.raises(ValueError, match=r"nu = 0.3 exceeds 1/alpha = 0.2703"):
+        dw.Model.from_spheres(np.array([[0, 0, 0], [2 * R, 0, 0]]), np.full(2, R),
+                              [dw.MORTAR.with_(poisson=0.3)], interaction_radius=1.1)
+
+
+def test_mismatched_phase_and_shapes():
+    with pytest.raises(ValueError, match="centers must have shape"):
+        dw.Model.from_spheres(np.zeros((2, 2)), np.full(2, R))
+    with pytest.raises(ValueError, match="phase must have shape"):
+        dw.Model.from_spheres(np.array([[0, 0, 0], [2 * R, 0, 0]]), np.full(2, R), phase=[0, 0, 0])
+    with pytest.raises(ValueError, match=r"phase indices must be in \[0, 0\]"):
+        dw.Model.from_spheres(np.array([[0, 0, 0], [2 * R, 0, 0]]), np.full(2, R), phase=[0, 1])
+
+
+def test_bad_run_parameters():
+    model = dw.Model.from_spheres(np.array([[0, 0, 0], [2 * R, 0, 0]]), np.full(2, R), interaction_radius=1.1)
+    with pytest.raises(ValueError, match="contact_capacity = 0"):
+        dw.Simulator(model, contact_capacity=0)
+    with pytest.raises(ValueError, match="local damping = 1.0"):
+        dw.Simulator(model, damping=1.0)
+    with pytest.raises(ValueError, match="time_step = -1"):
+        dw.Simulator(model, time_step=-1.0)
