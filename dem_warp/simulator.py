@@ -60,6 +60,7 @@ class Simulator:
         self.force_hooks: list[Callable[["Simulator"], None]] = []   # protocol kernels, run every step
         self._graph = None
         self._graph_steps = 0
+        self._commands = None
         self._motion = wp.zeros(2, dtype=float, device=self.device)
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_energy = None
@@ -130,34 +131,48 @@ class Simulator:
         self._need_rebuild = False
 
     # the step ----------------------------------------------------------------------------------
-    def _step_kernels(self) -> None:
+    def _step_commands(self) -> list[Callable[[], None]]:
+        """The launches of one step, recorded once (Warp ``record_cmd``): replaying them costs
+        no argument packing, which is most of a small CPU step."""
         m, s = self.model, self.state
-        s.force.zero_()
+        cmds: list[Callable[[], None]] = [s.force.zero_]
         if self.rotations:
-            s.torque.zero_()
-        self._force_kernels()
-        wp.launch(leapfrog, m.n_spheres,
-                  inputs=[m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, self.damping, s.dt,
-                          1 if self.rotations else 0, s.u, s.v, s.w, s.status], device=self.device)
+            cmds.append(s.torque.zero_)
+        cmds += self._force_commands()
+        cmds += [lambda hook=hook: hook(self) for hook in self.force_hooks]
+        cmds.append(wp.launch(leapfrog, m.n_spheres,
+                              inputs=[m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, self.damping, s.dt,
+                                      1 if self.rotations else 0, s.u, s.v, s.w, s.status],
+                              device=self.device, record_cmd=True).launch)
+        return cmds
 
-    def _force_kernels(self) -> None:
+    def _force_commands(self) -> list[Callable[[], None]]:
         m, s = self.model, self.state
         dev = self.device
         rot = 1 if self.rotations else 0
         L = m.links
+        cmds = []
         if L.count:
-            wp.launch(link_forces, L.count,
-                      inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws, m.radius, s.u, s.v, s.w,
-                              s.dt, rot, s.link_state, s.link_shear, s.link_u_max, s.link_f_n, s.force, s.torque],
-                      device=dev)
+            cmds.append(wp.launch(
+                link_forces, L.count,
+                inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws, m.radius, s.u, s.v, s.w,
+                        s.dt, rot, s.link_state, s.link_shear, s.link_u_max, s.link_f_n, s.force, s.torque],
+                device=dev, record_cmd=True).launch)
         if self.contacts:
             mm = m.micro_macro
-            wp.launch(C.contact_forces, m.n_spheres,
-                      inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.x0, s.u, s.v,
-                              s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
-                              mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque], device=dev)
-        for hook in self.force_hooks:
-            hook(self)
+            cmds.append(wp.launch(
+                C.contact_forces, m.n_spheres,
+                inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.x0, s.u, s.v,
+                        s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
+                        mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque],
+                device=dev, record_cmd=True).launch)
+        return cmds
+
+    def _step_kernels(self) -> None:
+        if self._commands is None:
+            self._commands = self._step_commands()
+        for cmd in self._commands:
+            cmd()
 
     def evaluate_forces(self) -> None:
         """Forces and torques of the current configuration, without moving anything.
@@ -170,7 +185,10 @@ class Simulator:
         rot = self.rotations
         self.rotations = True
         try:
-            self._force_kernels()
+            for cmd in self._force_commands():
+                cmd()
+            for hook in self.force_hooks:
+                hook(self)
         finally:
             self.rotations = rot
 
@@ -195,8 +213,9 @@ class Simulator:
                 self._step_kernels()
 
     def invalidate_graph(self) -> None:
-        """Call after changing what the step launches (hooks, physics switches)."""
+        """Call after changing what the step launches (hooks, physics switches, damping)."""
         self._graph = None
+        self._commands = None
 
     def kinetic_energy(self, free_only: bool = False) -> float:
         """Kinetic energy, J; ``free_only`` leaves out the degrees of freedom a protocol drives."""

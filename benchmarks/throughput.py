@@ -1,0 +1,156 @@
+"""Particle-steps per second of the full law (links + contacts + rotations) against sphere count.
+
+    python benchmarks/throughput.py --device cpu --sizes 1000 4000 16000
+    python benchmarks/throughput.py --device cuda --sizes 10000 100000 1000000 4000000
+
+Scene: a random polydisperse assembly (12 links per sphere) under a small uniaxial strain rate
+with random thermal noise, local damping 0.2, contacts searched with a Verlet skin. Prints a
+table; ``--json FILE`` also writes the rows. On CUDA it measures the device-to-device copy
+bandwidth and the memory-traffic floor of the data layout (bytes each step must move).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import dem_warp as dw  # noqa: E402
+from dem_warp.packings import random_packing  # noqa: E402
+
+# bytes one step must move at least, each array read or written once (see RESULTS.md)
+SPHERE_BYTES = (4 + 4 + 4 + 4          # flags, inv_mass, inv_inertia, radius (read)
+                + 2 * 12 + 2 * 12        # force, torque: zeroed, accumulated, read
+                + 3 * 2 * 12             # u, v, w read and written
+                + 4)                     # contact count read
+LINK_BYTES = (4 + 4 + 12 + 4 + 4 + 4 + 4 + 4   # a, b, d0, d_eq, k_n, k_s, s_int, law (read)
+              + 2 * 4 + 2 * 12 + 2 * 4 + 4)    # state, shear, u_max (read+write), f_n (write)
+
+
+def array_bytes(*objs) -> int:
+    total = 0
+    for obj in objs:
+        for value in vars(obj).values():
+            if isinstance(value, wp.array):
+                total += value.capacity
+    return total
+
+
+def copy_bandwidth(device) -> float:
+    n = 256 * 1024 * 1024 // 4
+    a = wp.zeros(n, dtype=float, device=device)
+    b = wp.zeros(n, dtype=float, device=device)
+    for _ in range(3):
+        wp.copy(b, a)
+    wp.synchronize_device(device)
+    reps = 20
+    t = time.perf_counter()
+    for _ in range(reps):
+        wp.copy(b, a)
+    wp.synchronize_device(device)
+    return 2 * 4 * n * reps / (time.perf_counter() - t)
+
+
+def build(n: int, device: str, seed: int = 0):
+    side = (n / 4.0) ** (1.0 / 3.0) * 2.0e-3 * np.sqrt(2.0)   # FCC sites 2 mm apart
+    centers, radii = random_packing(n, side, polydispersity=0.5, seed=seed)
+    t = time.perf_counter()
+    model = dw.Model.from_spheres(centers, radii, device=device)
+    wp.synchronize_device(device)
+    return model, time.perf_counter() - t
+
+
+def excite(sim, seed=1):
+    m = sim.model
+    x = m.centers - m.centers.mean(axis=0)
+    rng = np.random.default_rng(seed)
+    rate = 1e-3 / (200 * sim.dt)          # 1e-3 strain in 200 steps: links soften and break
+    v = np.zeros_like(x)
+    v[:, 2] = rate * x[:, 2]
+    v += rng.normal(size=x.shape) * rate * m.r_max * 0.1
+    sim.state.v.assign(v.astype(np.float32))
+
+
+def measure(n: int, device: str, steps: int) -> dict:
+    model, t_build = build(n, device)
+    sim = dw.Simulator(model, damping=0.2, contacts=True, rotations=True, contact_capacity=16)
+    excite(sim)
+    sim.run(sim.chunk)                     # compile, capture the graph
+    wp.synchronize_device(device)
+    t = time.perf_counter()
+    sim.run(steps)
+    wp.synchronize_device(device)
+    elapsed = time.perf_counter() - t
+    states = np.bincount(sim.state.link_state.numpy(), minlength=4)
+    return {
+        "n_spheres": model.n_spheres, "n_links": model.links.count,
+        "links_per_sphere": round(model.links_per_sphere, 3), "steps": steps, "wall_s": elapsed,
+        "particle_steps_per_s": model.n_spheres * steps / elapsed, "build_s": t_build,
+        "contact_candidates": int(sim.state.contact_count.numpy().sum()), "rebuilds": sim.rebuilds,
+        "broken_fraction": float(states[2:].sum() / max(1, model.links.count)),
+        "bytes_per_sphere": array_bytes(model, model.links, sim.state) / model.n_spheres,
+        "floor_bytes_per_particle_step": SPHERE_BYTES + LINK_BYTES * model.links.count / model.n_spheres,
+    }
+
+
+def consistency(device: str) -> float:
+    """Same scene on CPU and on ``device``: max relative difference of the displacements."""
+    out = []
+    for dev in ("cpu", device):
+        model, _ = build(2000, dev, seed=7)
+        sim = dw.Simulator(model, damping=0.2, contacts=True)
+        excite(sim)
+        sim.run(500)
+        out.append(sim.state.u.numpy().astype(np.float64))
+    return float(np.abs(out[1] - out[0]).max() / np.abs(out[0]).max())
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000, 16000])
+    ap.add_argument("--steps", type=int, default=500)
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args(argv)
+    if args.device.startswith("cuda") and wp.get_cuda_device_count() == 0:
+        sys.exit(f"device '{args.device}' does not exist here: no CUDA device is visible.")
+    device = wp.get_device(args.device)
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        commit = "?"
+    header = {"device": device.name if device.is_cuda else platform.processor() or "cpu", "alias": str(device),
+              "commit": commit, "date": time.strftime("%Y-%m-%d"), "warp": wp.__version__}
+    print("#", json.dumps(header))
+    bandwidth = None
+    if device.is_cuda:
+        bandwidth = copy_bandwidth(device)
+        print(f"# copy bandwidth (read + write): {bandwidth / 1e9:.0f} GB/s")
+        print(f"# CPU vs {device}: max relative difference of u after 500 steps: {consistency(str(device)):.2e}")
+    rows = []
+    print(f"{'N':>10} {'links/sph':>9} {'steps':>6} {'wall s':>8} {'part-steps/s':>13} {'B/sphere':>9} "
+          f"{'floor B/ps':>10} {'floor p-s/s':>12} {'of floor':>8} {'contacts':>9} {'broken':>7}")
+    for n in args.sizes:
+        row = measure(n, str(device), args.steps)
+        if bandwidth:
+            row["floor_particle_steps_per_s"] = bandwidth / row["floor_bytes_per_particle_step"]
+        rows.append(row)
+        floor = row.get("floor_particle_steps_per_s")
+        print(f"{row['n_spheres']:>10} {row['links_per_sphere']:>9.2f} {row['steps']:>6} {row['wall_s']:>8.2f} "
+              f"{row['particle_steps_per_s']:>13.3e} {row['bytes_per_sphere']:>9.0f} "
+              f"{row['floor_bytes_per_particle_step']:>10.0f} {floor or float('nan'):>12.3e} "
+              f"{(row['particle_steps_per_s'] / floor) if floor else float('nan'):>8.2f} "
+              f"{row['contact_candidates']:>9} {row['broken_fraction']:>7.3f}", flush=True)
+    if args.json:
+        args.json.write_text(json.dumps({"header": header, "bandwidth": bandwidth, "rows": rows}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
