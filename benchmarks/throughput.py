@@ -78,9 +78,10 @@ def excite(sim, seed=1):
     sim.state.v.assign(v.astype(np.float32))
 
 
-def measure(n: int, device: str, steps: int) -> dict:
+def measure(n: int, device: str, steps: int, link_kernel: str = "per_link") -> dict:
     model, t_build = build(n, device)
-    sim = dw.Simulator(model, damping=0.2, contacts=True, rotations=True, contact_capacity=16)
+    sim = dw.Simulator(model, damping=0.2, contacts=True, rotations=True, contact_capacity=16,
+                       link_kernel=link_kernel)
     excite(sim)
     sim.run(sim.chunk)                     # compile, capture the graph
     wp.synchronize_device(device)
@@ -98,6 +99,20 @@ def measure(n: int, device: str, steps: int) -> dict:
         "bytes_per_sphere": array_bytes(model, model.links, sim.state) / model.n_spheres,
         "floor_bytes_per_particle_step": SPHERE_BYTES + LINK_BYTES * model.links.count / model.n_spheres,
     }
+
+
+def profile(n: int, device: str, steps: int = 100, link_kernel: str = "per_link") -> list[tuple[str, float]]:
+    model, _ = build(n, device)
+    sim = dw.Simulator(model, damping=0.2, contacts=True, use_graph=False, link_kernel=link_kernel)
+    excite(sim)
+    sim.run(100)
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMSET | wp.TIMING_MEMCPY)
+    sim.run(steps)
+    results = wp.timing_end()
+    total: dict[str, float] = {}
+    for r in results:
+        total[r.name] = total.get(r.name, 0.0) + r.elapsed
+    return sorted(((k, v / steps) for k, v in total.items()), key=lambda kv: -kv[1])
 
 
 def consistency(device: str) -> float:
@@ -118,6 +133,9 @@ def main(argv=None):
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000, 16000])
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--link-kernel", default="per_link", choices=["per_link", "per_sphere"])
+    ap.add_argument("--profile", type=int, default=0, metavar="N",
+                    help="also time each kernel (no graph) over 100 steps at N spheres")
     args = ap.parse_args(argv)
     if args.device.startswith("cuda") and wp.get_cuda_device_count() == 0:
         sys.exit(f"device '{args.device}' does not exist here: no CUDA device is visible.")
@@ -126,7 +144,7 @@ def main(argv=None):
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     except OSError:
         commit = "?"
-    header = {"device": device.name if device.is_cuda else platform.processor() or "cpu", "alias": str(device),
+    header = {"link_kernel": args.link_kernel, "device": device.name if device.is_cuda else platform.processor() or "cpu", "alias": str(device),
               "commit": commit, "date": time.strftime("%Y-%m-%d"), "warp": wp.__version__}
     print("#", json.dumps(header))
     bandwidth = None
@@ -138,7 +156,7 @@ def main(argv=None):
     print(f"{'N':>10} {'links/sph':>9} {'steps':>6} {'wall s':>8} {'part-steps/s':>13} {'B/sphere':>9} "
           f"{'floor B/ps':>10} {'floor p-s/s':>12} {'of floor':>8} {'contacts':>9} {'broken':>7}")
     for n in args.sizes:
-        row = measure(n, str(device), args.steps)
+        row = measure(n, str(device), args.steps, args.link_kernel)
         if bandwidth:
             row["floor_particle_steps_per_s"] = bandwidth / row["floor_bytes_per_particle_step"]
         rows.append(row)
@@ -148,6 +166,10 @@ def main(argv=None):
               f"{row['floor_bytes_per_particle_step']:>10.0f} {floor or float('nan'):>12.3e} "
               f"{(row['particle_steps_per_s'] / floor) if floor else float('nan'):>8.2f} "
               f"{row['contact_candidates']:>9} {row['broken_fraction']:>7.3f}", flush=True)
+    if args.profile:
+        print(f"# time per kernel over 100 steps at N = {args.profile} (launched one by one)")
+        for name, ms in profile(args.profile, str(device), link_kernel=args.link_kernel):
+            print(f"{name:>40} {ms:9.3f} ms/step")
     if args.json:
         args.json.write_text(json.dumps({"header": header, "bandwidth": bandwidth, "rows": rows}, indent=1))
 

@@ -62,6 +62,7 @@ class Links:
     k_s: wp.array       # N/m
     s_int: wp.array     # m2
     law: wp.array       # row of the law table
+    first: wp.array     # (N+1,) links of sphere a (as the a end) are first[a] .. first[a+1]-1
 
     @property
     def count(self) -> int:
@@ -132,7 +133,8 @@ class Model:
             d0=wp.array(d0.astype(np.float32).reshape(-1, 3), dtype=wp.vec3, device=dev),
             d_eq=wp.array(d_eq.astype(np.float32), dtype=float, device=dev),
             k_n=wp.zeros(L, dtype=float, device=dev), k_s=wp.zeros(L, dtype=float, device=dev),
-            s_int=wp.zeros(L, dtype=float, device=dev), law=wp.array(law, dtype=wp.int32, device=dev))
+            s_int=wp.zeros(L, dtype=float, device=dev), law=wp.array(law, dtype=wp.int32, device=dev),
+            first=wp.array(np.searchsorted(la, np.arange(n + 1)).astype(np.int32), dtype=wp.int32, device=dev))
         self.assign_link_stiffness()
         # adjacency (CSR, both ends) so the contact search skips linked pairs
         ends = np.concatenate([la, lb])

@@ -20,7 +20,7 @@ from kernels import contacts as C
 from kernels import diagnostics as D
 from kernels.constants import STATUS_CONTACT_OVERFLOW, STATUS_NONFINITE
 from kernels.integrate import leapfrog
-from kernels.links import link_forces
+from kernels.links import link_forces, link_forces_by_sphere
 
 
 class Simulator:
@@ -37,13 +37,19 @@ class Simulator:
       contact_capacity  contact slots per sphere; overflow stops the run with an error
       chunk           steps between two host checks (one CUDA graph)
       energy_growth   divergence if the free kinetic energy grows more than this factor in one chunk
+      link_kernel     'per_link' (a thread per link, atomics at both ends) or 'per_sphere' (a thread
+                      per sphere over its links, a's sum in registers); same results
     """
 
     def __init__(self, model, state: State | None = None, *, safety_factor: float = 0.5, damping: float = 0.2,
                  time_step: float | None = None, contacts: bool = True, rotations: bool = True,
                  contact_interaction_radius: float = 1.0, skin: float = 0.2, contact_capacity: int = 16,
-                 chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True):
+                 chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True,
+                 link_kernel: str = "per_link"):
         check_run_parameters(safety_factor, damping, time_step, chunk, skin, contact_interaction_radius)
+        if link_kernel not in ("per_link", "per_sphere"):
+            raise ValueError(f"link_kernel = {link_kernel!r} must be 'per_link' or 'per_sphere'.")
+        self.link_kernel = link_kernel
         self.model = model
         self.state = state if state is not None else State(model, contact_capacity)
         self.device = model.device
@@ -153,10 +159,12 @@ class Simulator:
         L = m.links
         cmds = []
         if L.count:
+            per_sphere = self.link_kernel == "per_sphere"
             cmds.append(wp.launch(
-                link_forces, L.count,
-                inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws, m.radius, s.u, s.v, s.w,
-                        s.dt, rot, s.link_state, s.link_shear, s.link_u_max, s.link_f_n, s.force, s.torque],
+                link_forces_by_sphere if per_sphere else link_forces, m.n_spheres if per_sphere else L.count,
+                inputs=[L.first if per_sphere else L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws,
+                        m.radius, s.u, s.v, s.w, s.dt, rot, s.link_state, s.link_shear, s.link_u_max, s.link_f_n,
+                        s.force, s.torque],
                 device=dev, record_cmd=True).launch)
         if self.contacts:
             mm = m.micro_macro

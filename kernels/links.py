@@ -50,37 +50,34 @@ def write_candidate_pairs(grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: w
                 k += 1
 
 
-@wp.kernel
-def link_forces(
-    link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+@wp.func
+def link_force(
+    l: int, ia: int, ib: int,
     link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
     link_k_n: wp.array(dtype=float), link_k_s: wp.array(dtype=float), link_s_int: wp.array(dtype=float),
     link_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
     radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-    w: wp.array(dtype=wp.vec3), dt_value: wp.array(dtype=float), rotations: int,
+    w: wp.array(dtype=wp.vec3), dt: float, rotations: int,
     link_state: wp.array(dtype=wp.int32), link_shear: wp.array(dtype=wp.vec3),
     link_u_max: wp.array(dtype=float), link_f_n: wp.array(dtype=float),
-    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
 ):
-    """Force of every link; adds +f_n n - F_s to a and -f_n n + F_s to b (MODEL.md §1, §4)."""
-    l = wp.tid()
+    """Law of link l (MODEL.md §4); updates its history and returns (force on a, torque on a,
+    torque on b). The force on b is the opposite of the force on a."""
+    zero = wp.vec3(0.0)
     state = link_state[l]
-    ia = link_a[l]
-    ib = link_b[l]
     du = u[ib] - u[ia]
     d = link_d0[l] + du
     d_eq = link_d_eq[l]
     if state == BROKEN:
         if wp.length(d) > d_eq:
-            return
+            return zero, zero, zero
         state = CONTACT  # the broken pair touches again: revived as a contact from the old D_eq
-        link_shear[l] = wp.vec3(0.0)
-    dt = dt_value[0]
+        link_shear[l] = zero
     u_n = stretch(link_d0[l], d_eq, du, d)
     va = v[ia]
     vb = v[ib]
-    wa = wp.vec3(0.0)
-    wb = wp.vec3(0.0)
+    wa = zero
+    wb = zero
     if rotations != 0:
         wa = w[ia]
         wb = w[ib]
@@ -100,19 +97,77 @@ def link_forces(
                                                   link_u_max[l])
         if broken == 1:
             state = BROKEN
-            shear = wp.vec3(0.0)
+            shear = zero
         else:
             f_n = f
-            link_u_max[l] = memory
+            if memory != link_u_max[l]:
+                link_u_max[l] = memory
             if memory * k_n > s_int * law.tensile_strength:
                 state = SOFTENING
             shear = cap_shear(shear, cohesive_shear_limit(s_int, law.cohesion, law.tan_internal_friction, f_n))
-    link_state[l] = state
+    if state != link_state[l]:
+        link_state[l] = state
     link_shear[l] = shear
     link_f_n[l] = f_n
-    fa = f_n * n - shear
+    return f_n * n - shear, -wp.cross(arm_a, shear), wp.cross(arm_b, shear)
+
+
+@wp.kernel
+def link_forces(
+    link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+    link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
+    link_k_n: wp.array(dtype=float), link_k_s: wp.array(dtype=float), link_s_int: wp.array(dtype=float),
+    link_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
+    radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+    w: wp.array(dtype=wp.vec3), dt_value: wp.array(dtype=float), rotations: int,
+    link_state: wp.array(dtype=wp.int32), link_shear: wp.array(dtype=wp.vec3),
+    link_u_max: wp.array(dtype=float), link_f_n: wp.array(dtype=float),
+    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
+):
+    """One thread per link: adds +f_n n - F_s to a and -f_n n + F_s to b (MODEL.md §1, §4)."""
+    l = wp.tid()
+    ia = link_a[l]
+    ib = link_b[l]
+    fa, ta, tb = link_force(l, ia, ib, link_d0, link_d_eq, link_k_n, link_k_s, link_s_int, link_law, laws, radius,
+                            u, v, w, dt_value[0], rotations, link_state, link_shear, link_u_max, link_f_n)
     wp.atomic_add(force, ia, fa)
     wp.atomic_sub(force, ib, fa)
     if rotations != 0:
-        wp.atomic_sub(torque, ia, wp.cross(arm_a, shear))
-        wp.atomic_add(torque, ib, wp.cross(arm_b, shear))
+        wp.atomic_add(torque, ia, ta)
+        wp.atomic_add(torque, ib, tb)
+
+
+@wp.kernel
+def link_forces_by_sphere(
+    first_link: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+    link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
+    link_k_n: wp.array(dtype=float), link_k_s: wp.array(dtype=float), link_s_int: wp.array(dtype=float),
+    link_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
+    radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+    w: wp.array(dtype=wp.vec3), dt_value: wp.array(dtype=float), rotations: int,
+    link_state: wp.array(dtype=wp.int32), link_shear: wp.array(dtype=wp.vec3),
+    link_u_max: wp.array(dtype=float), link_f_n: wp.array(dtype=float),
+    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
+):
+    """One thread per sphere a over its links (a, b > a), which are contiguous since links are
+    sorted by a: a's force is summed in registers, only b's goes through atomics."""
+    ia = wp.tid()
+    start = first_link[ia]
+    end = first_link[ia + 1]
+    if start == end:
+        return
+    dt = dt_value[0]
+    f_sum = wp.vec3(0.0)
+    t_sum = wp.vec3(0.0)
+    for l in range(start, end):
+        ib = link_b[l]
+        fa, ta, tb = link_force(l, ia, ib, link_d0, link_d_eq, link_k_n, link_k_s, link_s_int, link_law, laws,
+                                radius, u, v, w, dt, rotations, link_state, link_shear, link_u_max, link_f_n)
+        f_sum += fa
+        wp.atomic_sub(force, ib, fa)
+        if rotations != 0:
+            t_sum += ta
+            wp.atomic_add(torque, ib, tb)
+    wp.atomic_add(force, ia, f_sum)
+    if rotations != 0:
+        wp.atomic_add(torque, ia, t_sum)

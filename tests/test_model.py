@@ -122,3 +122,27 @@ def test_bad_run_parameters():
         dw.Simulator(model, damping=1.0)
     with pytest.raises(ValueError, match="time_step = -1"):
         dw.Simulator(model, time_step=-1.0)
+
+
+def test_link_kernels_agree(cube):
+    """The per-sphere link kernel computes the same law as the per-link one (only the order of
+    the force sums differs): elastic scene (no rupture) to round-off, breaking scene in its damage."""
+    centers, radii = cube
+    model = dw.Model.from_spheres(centers[:400], radii[:400], links_per_sphere=4.0)
+    x = model.centers - model.centers.mean(axis=0)
+    for rate, elastic in ((-1e-5 / 300, True), (-1e-1 / 300, False)):
+        out = []
+        for kernel in ("per_link", "per_sphere"):
+            sim = dw.Simulator(model, dw.State(model), damping=0.1, link_kernel=kernel)
+            sim.state.v.assign((rate / sim.dt * x).astype(np.float32))
+            sim.run(300)
+            out.append(sim.state.arrays())
+        if elastic:
+            assert not (out[0]["link_state"] >= 2).any()
+            for key in ("u", "v", "w", "force", "torque", "link_shear", "link_f_n"):
+                scale = np.abs(out[0][key]).max()
+                assert np.abs(out[0][key].astype(np.float64) - out[1][key]).max() <= 1e-4 * scale, key
+        else:
+            broken = [np.count_nonzero(o["link_state"] >= 2) for o in out]
+            assert broken[0] > 0.1 * model.links.count
+            assert abs(broken[0] - broken[1]) <= 0.02 * broken[0]
