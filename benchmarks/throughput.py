@@ -78,7 +78,7 @@ def excite(sim, seed=1):
     sim.state.v.assign(v.astype(np.float32))
 
 
-def measure(n: int, device: str, steps: int, link_kernel: str = "per_link") -> dict:
+def measure(n: int, device: str, steps: int, link_kernel: str = "per_sphere") -> dict:
     model, t_build = build(n, device)
     sim = dw.Simulator(model, damping=0.2, contacts=True, rotations=True, contact_capacity=16,
                        link_kernel=link_kernel)
@@ -101,7 +101,7 @@ def measure(n: int, device: str, steps: int, link_kernel: str = "per_link") -> d
     }
 
 
-def profile(n: int, device: str, steps: int = 100, link_kernel: str = "per_link") -> list[tuple[str, float]]:
+def profile(n: int, device: str, steps: int = 100, link_kernel: str = "per_sphere") -> list[tuple[str, float]]:
     model, _ = build(n, device)
     sim = dw.Simulator(model, damping=0.2, contacts=True, use_graph=False, link_kernel=link_kernel)
     excite(sim)
@@ -133,7 +133,7 @@ def main(argv=None):
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000, 16000])
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--json", type=Path)
-    ap.add_argument("--link-kernel", default="per_link", choices=["per_link", "per_sphere"])
+    ap.add_argument("--link-kernel", default="per_sphere", choices=["per_link", "per_sphere"])
     ap.add_argument("--profile", type=int, default=0, metavar="N",
                     help="also time each kernel (no graph) over 100 steps at N spheres")
     args = ap.parse_args(argv)

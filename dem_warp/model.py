@@ -45,6 +45,12 @@ def _check_inputs(centers: np.ndarray, radii: np.ndarray, phase: np.ndarray, n_m
     if len(bad):
         raise ValueError(f"radius of sphere {bad[0]} is {radii[bad[0]]}: radii must be positive and finite "
                          f"({len(bad)} bad radii).")
+    _, first, counts = np.unique(centers, axis=0, return_index=True, return_counts=True)
+    if (counts > 1).any():
+        i = int(first[np.argmax(counts > 1)])
+        j = int(np.flatnonzero(np.all(centers == centers[i], axis=1))[1])
+        raise ValueError(f"coincident sphere centres: spheres {i} and {j} are both at {centers[i].tolist()} m; "
+                         "remove duplicate spheres from the specimen.")
     if phase.min() < 0 or phase.max() >= n_materials:
         raise ValueError(f"phase indices must be in [0, {n_materials - 1}] (one per material); "
                          f"got range [{phase.min()}, {phase.max()}].")

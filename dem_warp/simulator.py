@@ -23,6 +23,11 @@ from kernels.integrate import leapfrog
 from kernels.links import link_forces, link_forces_by_sphere
 
 
+def blocks(n: int) -> int:
+    """Threads of a blocked reduction kernel (kernels.diagnostics.BLOCK spheres each)."""
+    return (n + D.BLOCK - 1) // D.BLOCK
+
+
 class Simulator:
     """Runs a :class:`~dem_warp.model.Model` from a :class:`~dem_warp.state.State`.
 
@@ -37,15 +42,16 @@ class Simulator:
       contact_capacity  contact slots per sphere; overflow stops the run with an error
       chunk           steps between two host checks (one CUDA graph)
       energy_growth   divergence if the free kinetic energy grows more than this factor in one chunk
-      link_kernel     'per_link' (a thread per link, atomics at both ends) or 'per_sphere' (a thread
-                      per sphere over its links, a's sum in registers); same results
+      link_kernel     'per_sphere' (a thread per sphere over its links, a's sum in registers; the
+                      default, faster on both devices) or 'per_link' (a thread per link, atomics
+                      at both ends); same law, sums in another order
     """
 
     def __init__(self, model, state: State | None = None, *, safety_factor: float = 0.5, damping: float = 0.2,
                  time_step: float | None = None, contacts: bool = True, rotations: bool = True,
                  contact_interaction_radius: float = 1.0, skin: float = 0.2, contact_capacity: int = 16,
                  chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True,
-                 link_kernel: str = "per_link"):
+                 link_kernel: str = "per_sphere"):
         check_run_parameters(safety_factor, damping, time_step, chunk, skin, contact_interaction_radius)
         if link_kernel not in ("per_link", "per_sphere"):
             raise ValueError(f"link_kernel = {link_kernel!r} must be 'per_link' or 'per_sphere'.")
@@ -229,7 +235,7 @@ class Simulator:
         """Kinetic energy, J; ``free_only`` leaves out the degrees of freedom a protocol drives."""
         m, s = self.model, self.state
         self._energy.zero_()
-        wp.launch(D.kinetic_energy, m.n_spheres,
+        wp.launch(D.kinetic_energy, blocks(m.n_spheres),
                   inputs=[m.mass, m.inertia, s.v, s.w, m.flags, int(free_only), self._energy], device=self.device)
         return float(self._energy.numpy()[0])
 
@@ -237,7 +243,7 @@ class Simulator:
         """Kinetic plus recoverable elastic energy of the links, J (float64 sums)."""
         m, s = self.model, self.state
         self._energy.zero_()
-        wp.launch(D.kinetic_energy, m.n_spheres, inputs=[m.mass, m.inertia, s.v, s.w, m.flags, 0, self._energy],
+        wp.launch(D.kinetic_energy, blocks(m.n_spheres), inputs=[m.mass, m.inertia, s.v, s.w, m.flags, 0, self._energy],
                   device=self.device)
         L = m.links
         if L.count:
@@ -262,7 +268,7 @@ class Simulator:
         self._last_energy = energy
         if self.contacts:
             self._motion.zero_()
-            wp.launch(D.max_displacements, m.n_spheres, inputs=[s.u, s.u_build, s.u_chunk, self._motion],
+            wp.launch(D.max_displacements, blocks(m.n_spheres), inputs=[s.u, s.u_build, s.u_chunk, self._motion],
                       device=self.device)
             since_build, this_chunk = (float(x) for x in self._motion.numpy())
             # rebuild while even a chunk 1.5x faster than this one keeps every pair within the skin

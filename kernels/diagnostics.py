@@ -7,20 +7,30 @@ from kernels.laws import InteractionLaw
 from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
 
 
+# Reductions: each thread folds BLOCK consecutive spheres, then one atomic per thread, so a
+# million spheres make ~4k atomics on one address instead of a million.
+BLOCK = wp.constant(256)
+
+
 @wp.kernel
 def kinetic_energy(mass: wp.array(dtype=float), inertia: wp.array(dtype=float), v: wp.array(dtype=wp.vec3),
                    w: wp.array(dtype=wp.vec3), flags: wp.array(dtype=wp.int32), free_only: int,
                    out: wp.array(dtype=wp.float64)):
-    """Kinetic energy; with free_only, degrees of freedom driven by a protocol are left out."""
-    i = wp.tid()
-    mask = flags[i] * free_only
-    e = float(0.0)
-    for k in range(3):
-        if (mask & (DRIVEN_X << k)) == 0:
-            e += 0.5 * mass[i] * v[i][k] * v[i][k]
-    if (mask & DRIVEN_ROT) == 0:
-        e += 0.5 * inertia[i] * wp.dot(w[i], w[i])
-    wp.atomic_add(out, 0, wp.float64(e))
+    """Kinetic energy (launch over ceil(N / BLOCK) threads); with free_only, degrees of freedom
+    driven by a protocol are left out."""
+    t = wp.tid()
+    n = mass.shape[0]
+    total = wp.float64(0.0)
+    for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
+        mask = flags[i] * free_only
+        e = float(0.0)
+        for k in range(3):
+            if (mask & (DRIVEN_X << k)) == 0:
+                e += 0.5 * mass[i] * v[i][k] * v[i][k]
+        if (mask & DRIVEN_ROT) == 0:
+            e += 0.5 * inertia[i] * wp.dot(w[i], w[i])
+        total += wp.float64(e)
+    wp.atomic_add(out, 0, total)
 
 
 @wp.kernel
@@ -143,10 +153,17 @@ def link_pair_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype
 @wp.kernel
 def max_displacements(u: wp.array(dtype=wp.vec3), u_build: wp.array(dtype=wp.vec3),
                       u_chunk: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
-    """out[0] = max |u - u_build| (Verlet skin test), out[1] = max |u - u_chunk| (one chunk's motion)."""
-    i = wp.tid()
-    wp.atomic_max(out, 0, wp.length(u[i] - u_build[i]))
-    wp.atomic_max(out, 1, wp.length(u[i] - u_chunk[i]))
+    """out[0] = max |u - u_build| (Verlet skin test), out[1] = max |u - u_chunk| (one chunk's
+    motion); launch over ceil(N / BLOCK) threads."""
+    t = wp.tid()
+    n = u.shape[0]
+    since_build = float(0.0)
+    this_chunk = float(0.0)
+    for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
+        since_build = wp.max(since_build, wp.length(u[i] - u_build[i]))
+        this_chunk = wp.max(this_chunk, wp.length(u[i] - u_chunk[i]))
+    wp.atomic_max(out, 0, since_build)
+    wp.atomic_max(out, 1, this_chunk)
 
 
 @wp.kernel

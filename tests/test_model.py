@@ -94,8 +94,12 @@ def test_bad_radii(radii, message):
 
 
 def test_coincident_centres():
-    with pytest.raises(ValueError, match="coincident sphere centres"):
+    with pytest.raises(ValueError, match=r"coincident sphere centres: spheres 1 and 2 are both at"):
         dw.Model.from_spheres(np.array([[0, 0, 0], [2 * R, 0, 0], [2 * R, 0, 0]]), np.full(3, R),
+                              interaction_radius=1.1)
+    # nearly coincident (1e-9 m apart): caught by the pair search
+    with pytest.raises(ValueError, match="coincident sphere centres: two spheres are closer than"):
+        dw.Model.from_spheres(np.array([[0, 0, 0], [2 * R, 0, 0], [2 * R + 1e-9, 0, 0]]), np.full(3, R),
                               interaction_radius=1.1)
 
 
