@@ -4,8 +4,10 @@ Per tetrahedron, six sphere types in order: 1 at edge midpoints (R = edge / k1),
 vertices (R = dist_1 / k2, capped to be tangent to the type-1 spheres), 3 on faces tangent to
 the three type-1 spheres of the face, 4 at the centre tangent to its nearest sphere, 5 near
 each vertex tangent to the vertex sphere and its three edge spheres, 6 in the leftover voids
-(tangent to four spheres of a Delaunay tetrahedron of the centres; repeated ``densify``
-times). Types 4-6 can be switched off. A final densification pass grows every sphere into
+(``voids="search"``: from random points of every tetrahedron, the sphere tangent to the four
+nearest sphere surfaces;
+``voids="delaunay"``: tangent to the four spheres of each Delaunay tetrahedron of the centres,
+as in SpherePadder; repeated ``densify`` times). Types 4-6 can be switched off. A final densification pass grows every sphere into
 half of its smallest gap, ``grow`` times. Every sphere keeps R in [R_min, R_max]; a new sphere is
 accepted only if it overlaps no other by more than ``overlap_tolerance`` x the smaller radius.
 Boundary spheres are moved inward until tangent to the specimen walls.
@@ -100,14 +102,12 @@ class _Assembly:
         keep &= self.domain.inside(c, r, tol=1e-9 * self.r_max)
         idx = np.flatnonzero(keep)
         c, r = c[idx], r[idx]
-        # against the spheres already accepted
+        # against the spheres already accepted (all pairs within reach, found in C by the KD-trees)
         if len(self.r) and len(idx):
-            pairs = self.tree.query_ball_point(c, r + self.r_max)
-            lens = np.fromiter((len(p) for p in pairs), dtype=np.int64, count=len(pairs))
-            if lens.sum():
-                who = np.repeat(np.arange(len(idx)), lens)
-                other = np.concatenate([np.asarray(p, dtype=np.int64) for p in pairs if len(p)])
-                over = r[who] + self.r[other] - np.linalg.norm(c[who] - self.c[other], axis=1)
+            pairs = cKDTree(c).sparse_distance_matrix(self.tree, float(r.max()) + self.r_max, output_type="ndarray")
+            if len(pairs):
+                who, other, dist = pairs["i"], pairs["j"], pairs["v"]
+                over = r[who] + self.r[other] - dist
                 bad = over > self.tol * np.minimum(r[who], self.r[other])
                 ok = np.ones(len(idx), dtype=bool)
                 ok[who[bad]] = False
@@ -143,10 +143,13 @@ class _Assembly:
         return out
 
 
-def jerier_packing(mesh: TetMesh, r_min: float, r_max: float, k1: float = 4.0, k2: float | None = None,
-                   types: tuple[int, ...] = (1, 2, 3, 4, 5, 6), densify: int = 3,
-                   overlap_tolerance: float = 1e-3, grow: int = 8) -> Packing:
+def jerier_packing(mesh: TetMesh, r_min: float, r_max: float, k1: float = 6.0, k2: float | None = None,
+                   types: tuple[int, ...] = (1, 2, 3, 4, 5, 6), densify: int = 6,
+                   overlap_tolerance: float = 1e-3, grow: int = 8, voids: str = "search",
+                   seed: int = 0) -> Packing:
     """Sphere packing of ``mesh`` with radii in [r_min, r_max] (m). See the module docstring."""
+    if voids not in ("search", "delaunay"):
+        raise ValueError(f"voids = {voids!r} must be 'search' or 'delaunay'.")
     if not (0.0 < r_min < r_max):
         raise ValueError(f"R_min = {r_min} and R_max = {r_max} must satisfy 0 < R_min < R_max (m).")
     if k1 <= 0:
@@ -193,7 +196,7 @@ def jerier_packing(mesh: TetMesh, r_min: float, r_max: float, k1: float = 4.0, k
     # type 4: tetrahedron centre, tangent to the nearest sphere
     if 4 in types:
         centre = nodes[tets].mean(axis=1)
-        dist, near = asm.tree.query(centre, k=8)
+        dist, near = asm.tree.query(centre, k=8, workers=-1)
         r4 = np.min(dist - asm.r[near], axis=1)
         counts[4] = int((asm.add(centre, r4, 4, clamp=False) >= 0).sum())
     # type 5: near each vertex of each tetrahedron, tangent to the vertex sphere and its 3 edge spheres
@@ -207,12 +210,16 @@ def jerier_packing(mesh: TetMesh, r_min: float, r_max: float, k1: float = 4.0, k
         inside = _inside_tets(c, nodes[np.repeat(tets, 4, axis=0)[ok]])
         r = np.where(inside, r, np.nan)
         counts[5] = int((asm.add(c, r, 5, clamp=False) >= 0).sum())
-    # type 6: leftover voids, tangent to the four spheres of each Delaunay tetrahedron of the centres
+    # type 6: leftover voids
     counts[6] = 0
     if 6 in types:
+        rng = np.random.default_rng(seed)
         for _ in range(densify):
-            simplices = Delaunay(asm.c).simplices
-            c, r = tangent_to_four(asm.c[simplices], asm.r[simplices])
+            if voids == "delaunay":   # tangent to the four spheres of each Delaunay tetrahedron
+                simplices = Delaunay(asm.c).simplices
+                c, r = tangent_to_four(asm.c[simplices], asm.r[simplices])
+            else:
+                c, r = _void_spheres(asm, nodes[tets], rng)
             added = int((asm.add(c, r, 6, clamp=False) >= 0).sum())
             counts[6] += added
             if added == 0:
@@ -222,6 +229,28 @@ def jerier_packing(mesh: TetMesh, r_min: float, r_max: float, k1: float = 4.0, k
     return Packing(asm.c, asm.r, asm.t, mesh.domain, time.perf_counter() - t0, counts)
 
 
+def _void_spheres(asm: _Assembly, tet_points: np.ndarray, rng, per_tet: int = 4, iterations: int = 3):
+    """Void spheres found locally: from random points of every tetrahedron, the sphere tangent to
+    the four nearest sphere surfaces (the Delaunay construction without a global triangulation),
+    re-centred ``iterations`` times on the four spheres nearest to the last solution."""
+    k = len(tet_points)
+    bary = rng.dirichlet(np.ones(4), size=(k, per_tet))
+    x = np.einsum("kmv,kvd->kmd", bary, tet_points).reshape(-1, 3)
+    r = np.full(len(x), np.nan)
+    for _ in range(iterations):
+        dist, near = asm.tree.query(np.nan_to_num(x), k=8, workers=-1)
+        order = np.argsort(dist - asm.r[near], axis=1)[:, :4]      # the four nearest surfaces
+        near = np.take_along_axis(near, order, axis=1)
+        xc, rc = tangent_to_four(asm.c[near], asm.r[near])
+        moved = np.isfinite(rc)
+        x = np.where(moved[:, None], xc, x)
+        r = np.where(moved, rc, r)
+    inside = asm.domain.wall_gap(x, np.zeros(len(x))) > 0
+    dist, near = asm.tree.query(x, k=1, workers=-1)
+    r = np.minimum(r, dist - asm.r[near])   # never past the nearest sphere
+    return x, np.where(inside & (r > 0), r, np.nan)
+
+
 def _grow(c: np.ndarray, r: np.ndarray, r_max: float, domain, passes: int, k: int = 16) -> np.ndarray:
     """Densification: each sphere grows by half its smallest gap (to neighbours and walls), up to R_max.
 
@@ -229,7 +258,7 @@ def _grow(c: np.ndarray, r: np.ndarray, r_max: float, domain, passes: int, k: in
     """
     tree = cKDTree(c)
     k = min(k, len(r))
-    dist, near = tree.query(c, k=k)
+    dist, near = tree.query(c, k=k, workers=-1)
     dist, near = dist[:, 1:], near[:, 1:]
     r = r.copy()
     for _ in range(passes):
