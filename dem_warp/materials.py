@@ -61,6 +61,9 @@ class LawRow:
     internal_friction_angle: float
     contact_friction_angle: float
 
+    def with_name(self, name: str) -> "LawRow":
+        return replace(self, name=name)
+
     @classmethod
     def of(cls, m: Material, name: str | None = None) -> "LawRow":
         return cls(name or m.name, m.young, m.poisson, m.cohesion, m.tensile_strength, m.softening,

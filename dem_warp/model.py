@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 from dem_warp.linking import find_links
-from dem_warp.materials import MORTAR, Material, MicroMacro, law_table, validate_material
+from dem_warp.materials import MORTAR, Material, MicroMacro, interface_law, law_table, validate_material
 from kernels.diagnostics import link_pair_stiffness
 from kernels.laws import InteractionLaw
 
@@ -83,7 +83,7 @@ class Model:
     """
 
     def __init__(self, *, centers, radii, phase, materials, micro_macro, link_set, compactness,
-                 strength_factor, order, device):
+                 strength_factor, order, device, aggregate=None):
         self.device = wp.get_device(device)
         self.materials = list(materials)
         self.micro_macro = micro_macro
@@ -96,6 +96,16 @@ class Model:
         self.interaction_radius = link_set.interaction_radius
         self.links_per_sphere = link_set.links_per_sphere
         rows, pair = law_table(self.materials, strength_factor)
+        la, lb = link_set.a, link_set.b
+        law = np.array(pair, dtype=np.int32)[phase[la], phase[lb]] if len(la) else np.zeros(0, np.int32)
+        self.aggregate = aggregate
+        if aggregate is not None and len(la):
+            # two different aggregates: the first phase's E, nu with its C0, T / strength_factor
+            between = (aggregate[la] >= 0) & (aggregate[lb] >= 0) & (aggregate[la] != aggregate[lb])
+            if between.any():
+                rows.append(interface_law(self.materials[0], self.materials[0], strength_factor)
+                            .with_name("between aggregates"))
+                law[between] = len(rows) - 1
         for row in rows:
             validate_material(row, micro_macro)
         self.law_rows = rows
@@ -129,10 +139,8 @@ class Model:
             laws.append(s)
         self.laws = wp.array(laws, dtype=InteractionLaw, device=dev)
         # links
-        la, lb = link_set.a, link_set.b
         d0 = centers[lb] - centers[la]
         d_eq = np.linalg.norm(d0, axis=1)
-        law = np.array(pair, dtype=np.int32)[phase[la], phase[lb]] if len(la) else np.zeros(0, np.int32)
         L = len(la)
         self.links = Links(
             a=wp.array(la, dtype=wp.int32, device=dev), b=wp.array(lb, dtype=wp.int32, device=dev),
@@ -167,7 +175,7 @@ class Model:
                      links_per_sphere: float = 12.0, tolerance: float = 0.1,
                      interaction_radius: float | None = None, compactness: float | None = None,
                      micro_macro: MicroMacro = MicroMacro(), strength_factor: float = 3.0,
-                     sort: bool = True, device: str | None = "cpu") -> "Model":
+                     sort: bool = True, aggregate=None, device: str | None = "cpu") -> "Model":
         """Model of spheres (centres in m, radii in m) with links made at t = 0 (MODEL.md §3).
 
         ``interaction_radius`` fixes lambda; otherwise lambda is searched so that the mean
@@ -191,6 +199,11 @@ class Model:
             raise ValueError(f"compactness c = {compactness} must be in (0, 1].")
         order = morton_order(centers) if sort else np.arange(len(radii))
         centers, radii, phase = centers[order], radii[order], phase[order]
+        if aggregate is not None:
+            aggregate = np.asarray(aggregate, dtype=np.int64)
+            if aggregate.shape != radii.shape:
+                raise ValueError(f"aggregate must have shape {radii.shape} to match radii; got {aggregate.shape}.")
+            aggregate = aggregate[order]
         dev = wp.get_device(device)
         x = wp.array((centers - 0.5 * (centers.min(0) + centers.max(0))).astype(np.float32), dtype=wp.vec3,
                      device=dev)
@@ -198,7 +211,7 @@ class Model:
         link_set = find_links(centers, radii, x, r, dev, links_per_sphere, tolerance, interaction_radius)
         return cls(centers=centers, radii=radii, phase=phase, materials=materials, micro_macro=micro_macro,
                    link_set=link_set, compactness=compactness, strength_factor=strength_factor, order=order,
-                   device=dev)
+                   device=dev, aggregate=aggregate)
 
     # host-side views -------------------------------------------------------------------------
     def link_pairs(self) -> tuple[np.ndarray, np.ndarray]:

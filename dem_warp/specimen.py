@@ -1,0 +1,126 @@
+"""Specimen files (HDF5) and models of concrete from them (MODEL.md §2).
+
+Schema, version 1 (lengths in m):
+  /spheres/center     (N, 3) float64
+  /spheres/radius     (N,)   float64
+  /spheres/phase      (N,)   int8    0 mortar, 1 aggregate, 2 pore
+  /spheres/aggregate  (N,)   int32   aggregate id, -1 when none
+  attributes: format = "dem-warp-specimen", version = 1, shape ("box" or "cylinder"),
+              domain_min, domain_max (3 floats, m); anything else is provenance.
+Optional: /spheres/sphere_type (N,) int8 (Jerier type 1-6).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+MORTAR_PHASE, AGGREGATE_PHASE, PORE_PHASE = 0, 1, 2
+FORMAT = "dem-warp-specimen"
+VERSION = 1
+
+
+@dataclass
+class Specimen:
+    center: np.ndarray
+    radius: np.ndarray
+    phase: np.ndarray
+    aggregate: np.ndarray
+    shape: str
+    domain_min: np.ndarray
+    domain_max: np.ndarray
+    attrs: dict = field(default_factory=dict)
+    sphere_type: np.ndarray | None = None
+
+    def __post_init__(self):
+        self.center = np.asarray(self.center, dtype=np.float64)
+        n = len(self.center)
+        self.radius = np.asarray(self.radius, dtype=np.float64)
+        self.phase = np.asarray(self.phase, dtype=np.int8)
+        self.aggregate = np.asarray(self.aggregate, dtype=np.int32)
+        self.domain_min = np.asarray(self.domain_min, dtype=np.float64)
+        self.domain_max = np.asarray(self.domain_max, dtype=np.float64)
+        checks = [("spheres/center", self.center.shape, (n, 3)), ("spheres/radius", self.radius.shape, (n,)),
+                  ("spheres/phase", self.phase.shape, (n,)), ("spheres/aggregate", self.aggregate.shape, (n,)),
+                  ("domain_min", self.domain_min.shape, (3,)), ("domain_max", self.domain_max.shape, (3,))]
+        for name, got, want in checks:
+            if got != want:
+                raise ValueError(f"specimen: {name} has shape {got}, expected {want}.")
+        if self.shape not in ("box", "cylinder"):
+            raise ValueError(f"specimen: shape = {self.shape!r} must be 'box' or 'cylinder'.")
+        bad = set(np.unique(self.phase).tolist()) - {MORTAR_PHASE, AGGREGATE_PHASE, PORE_PHASE}
+        if bad:
+            raise ValueError(f"specimen: unknown phase labels {sorted(bad)} (0 mortar, 1 aggregate, 2 pore).")
+
+    @classmethod
+    def from_packing(cls, packing, **attrs) -> "Specimen":
+        n = len(packing.radii)
+        d = packing.domain
+        return cls(packing.centers, packing.radii, np.zeros(n, np.int8), np.full(n, -1, np.int32),
+                   d.shape if d.shape in ("box", "cylinder") else "box", d.lo, d.hi, dict(attrs),
+                   packing.sphere_type)
+
+    def save(self, path: str | Path) -> None:
+        """Write the file atomically (to a temporary name, then rename)."""
+        import h5py
+        path = Path(path)
+        tmp = path.with_name(path.name + ".part")
+        with h5py.File(tmp, "w") as f:
+            g = f.create_group("spheres")
+            g["center"] = self.center
+            g["radius"] = self.radius
+            g["phase"] = self.phase
+            g["aggregate"] = self.aggregate
+            if self.sphere_type is not None:
+                g["sphere_type"] = np.asarray(self.sphere_type, dtype=np.int8)
+            f.attrs.update({"format": FORMAT, "version": VERSION, "shape": self.shape,
+                            "domain_min": self.domain_min, "domain_max": self.domain_max})
+            for k, v in self.attrs.items():
+                f.attrs[k] = v
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Specimen":
+        import h5py
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"specimen file {path} does not exist.")
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("format") != FORMAT:
+                raise ValueError(f"{path}: attribute format = {f.attrs.get('format')!r}, expected {FORMAT!r}.")
+            if int(f.attrs.get("version", -1)) != VERSION:
+                raise ValueError(f"{path}: version {f.attrs.get('version')} is not supported (expected {VERSION}).")
+            for name in ("center", "radius", "phase", "aggregate"):
+                if f"spheres/{name}" not in f:
+                    raise ValueError(f"{path}: dataset spheres/{name} is missing.")
+            for name in ("shape", "domain_min", "domain_max"):
+                if name not in f.attrs:
+                    raise ValueError(f"{path}: root attribute {name} is missing.")
+            g = f["spheres"]
+            extra = {k: v for k, v in f.attrs.items() if k not in ("format", "version", "shape", "domain_min",
+                                                                     "domain_max")}
+            shape = f.attrs["shape"]
+            return cls(g["center"][()], g["radius"][()], g["phase"][()], g["aggregate"][()],
+                       shape.decode() if isinstance(shape, bytes) else str(shape), f.attrs["domain_min"],
+                       f.attrs["domain_max"], extra, g["sphere_type"][()] if "sphere_type" in g else None)
+
+
+def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor: float = 3.0,
+                   keep_pores: bool = False, device: str = "cpu", **kw):
+    """Model of a specimen with the link rules of MODEL.md §2.
+
+    mortar-mortar: mortar; same aggregate: rock; mortar-aggregate: mean E and nu, mortar C0 and
+    T / interface_factor; different aggregates: mortar E and nu, mortar C0 and T /
+    interface_factor. Pore spheres stand for voids and are removed unless ``keep_pores`` (they
+    are then mortar).
+    """
+    from dem_warp.materials import MORTAR, ROCK
+    from dem_warp.model import Model
+    mortar = mortar or MORTAR
+    rock = rock or ROCK
+    keep = np.ones(len(specimen.radius), dtype=bool) if keep_pores else specimen.phase != PORE_PHASE
+    phase = np.where(specimen.phase[keep] == AGGREGATE_PHASE, 1, 0)
+    aggregate = np.where(phase == 1, specimen.aggregate[keep], -1)
+    return Model.from_spheres(specimen.center[keep], specimen.radius[keep], [mortar, rock], phase,
+                              aggregate=aggregate, strength_factor=interface_factor, device=device, **kw)

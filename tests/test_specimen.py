@@ -1,0 +1,91 @@
+"""Specimen files (HDF5 schema of the README) and the link rules of concrete (MODEL.md §2)."""
+import h5py
+import numpy as np
+import pytest
+
+import dem_warp as dw
+from dem_warp.packings import random_packing
+from dem_warp.specimen import Specimen, concrete_model
+
+
+def small_specimen():
+    c, r = random_packing(600, 0.01, polydispersity=0.3, seed=2)
+    phase = np.zeros(len(r), np.int8)
+    aggregate = np.full(len(r), -1, np.int32)
+    # two aggregates: the spheres of two balls; a few pores
+    for k, centre in enumerate(([0.0035, 0.005, 0.005], [0.0068, 0.005, 0.005])):
+        inside = np.linalg.norm(c - centre, axis=1) < 0.0016
+        phase[inside], aggregate[inside] = 1, k
+    phase[:5] = 2
+    return Specimen(c, r, phase, aggregate, "box", [0, 0, 0], [0.01, 0.01, 0.01], {"seed": 2})
+
+
+def test_round_trip(tmp_path):
+    s = small_specimen()
+    s.save(tmp_path / "s.h5")
+    t = Specimen.load(tmp_path / "s.h5")
+    for name in ("center", "radius", "phase", "aggregate", "domain_min", "domain_max"):
+        np.testing.assert_array_equal(getattr(s, name), getattr(t, name))
+    assert t.shape == "box" and t.attrs["seed"] == 2
+    assert not (tmp_path / "s.h5.part").exists()
+
+
+def test_a_file_written_by_hand_loads(tmp_path):
+    with h5py.File(tmp_path / "hand.h5", "w") as f:
+        f["spheres/center"] = np.array([[0.0, 0, 0], [2e-3, 0, 0], [1e-3, 1.8e-3, 0]])
+        f["spheres/radius"] = np.full(3, 1e-3)
+        f["spheres/phase"] = np.zeros(3, dtype=np.int8)
+        f["spheres/aggregate"] = np.full(3, -1, dtype=np.int32)
+        f.attrs["format"] = "dem-warp-specimen"
+        f.attrs["version"] = 1
+        f.attrs["shape"] = "box"
+        f.attrs["domain_min"] = [-1e-3, -1e-3, -1e-3]
+        f.attrs["domain_max"] = [3e-3, 3e-3, 1e-3]
+    model = concrete_model(Specimen.load(tmp_path / "hand.h5"), interaction_radius=1.05)
+    assert model.links.count == 3
+
+
+@pytest.mark.parametrize("broken, message", [
+    (lambda f: f.__delitem__("spheres/radius"), "dataset spheres/radius is missing"),
+    (lambda f: f.attrs.__setitem__("format", "other"), "expected 'dem-warp-specimen'"),
+    (lambda f: (f.__delitem__("spheres/phase"), f.__setitem__("spheres/phase", np.zeros(4, np.int8))),
+     r"spheres/phase has shape \(4,\)"),
+    (lambda f: f.attrs.__delitem__("domain_max"), "root attribute domain_max is missing"),
+])
+def test_bad_files(tmp_path, broken, message):
+    small_specimen().save(tmp_path / "s.h5")
+    with h5py.File(tmp_path / "s.h5", "a") as f:
+        broken(f)
+    with pytest.raises(ValueError, match=message):
+        Specimen.load(tmp_path / "s.h5")
+    with pytest.raises(FileNotFoundError):
+        Specimen.load(tmp_path / "missing.h5")
+
+
+def test_concrete_link_rules():
+    s = small_specimen()
+    model = concrete_model(s)
+    assert model.n_spheres == len(s.radius) - 5        # pores removed
+    names = [row.name for row in model.law_rows]
+    a, b = model.link_pairs()
+    law = model.links.law.numpy()
+    ph, agg = model.phase_host, model.aggregate
+    def rows(mask):
+        return {names[i] for i in np.unique(law[mask])}
+    assert rows((ph[a] == 0) & (ph[b] == 0)) == {"mortar"}
+    assert rows((ph[a] == 1) & (ph[b] == 1) & (agg[a] == agg[b])) == {"rock"}
+    assert rows(ph[a] != ph[b]) == {"mortar-rock"}
+    assert rows((ph[a] == 1) & (ph[b] == 1) & (agg[a] != agg[b])) == {"between aggregates"}
+    row = model.law_rows[names.index("mortar-rock")]
+    assert row.tensile_strength == pytest.approx(dw.MORTAR.tensile_strength / 3)
+    assert row.cohesion == pytest.approx(dw.MORTAR.cohesion / 3)
+    assert row.young == pytest.approx(0.5 * (dw.MORTAR.young + dw.ROCK.young))
+    row = model.law_rows[names.index("between aggregates")]
+    assert row.young == dw.MORTAR.young and row.tensile_strength == pytest.approx(dw.MORTAR.tensile_strength / 3)
+    # stiffness of a same-aggregate link uses rock's E
+    k = (ph[a] == 1) & (ph[b] == 1) & (agg[a] == agg[b])
+    kn_rock = model.links.k_n.numpy()[k]
+    d_eq = model.links.d_eq.numpy()[k]
+    s_int = np.pi * np.minimum(model.radii[a[k]], model.radii[b[k]]) ** 2
+    al, be, ga, E, nu = 3.7, 2.198, 3.79, dw.ROCK.young, dw.ROCK.poisson
+    np.testing.assert_allclose(kn_rock, E * s_int / d_eq * (1 + al) / (be * (1 + nu) + ga * (1 - al * nu)), rtol=1e-5)
