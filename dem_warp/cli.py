@@ -30,7 +30,15 @@ def main(argv=None) -> int:
     spec.add_argument("--rmin", type=float, default=0.369e-3, help="R_min, m (0.369e-3)")
     spec.add_argument("--rmax", type=float, default=1.108e-3, help="R_max, m (1.108e-3)")
     spec.add_argument("--k1", type=float, default=6.0, help="edge / radius ratio of the mesh (6)")
-    spec.add_argument("--mesostructure", help="synthetic or a labelled volume (not available yet)")
+    spec.add_argument("--mesh", help="use this tetrahedral mesh (any meshio format) instead of --shape")
+    spec.add_argument("--mesostructure", help="'synthetic' or a labelled volume (.tif, .npy, .h5)")
+    spec.add_argument("--voxel-size", type=float, default=1e-4, help="voxel size of the volume, m (1e-4)")
+    spec.add_argument("--mortar-label", type=int, default=0, help="label of mortar in the volume (0)")
+    spec.add_argument("--pore-label", type=int, default=1, help="label of pores in the volume (1); others: aggregates")
+    spec.add_argument("--dataset", default="labels", help="HDF5 dataset of the volume (labels)")
+    spec.add_argument("--volume-out", help="write the synthetic volume here (.tif, .npy or .h5)")
+    spec.add_argument("--vtk", help="also write the spheres as VTK points (.vtu/.vtp) for ParaView")
+    spec.add_argument("--slice-png", help="also write a slice view (PNG) through the middle")
     spec.add_argument("--seed", type=int, default=0)
     spec.add_argument("--out", type=Path, required=True, help="specimen file, .h5")
     args = ap.parse_args(argv)
@@ -50,30 +58,26 @@ def main(argv=None) -> int:
 
 
 def _specimen(args) -> int:
-    import time
-
-    from dem_warp.jerier import jerier_packing
-    from dem_warp.mesh import box_mesh, cylinder_mesh
-    from dem_warp.report import format_report, packing_report
-    from dem_warp.specimen import Specimen
-    if args.mesostructure:
-        sys.exit("--mesostructure: phase assignment from a labelled or synthetic volume is not available yet; "
-                 "the specimen is written all mortar without it.")
-    if not (0 < args.rmin < args.rmax):
-        sys.exit(f"--rmin {args.rmin} and --rmax {args.rmax} must satisfy 0 < rmin < rmax (m).")
-    edge = args.k1 * 0.5 * (args.rmin + args.rmax)
-    t = time.perf_counter()
-    if args.shape == "box":
-        mesh = box_mesh((args.size, args.size, args.height or args.size), edge=edge)
-    else:
-        mesh = cylinder_mesh(args.size, args.height or 2.0 * args.size, edge=edge)
-    packing = jerier_packing(mesh, args.rmin, args.rmax, k1=args.k1, seed=args.seed)
-    seconds = time.perf_counter() - t
-    spec = Specimen.from_packing(packing, generator="jerier", k1=args.k1, seed=args.seed, mesh_edge=edge,
-                                 mesh_tetrahedra=len(mesh.tets))
+    from dem_warp.build import build_specimen
+    from dem_warp.report import format_report
+    try:
+        spec, report = build_specimen(args.shape, args.size, args.height, args.rmin, args.rmax, args.k1,
+                                      mesh_file=args.mesh, mesostructure=args.mesostructure, seed=args.seed,
+                                      voxel_size=args.voxel_size, mortar_label=args.mortar_label,
+                                      pore_label=args.pore_label, dataset=args.dataset, volume_out=args.volume_out)
+    except (ValueError, FileNotFoundError) as err:
+        sys.exit(f"dem-warp specimen: {err}")
     spec.save(args.out)
-    print(format_report(packing_report(packing.centers, packing.radii, mesh.domain, seconds)))
+    print(format_report(report))
     print(f"specimen written to {args.out}")
+    if args.vtk:
+        from dem_warp.views import write_vtk
+        write_vtk(spec, args.vtk)
+        print(f"VTK points written to {args.vtk}")
+    if args.slice_png:
+        from dem_warp.views import slice_png
+        slice_png(spec, args.slice_png)
+        print(f"slice view written to {args.slice_png}")
     return 0
 
 

@@ -170,6 +170,14 @@ def read_mesh(path: str | Path) -> TetMesh:
     if not tets:
         raise ValueError(f"{path}: the mesh has no tetrahedra (cell types: {[c.type for c in m.cells]}).")
     nodes = np.asarray(m.points, dtype=float)
+    if nodes.shape[1] != 3:
+        raise ValueError(f"{path}: points have {nodes.shape[1]} coordinates, a volume mesh needs 3.")
     tets = np.concatenate(tets).astype(np.int64)
     check_tets(nodes, tets)
+    vol = tet_volumes(nodes, tets)
+    inverted = np.flatnonzero(vol < 0)
+    if 0 < len(inverted) < len(tets):
+        raise ValueError(f"{path}: {len(inverted)} of {len(tets)} tetrahedra are inverted (negative volume), "
+                         f"first: element {inverted[0]} with nodes {tets[inverted[0]].tolist()}; the mesh mixes "
+                         "orientations.")
     return TetMesh(nodes, orient(nodes, tets), Domain("mesh", nodes.min(axis=0), nodes.max(axis=0)))

@@ -9,6 +9,15 @@ from scipy.spatial import cKDTree
 from dem_warp.linking import find_links
 
 
+def links_at(center: np.ndarray, radius: np.ndarray, links_per_sphere: float = 12.0, device: str = "cpu",
+             full: bool = False):
+    """Links of the engine's link builder (lambda tuned to ``links_per_sphere``): (a, b)."""
+    x = wp.array((center - center.mean(axis=0)).astype(np.float32), dtype=wp.vec3, device=device)
+    r = wp.array(radius.astype(np.float32), dtype=float, device=device)
+    links = find_links(center, radius, x, r, device, links_per_sphere)
+    return links if full else (links.a, links.b)
+
+
 def packing_report(center: np.ndarray, radius: np.ndarray, domain, seconds: float | None = None,
                    links_per_sphere: float = 12.0, device: str = "cpu") -> dict:
     """Solid fraction of the whole domain and of its interior (the domain shrunk by
@@ -30,9 +39,7 @@ def packing_report(center: np.ndarray, radius: np.ndarray, domain, seconds: floa
                                                                       axis=1)
     overlap = float(np.max(np.maximum(over, 0.0) / np.minimum(radius[pairs[:, 0]], radius[pairs[:, 1]]))) \
         if len(pairs) else 0.0
-    x = wp.array((center - center.mean(axis=0)).astype(np.float32), dtype=wp.vec3, device=device)
-    r = wp.array(radius.astype(np.float32), dtype=float, device=device)
-    links = find_links(center, radius, x, r, device, links_per_sphere)
+    links = links_at(center, radius, links_per_sphere, device, full=True)
     n = center[links.b] - center[links.a]
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     fabric = n.T @ n / len(n)
@@ -61,6 +68,11 @@ def format_report(rep: dict) -> str:
              f"fabric deviator norm  {rep['fabric_deviator_norm']:.4f} (0: isotropic)"]
     h = rep["radius_histogram"]
     lines.append("radius histogram (mm) " + "  ".join(f"{e * 1e3:.2f}:{c}" for e, c in zip(h["edges_m"], h["counts"])))
+    for key, title in (("voxel_fractions", "voxel fractions"), ("sphere_fractions", "sphere fractions")):
+        if key in rep:
+            lines.append(f"{title:<22}" + "  ".join(f"{k} {v * 100:.2f} %" for k, v in rep[key].items()))
+    if "link_repartition" in rep:
+        lines.append("link repartition      " + "  ".join(f"{k} {v * 100:.1f} %" for k, v in rep["link_repartition"].items()))
     if "seconds" in rep:
         lines.append(f"time                  {rep['seconds']:.2f} s ({rep['spheres_per_second']:.0f} spheres/s)")
     return "\n".join(lines)

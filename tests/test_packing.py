@@ -4,7 +4,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from dem_warp.jerier import jerier_packing, tangent_to_four, tangent_to_three_in_plane
-from dem_warp.mesh import Domain, TetMesh, box_mesh, cylinder_mesh
+from dem_warp.mesh import Domain, TetMesh, box_mesh, cylinder_mesh, read_mesh
 
 R_MIN, R_MAX = 0.369e-3, 1.108e-3   # thesis radius range, m
 
@@ -83,3 +83,19 @@ def test_bad_inputs():
     flat = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], dtype=float)
     with pytest.raises(ValueError, match="degenerate tetrahedra"):
         TetMesh(flat, np.array([[0, 1, 2, 3]]), mesh.domain)
+
+
+def test_meshio_meshes_are_read_and_checked(tmp_path):
+    import meshio
+    mesh = box_mesh(0.01, edge=3e-3)
+    meshio.write(tmp_path / "m.vtu", meshio.Mesh(mesh.nodes, [("tetra", mesh.tets)]))
+    back = read_mesh(tmp_path / "m.vtu")
+    assert len(back.tets) == len(mesh.tets) and back.domain.shape == "mesh"
+    bad = mesh.tets.copy()
+    bad[0, [0, 1]] = bad[0, [1, 0]]   # one inverted element
+    meshio.write(tmp_path / "inv.vtu", meshio.Mesh(mesh.nodes, [("tetra", bad)]))
+    with pytest.raises(ValueError, match="1 of .* tetrahedra are inverted"):
+        read_mesh(tmp_path / "inv.vtu")
+    meshio.write(tmp_path / "tri.vtu", meshio.Mesh(mesh.nodes, [("triangle", mesh.tets[:, :3])]))
+    with pytest.raises(ValueError, match="the mesh has no tetrahedra"):
+        read_mesh(tmp_path / "tri.vtu")

@@ -1,0 +1,60 @@
+"""One call from options to a specimen: mesh, packing, mesostructure, report (the CLI's
+``dem-warp specimen`` and the Python API share it)."""
+from __future__ import annotations
+
+import time
+
+from dem_warp.jerier import jerier_packing
+from dem_warp.mesh import box_mesh, cylinder_mesh, read_mesh
+from dem_warp.mesostructure import (assign_phases, link_repartition, read_volume, sphere_fractions,
+                                    synthetic_volume)
+from dem_warp.report import packing_report
+from dem_warp.specimen import Specimen
+
+
+def mesh_edge(k1: float, r_min: float, r_max: float) -> float:
+    """Mesh edge length so that edge / k1 is the mean radius (MODEL.md §2)."""
+    return k1 * 0.5 * (r_min + r_max)
+
+
+def build_specimen(shape: str = "box", size: float = 0.025, height: float | None = None,
+                   r_min: float = 0.369e-3, r_max: float = 1.108e-3, k1: float = 6.0, mesh_file=None,
+                   mesostructure: str | None = None, seed: int = 0, voxel_size: float = 1e-4,
+                   mortar_label: int = 0, pore_label: int = 1, dataset: str = "labels",
+                   volume_origin=(0.0, 0.0, 0.0), volume_out=None) -> tuple[Specimen, dict]:
+    """Specimen and its report. ``mesostructure``: None (all mortar), "synthetic" (default
+    fractions, written to ``volume_out`` if given) or the path of a labelled volume."""
+    if not (0 < r_min < r_max):
+        raise ValueError(f"R_min = {r_min} and R_max = {r_max} must satisfy 0 < R_min < R_max (m).")
+    t = time.perf_counter()
+    edge = mesh_edge(k1, r_min, r_max)
+    if mesh_file is not None:
+        mesh = read_mesh(mesh_file)
+    elif shape == "box":
+        mesh = box_mesh((size, size, height or size), edge=edge)
+    elif shape == "cylinder":
+        mesh = cylinder_mesh(size, height or 2.0 * size, edge=edge)
+    else:
+        raise ValueError(f"shape = {shape!r} must be 'box' or 'cylinder'.")
+    packing = jerier_packing(mesh, r_min, r_max, k1=k1, seed=seed)
+    t_pack = time.perf_counter() - t
+    spec = Specimen.from_packing(packing, generator="jerier", k1=k1, seed=seed, mesh_edge=edge,
+                                 mesh_tetrahedra=len(mesh.tets))
+    report = packing_report(packing.centers, packing.radii, mesh.domain, t_pack)
+    if mesostructure:
+        if mesostructure == "synthetic":
+            volume = synthetic_volume(mesh.domain.lo, mesh.domain.hi, voxel_size, seed=seed)
+            if volume_out is not None:
+                volume.save(volume_out)
+        else:
+            volume = read_volume(mesostructure, voxel_size, volume_origin, mortar_label, pore_label, dataset=dataset)
+        spec.phase, spec.aggregate = assign_phases(spec.center, spec.radius, volume)
+        spec.attrs.update(mesostructure=str(mesostructure), voxel_size=voxel_size)
+        report["voxel_fractions"] = volume.fractions()
+        report["sphere_fractions"] = sphere_fractions(spec.phase, spec.radius)
+        from dem_warp.report import links_at
+        a, b = links_at(spec.center, spec.radius)
+        report["link_repartition"] = link_repartition(spec.phase, spec.aggregate, a, b)
+    return spec, report
+
+

@@ -1,0 +1,57 @@
+"""Views of a specimen: VTK points for ParaView and a slice picture like the thesis' figures 6-7."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+PHASE_COLORS = {0: "#b9b9b9", 1: "#5b7fb5", 2: "#202020"}   # mortar, aggregate, pore
+PHASE_NAMES = {0: "mortar", 1: "aggregate", 2: "pore"}
+
+
+def write_vtk(spec, path: str | Path, point_data: dict | None = None) -> None:
+    """Spheres as VTK points (ParaView: Point Gaussian or Glyph by ``radius``), with radius,
+    phase, aggregate id, Jerier type and any extra per-sphere arrays."""
+    import pyvista as pv
+    cloud = pv.PolyData(np.asarray(spec.center, dtype=np.float64))
+    cloud.point_data["radius"] = spec.radius
+    cloud.point_data["phase"] = spec.phase.astype(np.int32)
+    cloud.point_data["aggregate"] = spec.aggregate
+    if spec.sphere_type is not None:
+        cloud.point_data["sphere_type"] = spec.sphere_type.astype(np.int32)
+    for k, v in (point_data or {}).items():
+        cloud.point_data[k] = v
+    path = Path(path)
+    cloud.save(path if path.suffix in (".vtp", ".vtk") else path.with_suffix(".vtp"))
+
+
+def slice_png(spec, path: str | Path, axis: int = 2, position: float | None = None, dpi: int = 150) -> None:
+    """Cut of the spheres by the plane x_axis = position (default the middle): each cut sphere is
+    a disc of radius sqrt(R^2 - d^2), coloured by phase. Drawn with matplotlib (off-screen,
+    no graphics driver needed)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle
+    lo, hi = spec.domain_min, spec.domain_max
+    position = 0.5 * (lo[axis] + hi[axis]) if position is None else position
+    d = spec.center[:, axis] - position
+    cut = np.abs(d) < spec.radius
+    rad = np.sqrt(spec.radius[cut] ** 2 - d[cut] ** 2)
+    u, v = [a for a in range(3) if a != axis]
+    fig, ax = plt.subplots(figsize=(6, 6 * (hi[v] - lo[v]) / (hi[u] - lo[u])))
+    patches = [Circle((x * 1e3, y * 1e3), r * 1e3) for x, y, r in zip(spec.center[cut, u], spec.center[cut, v], rad)]
+    colors = [PHASE_COLORS.get(int(p), "red") for p in spec.phase[cut]]
+    ax.add_collection(PatchCollection(patches, facecolors=colors, edgecolors="none"))
+    ax.set_xlim(lo[u] * 1e3, hi[u] * 1e3)
+    ax.set_ylim(lo[v] * 1e3, hi[v] * 1e3)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{'xyz'[u]} (mm)")
+    ax.set_ylabel(f"{'xyz'[v]} (mm)")
+    ax.set_title(f"{cut.sum()} spheres cut by {'xyz'[axis]} = {position * 1e3:.2f} mm")
+    handles = [plt.Line2D([], [], marker="o", ls="", color=c, label=PHASE_NAMES[p]) for p, c in PHASE_COLORS.items()]
+    ax.legend(handles=handles, loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
