@@ -215,6 +215,7 @@ def jerier_packing(mesh: TetMesh, r_min: float, r_max: float, k1: float = 6.0, k
     if 6 in types:
         rng = np.random.default_rng(seed)
         for _ in range(densify):
+            before = len(asm.r)
             if voids == "delaunay":   # tangent to the four spheres of each Delaunay tetrahedron
                 simplices = Delaunay(asm.c).simplices
                 c, r = tangent_to_four(asm.c[simplices], asm.r[simplices])
@@ -222,14 +223,15 @@ def jerier_packing(mesh: TetMesh, r_min: float, r_max: float, k1: float = 6.0, k
                 c, r = _void_spheres(asm, nodes[tets], rng)
             added = int((asm.add(c, r, 6, clamp=False) >= 0).sum())
             counts[6] += added
-            if added == 0:
+            if added < 0.005 * before:   # the voids left are too small for R_min
                 break
     if grow:
         asm.r = _grow(asm.c, asm.r, r_max, mesh.domain, grow)
     return Packing(asm.c, asm.r, asm.t, mesh.domain, time.perf_counter() - t0, counts)
 
 
-def _void_spheres(asm: _Assembly, tet_points: np.ndarray, rng, per_tet: int = 4, iterations: int = 3):
+def _void_spheres(asm: _Assembly, tet_points: np.ndarray, rng, per_tet: int = 4, iterations: int = 2,
+                  neighbours: int = 8):
     """Void spheres found locally: from random points of every tetrahedron, the sphere tangent to
     the four nearest sphere surfaces (the Delaunay construction without a global triangulation),
     re-centred ``iterations`` times on the four spheres nearest to the last solution."""
@@ -237,14 +239,18 @@ def _void_spheres(asm: _Assembly, tet_points: np.ndarray, rng, per_tet: int = 4,
     bary = rng.dirichlet(np.ones(4), size=(k, per_tet))
     x = np.einsum("kmv,kvd->kmd", bary, tet_points).reshape(-1, 3)
     r = np.full(len(x), np.nan)
-    for _ in range(iterations):
-        dist, near = asm.tree.query(np.nan_to_num(x), k=8, workers=-1)
+    for it in range(iterations):
+        dist, near = asm.tree.query(x, k=neighbours, workers=-1)
         order = np.argsort(dist - asm.r[near], axis=1)[:, :4]      # the four nearest surfaces
         near = np.take_along_axis(near, order, axis=1)
         xc, rc = tangent_to_four(asm.c[near], asm.r[near])
-        moved = np.isfinite(rc)
-        x = np.where(moved[:, None], xc, x)
-        r = np.where(moved, rc, r)
+        moved = np.isfinite(rc) & np.all((xc >= asm.domain.lo) & (xc <= asm.domain.hi), axis=1)
+        x, r = xc[moved], rc[moved]
+        if it + 1 < iterations:
+            # points that fell into the same void are followed once
+            q = np.round((x - asm.domain.lo) / (0.25 * asm.r_min)).astype(np.int64) & 0x1FFFFF
+            _, first = np.unique(q[:, 0] << 42 | q[:, 1] << 21 | q[:, 2], return_index=True)
+            x, r = x[first], r[first]
     inside = asm.domain.wall_gap(x, np.zeros(len(x))) > 0
     dist, near = asm.tree.query(x, k=1, workers=-1)
     r = np.minimum(r, dist - asm.r[near])   # never past the nearest sphere

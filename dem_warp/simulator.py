@@ -20,7 +20,7 @@ from kernels import contacts as C
 from kernels import diagnostics as D
 from kernels.constants import STATUS_CONTACT_OVERFLOW, STATUS_NONFINITE
 from kernels.integrate import leapfrog
-from kernels.links import link_forces, link_forces_by_sphere
+from kernels.links import LinkArrays, link_forces, link_forces_by_sphere
 
 
 def blocks(n: int) -> int:
@@ -168,9 +168,7 @@ class Simulator:
             per_sphere = self.link_kernel == "per_sphere"
             cmds.append(wp.launch(
                 link_forces_by_sphere if per_sphere else link_forces, m.n_spheres if per_sphere else L.count,
-                inputs=[L.first if per_sphere else L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws,
-                        m.radius, s.u, s.v, s.w, s.dt, rot, s.link_state, s.link_shear, s.link_u_max, s.link_f_n,
-                        s.force, s.torque],
+                inputs=[self._link_arrays(), m.laws, m.radius, s.u, s.v, s.w, s.dt, rot, s.force, s.torque],
                 device=dev, record_cmd=True).launch)
         if self.contacts:
             mm = m.micro_macro
@@ -181,6 +179,14 @@ class Simulator:
                         mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque],
                 device=dev, record_cmd=True).launch)
         return cmds
+
+    def _link_arrays(self) -> LinkArrays:
+        m, s, L = self.model, self.state, self.model.links
+        arrays = LinkArrays()
+        arrays.a, arrays.b, arrays.first, arrays.d0, arrays.d_eq = L.a, L.b, L.first, L.d0, L.d_eq
+        arrays.k_n, arrays.k_s, arrays.s_int, arrays.law = L.k_n, L.k_s, L.s_int, L.law
+        arrays.state, arrays.shear, arrays.u_max, arrays.f_n = s.link_state, s.link_shear, s.link_u_max, s.link_f_n
+        return arrays
 
     def _step_kernels(self) -> None:
         if self._commands is None:

@@ -50,30 +50,41 @@ def write_candidate_pairs(grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: w
                 k += 1
 
 
+@wp.struct
+class LinkArrays:
+    """The link arrays a kernel needs: static ones of the Model, history of the State."""
+    a: wp.array(dtype=wp.int32)
+    b: wp.array(dtype=wp.int32)
+    first: wp.array(dtype=wp.int32)     # links of sphere a are first[a] .. first[a+1]-1
+    d0: wp.array(dtype=wp.vec3)
+    d_eq: wp.array(dtype=float)
+    k_n: wp.array(dtype=float)
+    k_s: wp.array(dtype=float)
+    s_int: wp.array(dtype=float)
+    law: wp.array(dtype=wp.int32)
+    state: wp.array(dtype=wp.int32)
+    shear: wp.array(dtype=wp.vec3)
+    u_max: wp.array(dtype=float)
+    f_n: wp.array(dtype=float)
+
+
 @wp.func
-def link_force(
-    l: int, ia: int, ib: int,
-    link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
-    link_k_n: wp.array(dtype=float), link_k_s: wp.array(dtype=float), link_s_int: wp.array(dtype=float),
-    link_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
-    radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-    w: wp.array(dtype=wp.vec3), dt: float, rotations: int,
-    link_state: wp.array(dtype=wp.int32), link_shear: wp.array(dtype=wp.vec3),
-    link_u_max: wp.array(dtype=float), link_f_n: wp.array(dtype=float),
-):
+def link_force(l: int, ia: int, ib: int, L: LinkArrays, laws: wp.array(dtype=InteractionLaw),
+               radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+               w: wp.array(dtype=wp.vec3), dt: float, rotations: int):
     """Law of link l (MODEL.md §4); updates its history and returns (force on a, torque on a,
     torque on b). The force on b is the opposite of the force on a."""
     zero = wp.vec3(0.0)
-    state = link_state[l]
+    state = L.state[l]
     du = u[ib] - u[ia]
-    d = link_d0[l] + du
-    d_eq = link_d_eq[l]
+    d = L.d0[l] + du
+    d_eq = L.d_eq[l]
     if state == BROKEN:
         if wp.length(d) > d_eq:
             return zero, zero, zero
         state = CONTACT  # the broken pair touches again: revived as a contact from the old D_eq
-        link_shear[l] = zero
-    u_n = stretch(link_d0[l], d_eq, du, d)
+        L.shear[l] = zero
+    u_n = stretch(L.d0[l], d_eq, du, d)
     va = v[ia]
     vb = v[ib]
     wa = zero
@@ -83,53 +94,45 @@ def link_force(
         wb = w[ib]
     n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
     n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, radius[ia], radius[ib])
-    k_n = link_k_n[l]
-    law = laws[link_law[l]]
-    shear = rotate_shear(link_shear[l], n_old, n, wa, wb, dt)
-    shear = shear_increment(shear, link_k_s[l], dt, relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
+    k_n = L.k_n[l]
+    law = laws[L.law[l]]
+    shear = rotate_shear(L.shear[l], n_old, n, wa, wb, dt)
+    shear = shear_increment(shear, L.k_s[l], dt, relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
     f_n = float(0.0)
     if state == CONTACT:
         f_n = contact_normal_force(u_n, k_n)
         shear = cap_shear(shear, contact_shear_limit(law.tan_contact_friction, f_n))
     else:
-        s_int = link_s_int[l]
-        f, memory, broken = cohesive_normal_force(u_n, k_n, s_int, law.tensile_strength, law.softening,
-                                                  link_u_max[l])
+        s_int = L.s_int[l]
+        u_max = L.u_max[l]
+        f, memory, broken = cohesive_normal_force(u_n, k_n, s_int, law.tensile_strength, law.softening, u_max)
         if broken == 1:
             state = BROKEN
             shear = zero
         else:
             f_n = f
-            if memory != link_u_max[l]:
-                link_u_max[l] = memory
+            if memory != u_max:
+                L.u_max[l] = memory
             if memory * k_n > s_int * law.tensile_strength:
                 state = SOFTENING
             shear = cap_shear(shear, cohesive_shear_limit(s_int, law.cohesion, law.tan_internal_friction, f_n))
-    if state != link_state[l]:
-        link_state[l] = state
-    link_shear[l] = shear
-    link_f_n[l] = f_n
+    if state != L.state[l]:
+        L.state[l] = state
+    L.shear[l] = shear
+    L.f_n[l] = f_n
     return f_n * n - shear, -wp.cross(arm_a, shear), wp.cross(arm_b, shear)
 
 
 @wp.kernel
-def link_forces(
-    link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
-    link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
-    link_k_n: wp.array(dtype=float), link_k_s: wp.array(dtype=float), link_s_int: wp.array(dtype=float),
-    link_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
-    radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-    w: wp.array(dtype=wp.vec3), dt_value: wp.array(dtype=float), rotations: int,
-    link_state: wp.array(dtype=wp.int32), link_shear: wp.array(dtype=wp.vec3),
-    link_u_max: wp.array(dtype=float), link_f_n: wp.array(dtype=float),
-    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
-):
+def link_forces(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), radius: wp.array(dtype=float),
+                u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
+                dt_value: wp.array(dtype=float), rotations: int,
+                force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3)):
     """One thread per link: adds +f_n n - F_s to a and -f_n n + F_s to b (MODEL.md §1, §4)."""
     l = wp.tid()
-    ia = link_a[l]
-    ib = link_b[l]
-    fa, ta, tb = link_force(l, ia, ib, link_d0, link_d_eq, link_k_n, link_k_s, link_s_int, link_law, laws, radius,
-                            u, v, w, dt_value[0], rotations, link_state, link_shear, link_u_max, link_f_n)
+    ia = L.a[l]
+    ib = L.b[l]
+    fa, ta, tb = link_force(l, ia, ib, L, laws, radius, u, v, w, dt_value[0], rotations)
     wp.atomic_add(force, ia, fa)
     wp.atomic_sub(force, ib, fa)
     if rotations != 0:
@@ -138,31 +141,23 @@ def link_forces(
 
 
 @wp.kernel
-def link_forces_by_sphere(
-    first_link: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
-    link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
-    link_k_n: wp.array(dtype=float), link_k_s: wp.array(dtype=float), link_s_int: wp.array(dtype=float),
-    link_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
-    radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-    w: wp.array(dtype=wp.vec3), dt_value: wp.array(dtype=float), rotations: int,
-    link_state: wp.array(dtype=wp.int32), link_shear: wp.array(dtype=wp.vec3),
-    link_u_max: wp.array(dtype=float), link_f_n: wp.array(dtype=float),
-    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
-):
+def link_forces_by_sphere(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), radius: wp.array(dtype=float),
+                          u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
+                          dt_value: wp.array(dtype=float), rotations: int,
+                          force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3)):
     """One thread per sphere a over its links (a, b > a), which are contiguous since links are
     sorted by a: a's force is summed in registers, only b's goes through atomics."""
     ia = wp.tid()
-    start = first_link[ia]
-    end = first_link[ia + 1]
+    start = L.first[ia]
+    end = L.first[ia + 1]
     if start == end:
         return
     dt = dt_value[0]
     f_sum = wp.vec3(0.0)
     t_sum = wp.vec3(0.0)
     for l in range(start, end):
-        ib = link_b[l]
-        fa, ta, tb = link_force(l, ia, ib, link_d0, link_d_eq, link_k_n, link_k_s, link_s_int, link_law, laws,
-                                radius, u, v, w, dt, rotations, link_state, link_shear, link_u_max, link_f_n)
+        ib = L.b[l]
+        fa, ta, tb = link_force(l, ia, ib, L, laws, radius, u, v, w, dt, rotations)
         f_sum += fa
         wp.atomic_sub(force, ib, fa)
         if rotations != 0:
