@@ -14,12 +14,6 @@ def fcc_lattice(cells: tuple[int, int, int], spacing: float) -> tuple[np.ndarray
     return centers, radii
 
 
-def cubic_lattice(cells: tuple[int, int, int], spacing: float) -> tuple[np.ndarray, np.ndarray]:
-    """Simple cubic lattice of touching spheres of radius spacing / 2."""
-    idx = np.stack(np.meshgrid(*[np.arange(c) for c in cells], indexing="ij"), -1).reshape(-1, 3)
-    return idx * spacing, np.full(len(idx), spacing / 2.0)
-
-
 def random_packing(n: int, size: float | tuple[float, float, float], polydispersity: float = 0.3,
                    seed: int = 0, jitter: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
     """Random polydisperse assembly of about ``n`` spheres in a box ``size`` (m), lower corner 0.

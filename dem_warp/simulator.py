@@ -121,9 +121,10 @@ class Simulator:
         reach = self.contact_radius * 2.0 * m.r_max + self.skin
         self._grid.build(self._x, reach)
         cap = s.contact_capacity
-        new_other = wp.zeros_like(s.contact_other)
-        new_shear = wp.zeros_like(s.contact_shear)
-        new_count = wp.zeros_like(s.contact_count)
+        if not hasattr(self, "_new_rows"):   # second set of rows, allocated once
+            self._new_rows = (wp.zeros_like(s.contact_other), wp.zeros_like(s.contact_shear),
+                              wp.zeros_like(s.contact_count))
+        new_other, new_shear, new_count = self._new_rows
         wp.launch(C.build_contact_rows, n,
                   inputs=[self._grid.id, self._x, m.radius, m.r_max, self.contact_radius, self.skin, m.adj_offsets,
                           m.adj_other, cap, s.contact_other, s.contact_shear, s.contact_count, new_other, new_shear,
