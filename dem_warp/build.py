@@ -8,7 +8,7 @@ from dem_warp.jerier import jerier_packing
 from dem_warp.mesh import box_mesh, cylinder_mesh, read_mesh
 from dem_warp.mesostructure import (assign_phases, link_repartition, read_volume, sphere_fractions,
                                     synthetic_volume)
-from dem_warp.report import packing_report
+from dem_warp.report import links_at, packing_report
 from dem_warp.specimen import Specimen
 
 
@@ -52,7 +52,6 @@ def build_specimen(shape: str = "box", size: float = 0.025, height: float | None
         spec.attrs.update(mesostructure=str(mesostructure), voxel_size=voxel_size)
         report["voxel_fractions"] = volume.fractions()
         report["sphere_fractions"] = sphere_fractions(spec.phase, spec.radius)
-        from dem_warp.report import links_at
         a, b = links_at(spec.center, spec.radius)
         report["link_repartition"] = link_repartition(spec.phase, spec.aggregate, a, b)
     return spec, report

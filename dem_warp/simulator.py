@@ -81,6 +81,11 @@ class Simulator:
         self._grid = wp.HashGrid(dims, dims, dims, device=self.device) if contacts else None
         self._x = wp.zeros(model.n_spheres, dtype=wp.vec3, device=self.device) if contacts else None
         self.rebuilds = 0
+        s = self.state
+        # second set of contact rows for rebuilds, allocated once
+        self._new_rows = (wp.zeros_like(s.contact_other), wp.zeros_like(s.contact_shear),
+                          wp.zeros_like(s.contact_count)) if contacts else None
+        self._floor = self._energy_floor()
         if contacts:
             self._rebuild_contacts()
         self.dt_critical = self.critical_time_step()
@@ -107,9 +112,8 @@ class Simulator:
                       inputs=[s.contact_capacity, s.contact_other, s.contact_count, m.x0, s.u, m.radius, m.phase,
                               m.n_phases, m.pair_law, m.laws, self.contact_radius, mm.alpha, mm.beta, mm.gamma,
                               k_t, k_r], device=self.device)
-        per_sphere = wp.zeros(n, dtype=float, device=self.device)
         out = wp.array([1.0e30], dtype=float, device=self.device)
-        wp.launch(D.critical_time_step, n, inputs=[m.mass, m.inertia, k_t, k_r, per_sphere, out], device=self.device)
+        wp.launch(D.critical_time_step, n, inputs=[m.mass, m.inertia, k_t, k_r, out], device=self.device)
         value = float(out.numpy()[0])
         return value if value < 1.0e29 else float("inf")
 
@@ -121,9 +125,6 @@ class Simulator:
         reach = self.contact_radius * 2.0 * m.r_max + self.skin
         self._grid.build(self._x, reach)
         cap = s.contact_capacity
-        if not hasattr(self, "_new_rows"):   # second set of rows, allocated once
-            self._new_rows = (wp.zeros_like(s.contact_other), wp.zeros_like(s.contact_shear),
-                              wp.zeros_like(s.contact_count))
         new_other, new_shear, new_count = self._new_rows
         wp.launch(C.build_contact_rows, n,
                   inputs=[self._grid.id, self._x, m.radius, m.r_max, self.contact_radius, self.skin, m.adj_offsets,
@@ -248,16 +249,14 @@ class Simulator:
 
     def mechanical_energy(self) -> float:
         """Kinetic plus recoverable elastic energy of the links, J (float64 sums)."""
-        m, s = self.model, self.state
+        m, s, L = self.model, self.state, self.model.links
+        if not L.count:
+            return self.kinetic_energy()
         self._energy.zero_()
-        wp.launch(D.kinetic_energy, blocks(m.n_spheres), inputs=[m.mass, m.inertia, s.v, s.w, m.flags, 0, self._energy],
+        wp.launch(D.link_elastic_energy, L.count,
+                  inputs=[L.a, L.b, L.d0, L.d_eq, L.k_s, s.link_state, s.link_shear, s.link_f_n, s.u, self._energy],
                   device=self.device)
-        L = m.links
-        if L.count:
-            wp.launch(D.link_elastic_energy, L.count,
-                      inputs=[L.a, L.b, L.d0, L.d_eq, L.k_s, s.link_state, s.link_shear, s.link_f_n, s.u,
-                              self._energy], device=self.device)
-        return float(self._energy.numpy()[0])
+        return float(self._energy.numpy()[0]) + self.kinetic_energy()
 
     def _after_chunk(self, steps: int) -> None:
         m, s = self.model, self.state
@@ -268,7 +267,7 @@ class Simulator:
         # runaway: the kinetic energy of the free degrees of freedom jumps within one chunk
         # (external work by driven spheres raises it smoothly, an unstable mode exponentially)
         energy = self.kinetic_energy(free_only=True)
-        floor = self._energy_floor()
+        floor = self._floor
         if energy > floor and energy > self.energy_growth * max(self._last_energy, floor):
             raise diagnose(f"kinetic energy grew from {self._last_energy:.3e} J to {energy:.3e} J in "
                            f"{steps} steps", s.step, self.dt, self.dt_critical, self.damping)
@@ -286,12 +285,12 @@ class Simulator:
 
     def _energy_floor(self) -> float:
         """Energy stored at a link strain of 1e-5: below it energy ratios mean nothing."""
-        if not hasattr(self, "_floor"):
-            L = self.model.links
-            k_n = L.k_n.numpy().astype(np.float64)
-            d_eq = L.d_eq.numpy().astype(np.float64)
-            self._floor = float(0.5 * np.sum(k_n * (1e-5 * d_eq) ** 2)) if L.count else 0.0
-        return self._floor
+        L = self.model.links
+        if not L.count:
+            return 0.0
+        k_n = L.k_n.numpy().astype(np.float64)
+        d_eq = L.d_eq.numpy().astype(np.float64)
+        return float(0.5 * np.sum(k_n * (1e-5 * d_eq) ** 2))
 
     def run(self, steps: int, on_chunk: Callable[["Simulator"], None] | None = None) -> None:
         """Advance ``steps`` steps; ``on_chunk(sim)`` is called after every chunk (protocols, output)."""

@@ -120,8 +120,7 @@ def contact_stiffness(capacity: int, contact_other: wp.array(dtype=wp.int32),
 
 @wp.kernel
 def critical_time_step(mass: wp.array(dtype=float), inertia: wp.array(dtype=float),
-                       k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3),
-                       per_sphere: wp.array(dtype=float), out: wp.array(dtype=float)):
+                       k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
     """min over spheres and six directions of sqrt(m / K_eq) (thesis eq. 3.11 with p = 1)."""
     i = wp.tid()
     dt = float(1.0e30)
@@ -130,7 +129,6 @@ def critical_time_step(mass: wp.array(dtype=float), inertia: wp.array(dtype=floa
             dt = wp.min(dt, wp.sqrt(mass[i] / k_t[i][k]))
         if k_r[i][k] > 0.0:
             dt = wp.min(dt, wp.sqrt(inertia[i] / k_r[i][k]))
-    per_sphere[i] = dt
     wp.atomic_min(out, 0, dt)
 
 
