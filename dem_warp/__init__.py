@@ -6,7 +6,7 @@ frictional contacts after rupture, explicit 6-DOF integration.
 """
 import warp as wp
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner or module-load lines in users' output
 
 from dem_warp.guard import ContactCapacityError, DivergenceError  # noqa: E402
 from dem_warp.materials import MORTAR, ROCK, Material, MicroMacro  # noqa: E402

@@ -1,29 +1,24 @@
-"""Command line: ``dem-warp run`` runs the built-in demo scene."""
+"""Command line: ``dem-warp run | specimen | plot | info``."""
 from __future__ import annotations
 
 import argparse
 import sys
 from pathlib import Path
 
-import warp as wp
-
-
-def _device(name: str) -> str:
-    if name == "auto":
-        return "cuda" if wp.get_cuda_device_count() > 0 else "cpu"
-    if name.startswith("cuda") and wp.get_cuda_device_count() == 0:
-        sys.exit(f"--device {name}: no CUDA device is visible here; use --device cpu or auto.")
-    return name
-
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="dem-warp", description="Mesoscale DEM of concrete on NVIDIA Warp.")
     sub = ap.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run the built-in demo: uniaxial tension of mortar (thesis Table 4)")
-    run.add_argument("--device", default="auto", help="cpu, cuda or auto (default auto)")
-    run.add_argument("--spheres", type=int, default=2000, help="about this many spheres (default 2000)")
-    run.add_argument("--out", type=Path, default=Path("dem-warp-demo"), help="output folder (default ./dem-warp-demo)")
+    run = sub.add_parser("run", help="run a scene (TOML); with no scene, the built-in demo: mortar (thesis "
+                                     "Table 4) in simple compression on a thesis-like cube")
+    run.add_argument("scene", nargs="?", type=Path, help="scene file, .toml (default: the built-in demo)")
+    run.add_argument("--device", help="cpu, cuda, cuda:N or auto (default: the scene's, else auto)")
+    run.add_argument("--out", type=Path, help="result directory (default ./dem-warp-<scene name>)")
+    run.add_argument("--overwrite", action="store_true", help="replace the run in an existing result directory")
+    run.add_argument("--resume", action="store_true", help="continue the run of the result directory from its checkpoint")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
     spec = sub.add_parser("specimen", help="build a specimen: gmsh mesh, Jerier packing; writes HDF5")
+    spec.add_argument("--scene", type=Path, help="take the [specimen] section of this scene (other options ignored)")
     spec.add_argument("--shape", choices=["box", "cylinder"], default="box")
     spec.add_argument("--size", type=float, default=0.025, help="box side or cylinder diameter, m (0.025)")
     spec.add_argument("--height", type=float, help="box or cylinder height, m (default: --size; cylinder 2x)")
@@ -41,25 +36,108 @@ def main(argv=None) -> int:
     spec.add_argument("--slice-png", help="also write a slice view (PNG) through the middle")
     spec.add_argument("--seed", type=int, default=0)
     spec.add_argument("--out", type=Path, required=True, help="specimen file, .h5")
+    plot = sub.add_parser("plot", help="PNG plots of a result file")
+    plot.add_argument("result", type=Path)
+    plot.add_argument("--out", type=Path, help="folder of the plots (default: beside the result)")
+    info = sub.add_parser("info", help="summarise a specimen or result file")
+    info.add_argument("file", type=Path)
     args = ap.parse_args(argv)
     if args.command == "specimen":
         return _specimen(args)
-    from dem_warp.demo import uniaxial_tension, write_curve
-    device = _device(args.device)
-    result = uniaxial_tension(args.spheres, device=device)
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_curve(result["curve"], args.out / "curve.csv")
-    m = result["model"]
-    print(f"{m['n_spheres']} spheres, {m['n_links']} links ({m['links_per_sphere']:.2f} per sphere, "
-          f"lambda = {m['interaction_radius']:.4f}), dt = {result['dt']:.3e} s, {result['steps']} steps on {device}")
-    print(f"peak tensile stress {-result['peak_stress'] / 1e6:.2f} MPa at axial strain {-result['peak_strain']:.3e}")
-    print(f"curve written to {args.out / 'curve.csv'}")
+    if args.command == "plot":
+        return _plot(args)
+    if args.command == "info":
+        return _info(args)
+    return _run(args)
+
+
+def _run(args) -> int:
+    from dem_warp.job import run_scene
+    from dem_warp.scene import SceneError, load_scene
+    try:
+        if args.scene is None:
+            from dem_warp.demo import demo_scene
+            scene, text = demo_scene()
+            name = "demo"
+        else:
+            scene, text = load_scene(args.scene)
+            name = args.scene.stem
+        out = args.out or Path(f"dem-warp-{name}")
+        summary = run_scene(scene, out, scene_text=text, device=args.device, overwrite=args.overwrite,
+                            resume=args.resume, progress=not args.quiet)
+    except (SceneError, FileNotFoundError, ValueError) as err:
+        sys.exit(f"dem-warp run: {err}")
+    print(f"{summary['n_spheres']} spheres, {summary['steps']} steps of dt = {summary['dt']:.3e} s on "
+          f"{summary['device']} in {summary['wall_time_s']:.1f} s")
+    for reason in summary["stops"]:
+        print(f"  {reason}")
+    if "peak_axial_stress" in summary:
+        print(f"peak axial stress {summary['peak_axial_stress'] / 1e6:.2f} MPa (compression positive) at axial strain "
+              f"{summary['peak_axial_strain']:.3e}; peak deviator {summary['peak_deviator'] / 1e6:.2f} MPa")
+    print("files:")
+    for f in summary["files"]:
+        print(f"  {f}")
+    return 0
+
+
+def _plot(args) -> int:
+    from dem_warp.results import plot_result, read_result
+    try:
+        result = read_result(args.result)
+    except (FileNotFoundError, ValueError) as err:
+        sys.exit(f"dem-warp plot: {err}")
+    out = args.out or args.result.parent
+    out.mkdir(parents=True, exist_ok=True)
+    for p in plot_result(result, out):
+        print(p)
+    return 0
+
+
+def _info(args) -> int:
+    import h5py
+    path = args.file
+    if not path.exists():
+        sys.exit(f"dem-warp info: {path} does not exist.")
+    with h5py.File(path, "r") as f:
+        kind = f.attrs.get("format")
+    if kind == "dem-warp-result":
+        from dem_warp.results import read_result
+        r = read_result(path)
+        a, c = r["attrs"], r["curve"]
+        print(f"result of a {a['protocol']} test: {a['n_spheres']} spheres, {a['n_links']} links "
+              f"({a['links_per_sphere']:.2f} per sphere), dt = {a['dt']:.3e} s, {a.get('steps', '?')} steps on "
+              f"{a['device']}, {a['wall_time_s']:.1f} s")
+        i = int(abs(c["axial_stress"] - c["lateral_stress"]).argmax())
+        print(f"{len(c['step'])} curve points; largest |deviator| {abs(c['axial_stress'][i] - c['lateral_stress'][i]) / 1e6:.2f} "
+              f"MPa at axial strain {c['axial_strain'][i]:.3e}; final broken-link fraction "
+              f"{c['broken_link_fraction'][-1]:.3f}")
+        for k, v in r["summary"].items():
+            print(f"  {k}: {v}")
+    elif kind == "dem-warp-specimen":
+        from dem_warp.report import format_report, packing_report
+        from dem_warp.specimen import Specimen
+        spec = Specimen.load(path)
+        print(f"specimen ({spec.shape}), domain {spec.domain_min.tolist()} .. {spec.domain_max.tolist()} m")
+        print(format_report(packing_report(spec.center, spec.radius, spec.domain(), None)))
+        counts = {name: int((spec.phase == k).sum()) for k, name in enumerate(("mortar", "aggregate", "pore"))}
+        print(f"phases (spheres): {counts}")
+    else:
+        sys.exit(f"dem-warp info: {path} is neither a dem-warp specimen nor a result (format = {kind!r}).")
     return 0
 
 
 def _specimen(args) -> int:
     from dem_warp.build import build_specimen
     from dem_warp.report import format_report
+    if args.scene is not None:
+        from dem_warp.scene import SceneError, load_scene
+        try:
+            sp = load_scene(args.scene)[0]["specimen"]
+        except SceneError as err:
+            sys.exit(f"dem-warp specimen: {err}")
+        args.shape, args.size, args.height = sp["shape"], sp["size"], sp["height"] or None
+        args.rmin, args.rmax, args.k1, args.seed = sp["r_min"], sp["r_max"], sp["k1"], sp["seed"]
+        args.mesostructure, args.voxel_size = sp["mesostructure"] or None, sp["voxel_size"]
     try:
         spec, report = build_specimen(args.shape, args.size, args.height, args.rmin, args.rmax, args.k1,
                                       mesh_file=args.mesh, mesostructure=args.mesostructure, seed=args.seed,

@@ -111,3 +111,40 @@ def law_table(materials: list[Material], strength_factor: float = 3.0) -> tuple[
             rows.append(interface_law(weak, strong, strength_factor))
             pair[i][j] = pair[j][i] = len(rows) - 1
     return rows, pair
+
+
+@dataclass(frozen=True)
+class Compaction:
+    """Compaction of links under high confinement (MODEL.md §4, thesis §3.2.3; kernels.compaction).
+
+    The thesis gives the law but not its constants; these defaults are this project's choice
+    (a stiffness loss from a link strain of 0.5 %, pores closing from 2 %, a tangent stiffness
+    rising from 0.1 K_n to 3.1 K_n) and are meant to be identified on a hydrostatic test.
+    """
+
+    eps_max: float = 0.005     # compressive link strain where the slider slips
+    eps_jeu: float = 0.02      # compressive link strain where the nonlinear spring engages
+    a: float = 3.0             # slope at the end of compaction is (a + c) K_n
+    b: float = 50.0            # curvature of the stiffening
+    c: float = 0.1             # slope at the start of compaction, in units of K_n
+    shear_cap: float = 300e6   # C1, Pa: |F_s| <= S_int C1
+
+    def check(self) -> None:
+        if not (self.eps_max > 0.0):
+            raise ValueError(f"compaction eps_max = {self.eps_max} must be > 0 (a compressive link strain).")
+        if not (self.eps_jeu >= 0.0):
+            raise ValueError(f"compaction eps_jeu = {self.eps_jeu} must be >= 0 (a compressive link strain).")
+        if not (self.c >= 0.0):
+            raise ValueError(f"compaction c = {self.c} must be >= 0 (slope at the start, in units of K_n).")
+        if not (self.a + self.c >= self.c):
+            raise ValueError(f"compaction a + c = {self.a + self.c} < c = {self.c}: the slope at the end of "
+                             "compaction must not be below the slope at its start (a >= 0).")
+        if not (self.b > 0.0):
+            raise ValueError(f"compaction b = {self.b} must be > 0 (curvature).")
+        if not (self.shear_cap > 0.0):
+            raise ValueError(f"compaction shear cap C1 = {self.shear_cap} must be > 0 Pa.")
+
+    @property
+    def tangent_factor(self) -> float:
+        """Largest tangent normal stiffness over K_n: bounds the critical time step."""
+        return 1.0 + self.a + self.c

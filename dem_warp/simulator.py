@@ -18,9 +18,10 @@ from dem_warp.linking import grid_dims
 from dem_warp.state import State
 from kernels import contacts as C
 from kernels import diagnostics as D
+from kernels.compaction import CompactionLaw
 from kernels.constants import STATUS_CONTACT_OVERFLOW, STATUS_NONFINITE
-from kernels.integrate import leapfrog
-from kernels.links import LinkArrays, link_forces, link_forces_by_sphere
+from kernels.integrate import leapfrog_kernel
+from kernels.links import LinkArrays, link_kernels
 
 
 def blocks(n: int) -> int:
@@ -45,19 +46,39 @@ class Simulator:
       link_kernel     'per_sphere' (a thread per sphere over its links, a's sum in registers; the
                       default, faster on both devices) or 'per_link' (a thread per link, atomics
                       at both ends); same law, sums in another order
+      compaction      a :class:`~dem_warp.materials.Compaction` (MODEL.md §4) or None (off)
+      track_work      sum the energy dissipated by sliding and damping and the protocol's work
+                      (energy balance); off by default since it adds memory traffic to every step
+
+    Physics that is off is compiled out of the kernels (``wp.static``). Loads (walls, membranes)
+    are objects in ``loads`` with ``force_commands(sim)`` and ``update_commands(sim)``, each a
+    list of recorded launches run every step after the interaction forces and after the update.
     """
 
     def __init__(self, model, state: State | None = None, *, safety_factor: float = 0.5, damping: float = 0.2,
                  time_step: float | None = None, contacts: bool = True, rotations: bool = True,
                  contact_interaction_radius: float = 1.0, skin: float = 0.2, contact_capacity: int = 16,
                  chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True,
-                 link_kernel: str = "per_sphere"):
+                 link_kernel: str = "per_sphere", compaction=None, track_work: bool = False):
         check_run_parameters(safety_factor, damping, time_step, chunk, skin, contact_interaction_radius)
         if link_kernel not in ("per_link", "per_sphere"):
             raise ValueError(f"link_kernel = {link_kernel!r} must be 'per_link' or 'per_sphere'.")
         self.link_kernel = link_kernel
         self.model = model
-        self.state = state if state is not None else State(model, contact_capacity)
+        self.compaction = compaction
+        self.track_work = bool(track_work)
+        self.state = state if state is not None else State(model, contact_capacity, compaction=compaction is not None,
+                                                           track_work=self.track_work)
+        if (compaction is not None and not self.state.compaction) or (self.track_work and not self.state.track_work):
+            raise ValueError("the State was made without the arrays this run needs: make it with "
+                             "State(model, compaction=..., track_work=...) matching the Simulator.")
+        self._compaction_law = CompactionLaw()
+        if compaction is not None:
+            compaction.check()
+            c = self._compaction_law
+            c.eps_max, c.eps_jeu, c.a, c.b, c.c = (compaction.eps_max, compaction.eps_jeu, compaction.a,
+                                                  compaction.b, compaction.c)
+            c.shear_cap = compaction.shear_cap
         self.device = model.device
         self.safety_factor = safety_factor
         self.time_step = time_step
@@ -69,7 +90,7 @@ class Simulator:
         self.chunk = chunk
         self.energy_growth = energy_growth
         self.use_graph = use_graph and self.device.is_cuda
-        self.force_hooks: list[Callable[["Simulator"], None]] = []   # protocol kernels, run every step
+        self.loads: list = []   # walls, membranes: see the class docstring
         self._graph = None
         self._graph_steps = 0
         self._commands = None
@@ -104,14 +125,17 @@ class Simulator:
         k_r = wp.zeros(n, dtype=wp.vec3, device=self.device)
         L = m.links
         if L.count:
+            factor = 1.0 if self.compaction is None else self.compaction.tangent_factor
             wp.launch(D.link_stiffness, L.count, inputs=[L.a, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius,
-                                                         s.u, k_t, k_r], device=self.device)
+                                                         s.u, factor, k_t, k_r], device=self.device)
         if self.contacts:
             mm = m.micro_macro
             wp.launch(D.contact_stiffness, n,
                       inputs=[s.contact_capacity, s.contact_other, s.contact_count, m.x0, s.u, m.radius, m.phase,
                               m.n_phases, m.pair_law, m.laws, self.contact_radius, mm.alpha, mm.beta, mm.gamma,
                               k_t, k_r], device=self.device)
+        for load in self.loads:
+            load.add_stiffness(self, k_t)
         out = wp.array([1.0e30], dtype=float, device=self.device)
         wp.launch(D.critical_time_step, n, inputs=[m.mass, m.inertia, k_t, k_r, out], device=self.device)
         value = float(out.numpy()[0])
@@ -153,11 +177,13 @@ class Simulator:
         if self.rotations:
             cmds.append(s.torque.zero_)
         cmds += self._force_commands()
-        cmds += [lambda hook=hook: hook(self) for hook in self.force_hooks]
-        cmds.append(wp.launch(leapfrog, m.n_spheres,
+        cmds.append(wp.launch(leapfrog_kernel(self.track_work), m.n_spheres,
                               inputs=[m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, self.damping, s.dt,
-                                      1 if self.rotations else 0, s.u, s.v, s.w, s.status],
+                                      1 if self.rotations else 0, s.u, s.v, s.w, s.status, s.damping_work,
+                                      s.driver_work],
                               device=self.device, record_cmd=True).launch)
+        for load in self.loads:
+            cmds += load.update_commands(self)
         return cmds
 
     def _force_commands(self) -> list[Callable[[], None]]:
@@ -168,18 +194,22 @@ class Simulator:
         cmds = []
         if L.count:
             per_sphere = self.link_kernel == "per_sphere"
+            per_link_kernel, per_sphere_kernel = link_kernels(self.compaction is not None, self.track_work)
             cmds.append(wp.launch(
-                link_forces_by_sphere if per_sphere else link_forces, m.n_spheres if per_sphere else L.count,
-                inputs=[self._link_arrays(), m.laws, m.radius, s.u, s.v, s.w, s.dt, rot, s.force, s.torque],
+                per_sphere_kernel if per_sphere else per_link_kernel, m.n_spheres if per_sphere else L.count,
+                inputs=[self._link_arrays(), m.laws, self._compaction_law, m.radius, s.u, s.v, s.w, s.dt, rot,
+                        s.force, s.torque, s.friction_work],
                 device=dev, record_cmd=True).launch)
         if self.contacts:
             mm = m.micro_macro
             cmds.append(wp.launch(
-                C.contact_forces, m.n_spheres,
+                C.contact_kernel(self.track_work), m.n_spheres,
                 inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.x0, s.u, s.v,
                         s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
-                        mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque],
+                        mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque, s.friction_work],
                 device=dev, record_cmd=True).launch)
+        for load in self.loads:
+            cmds += load.force_commands(self)
         return cmds
 
     def _link_arrays(self) -> LinkArrays:
@@ -188,6 +218,7 @@ class Simulator:
         arrays.a, arrays.b, arrays.first, arrays.d0, arrays.d_eq = L.a, L.b, L.first, L.d0, L.d_eq
         arrays.k_n, arrays.k_s, arrays.s_int, arrays.law = L.k_n, L.k_s, L.s_int, L.law
         arrays.state, arrays.shear, arrays.u_max, arrays.f_n = s.link_state, s.link_shear, s.link_u_max, s.link_f_n
+        arrays.slip = s.link_slip
         return arrays
 
     def _step_kernels(self) -> None:
@@ -209,8 +240,6 @@ class Simulator:
         try:
             for cmd in self._force_commands():
                 cmd()
-            for hook in self.force_hooks:
-                hook(self)
         finally:
             self.rotations = rot
 
@@ -233,6 +262,14 @@ class Simulator:
         else:
             for _ in range(steps):
                 self._step_kernels()
+
+    def add_load(self, load) -> None:
+        """Adds walls or a membrane; the critical time step then includes their stiffness."""
+        self.loads.append(load)
+        self.invalidate_graph()
+        self.dt_critical = self.critical_time_step()
+        if self.time_step is None:
+            self.set_time_step(self.safety_factor * self.dt_critical)
 
     def invalidate_graph(self) -> None:
         """Call after changing what the step launches (hooks, physics switches, damping)."""

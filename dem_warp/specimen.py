@@ -53,6 +53,15 @@ class Specimen:
         if bad:
             raise ValueError(f"specimen: unknown phase labels {sorted(bad)} (0 mortar, 1 aggregate, 2 pore).")
 
+    def domain(self):
+        """The analytic domain of the file's attributes (a cylinder of axis z fills its box)."""
+        from dem_warp.mesh import Domain
+        if self.shape == "cylinder":
+            mid = 0.5 * (self.domain_min + self.domain_max)
+            radius = 0.5 * float(self.domain_max[0] - self.domain_min[0])
+            return Domain("cylinder", self.domain_min, self.domain_max, {"center": mid[:2].tolist(), "radius": radius})
+        return Domain("box", self.domain_min, self.domain_max)
+
     @classmethod
     def from_packing(cls, packing, **attrs) -> "Specimen":
         n = len(packing.radii)

@@ -8,6 +8,10 @@ from kernels.constants import STATUS_SIZE
 
 
 class State:
+    ARRAYS = ("u", "v", "w", "force", "torque", "link_state", "link_shear", "link_u_max", "link_f_n", "link_slip",
+              "contact_other", "contact_shear", "contact_count", "u_build", "u_chunk", "dt", "status",
+              "friction_work", "damping_work", "driver_work")
+
     """Everything that changes during a run. All arrays live on the model's device.
 
     Spheres: displacement ``u`` from the reference position (m), velocity ``v`` at the half
@@ -15,9 +19,12 @@ class State:
     Links: ``link_state`` (kernels.constants), ``link_shear`` F_s (N, on b), ``link_u_max``
     the softening memory (largest stretch reached, m) and ``link_f_n`` (N, tension positive).
     Contacts: ``contact_capacity`` slots per sphere with partner, shear force and count.
+    With ``compaction``, ``link_slip`` is the slip of each link's slider (m); with
+    ``track_work``, per-sphere float64 sums of the energy dissipated by sliding, removed by
+    damping and done by the protocol on driven degrees of freedom.
     """
 
-    def __init__(self, model, contact_capacity: int = 16):
+    def __init__(self, model, contact_capacity: int = 16, *, compaction: bool = False, track_work: bool = False):
         if not (isinstance(contact_capacity, int) and contact_capacity >= 1):
             raise ValueError(f"contact_capacity = {contact_capacity} must be an integer >= 1.")
         dev = model.device
@@ -33,6 +40,14 @@ class State:
         self.link_shear = wp.zeros(L, dtype=wp.vec3, device=dev)
         self.link_u_max = wp.zeros(L, dtype=float, device=dev)
         self.link_f_n = wp.zeros(L, dtype=float, device=dev)
+        # physics a scene may switch off: a one-element placeholder when off (never read)
+        self.compaction = compaction
+        self.track_work = track_work
+        self.link_slip = wp.zeros(L if compaction else 1, dtype=float, device=dev)
+        work_n = n if track_work else 1
+        self.friction_work = wp.zeros(work_n, dtype=wp.float64, device=dev)   # J dissipated by sliding, per sphere
+        self.damping_work = wp.zeros(work_n, dtype=wp.float64, device=dev)    # J removed by local damping
+        self.driver_work = wp.zeros(work_n, dtype=wp.float64, device=dev)     # J done by the protocol on driven dofs
         self.contact_capacity = contact_capacity
         self.contact_other = wp.zeros(n * contact_capacity, dtype=wp.int32, device=dev)
         self.contact_shear = wp.zeros(n * contact_capacity, dtype=wp.vec3, device=dev)
@@ -51,6 +66,13 @@ class State:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every array of the state, copied to the host (checkpoints, determinism checks)."""
-        names = ["u", "v", "w", "force", "torque", "link_state", "link_shear", "link_u_max", "link_f_n",
-                 "contact_other", "contact_shear", "contact_count", "u_build", "dt"]
-        return {k: getattr(self, k).numpy().copy() for k in names}
+        return {k: getattr(self, k).numpy().copy() for k in self.ARRAYS}
+
+    def restore(self, arrays: dict) -> None:
+        """Inverse of :meth:`arrays` (checkpoints): every array must match in shape."""
+        for k in self.ARRAYS:
+            target = getattr(self, k)
+            value = np.asarray(arrays[k])
+            if value.shape != target.numpy().shape:
+                raise ValueError(f"checkpoint array {k} has shape {value.shape}, the run needs {target.shape}.")
+            target.assign(value)

@@ -4,13 +4,15 @@ Candidates are kept in fixed-capacity rows, one row per sphere a holding partner
 are rebuilt with a hash grid only when some sphere has moved more than the Verlet skin allows.
 A rebuild carries the shear force of every pair that stays in the row.
 """
+import functools
+
 import warp as wp
 
 from kernels.constants import STATUS_CONTACT_OVERFLOW
 from kernels.geometry import contact_arms, relative_velocity, step_geometry
 from kernels.laws import InteractionLaw
 from kernels.normal_law import contact_normal_force
-from kernels.shear_law import cap_shear, contact_shear_limit, rotate_shear, shear_increment
+from kernels.shear_law import cap_shear, contact_shear_limit, rotate_shear, shear_increment, slip_work
 from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
 
 
@@ -63,66 +65,79 @@ def build_contact_rows(
     new_count[a] = count
 
 
-@wp.kernel
-def contact_forces(
-    capacity: int, contact_other: wp.array(dtype=wp.int32), contact_count: wp.array(dtype=wp.int32),
-    contact_shear: wp.array(dtype=wp.vec3),
-    x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
-    radius: wp.array(dtype=float), phase: wp.array(dtype=wp.int32), n_phases: int,
-    pair_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
-    contact_radius: float, alpha: float, beta: float, gamma: float,
-    dt_value: wp.array(dtype=float), rotations: int,
-    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
-):
-    """Frictional contacts: f_n = K_n (D - lambda_c (R_a + R_b)) <= 0, |F_s| <= -tan(phi_c) f_n.
+@functools.cache
+def contact_kernel(track_work: bool = False):
+    """The contact force kernel; ``track_work`` (compile-time) adds the friction dissipation of
+    each sphere a's row to ``friction_work[a]``."""
 
-    K_n, K_s follow the micro-macro relation with D_eq = lambda_c (R_a + R_b) and the E, nu of
-    the pair's law (MODEL.md §4).
-    """
-    a = wp.tid()
-    count = contact_count[a]
-    if count == 0:
-        return
-    dt = dt_value[0]
-    ra = radius[a]
-    xa = x0[a]
-    ua = u[a]
-    va = v[a]
-    wa = wp.vec3(0.0)
-    if rotations != 0:
-        wa = w[a]
-    fa_total = wp.vec3(0.0)
-    ta_total = wp.vec3(0.0)
-    for k in range(count):
-        s = a * capacity + k
-        b = contact_other[s]
-        rb = radius[b]
-        d = (x0[b] - xa) + (u[b] - ua)
-        d_c = contact_radius * (ra + rb)
-        dist = wp.length(d)
-        if dist >= d_c:
-            contact_shear[s] = wp.vec3(0.0)
-            continue
-        law = laws[pair_law[phase[a] * n_phases + phase[b]]]
-        k_n = normal_stiffness(law.young, law.poisson, interaction_area(ra, rb), d_c, alpha, beta, gamma)
-        f_n = contact_normal_force(dist - d_c, k_n)
-        n, arm_a, arm_b = contact_arms(d, ra, rb)
-        vb = v[b]
-        wb = wp.vec3(0.0)
+    @wp.kernel(module="unique")
+    def contact_forces(
+        capacity: int, contact_other: wp.array(dtype=wp.int32), contact_count: wp.array(dtype=wp.int32),
+        contact_shear: wp.array(dtype=wp.vec3),
+        x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
+        radius: wp.array(dtype=float), phase: wp.array(dtype=wp.int32), n_phases: int,
+        pair_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
+        contact_radius: float, alpha: float, beta: float, gamma: float,
+        dt_value: wp.array(dtype=float), rotations: int,
+        force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3), friction_work: wp.array(dtype=wp.float64),
+    ):
+        """Frictional contacts: f_n = K_n (D - lambda_c (R_a + R_b)) <= 0, |F_s| <= -tan(phi_c) f_n.
+
+        K_n, K_s follow the micro-macro relation with D_eq = lambda_c (R_a + R_b) and the E, nu of
+        the pair's law (MODEL.md §4).
+        """
+        a = wp.tid()
+        count = contact_count[a]
+        if count == 0:
+            return
+        dt = dt_value[0]
+        ra = radius[a]
+        xa = x0[a]
+        ua = u[a]
+        va = v[a]
+        wa = wp.vec3(0.0)
         if rotations != 0:
-            wb = w[b]
-        n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, ra, rb)
-        shear = rotate_shear(contact_shear[s], n_old, n, wa, wb, dt)
-        shear = shear_increment(shear, shear_stiffness(k_n, law.poisson, alpha), dt,
-                                relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
-        shear = cap_shear(shear, contact_shear_limit(law.tan_contact_friction, f_n))
-        contact_shear[s] = shear
-        f = f_n * n - shear
-        fa_total += f
-        wp.atomic_sub(force, b, f)
+            wa = w[a]
+        fa_total = wp.vec3(0.0)
+        ta_total = wp.vec3(0.0)
+        dissipated = float(0.0)
+        for k in range(count):
+            s = a * capacity + k
+            b = contact_other[s]
+            rb = radius[b]
+            d = (x0[b] - xa) + (u[b] - ua)
+            d_c = contact_radius * (ra + rb)
+            dist = wp.length(d)
+            if dist >= d_c:
+                contact_shear[s] = wp.vec3(0.0)
+                continue
+            law = laws[pair_law[phase[a] * n_phases + phase[b]]]
+            k_n = normal_stiffness(law.young, law.poisson, interaction_area(ra, rb), d_c, alpha, beta, gamma)
+            f_n = contact_normal_force(dist - d_c, k_n)
+            n, arm_a, arm_b = contact_arms(d, ra, rb)
+            vb = v[b]
+            wb = wp.vec3(0.0)
+            if rotations != 0:
+                wb = w[b]
+            n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, ra, rb)
+            shear = rotate_shear(contact_shear[s], n_old, n, wa, wb, dt)
+            shear = shear_increment(shear, shear_stiffness(k_n, law.poisson, alpha), dt,
+                                    relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
+            limit = contact_shear_limit(law.tan_contact_friction, f_n)
+            if wp.static(track_work):
+                dissipated += slip_work(shear, limit, shear_stiffness(k_n, law.poisson, alpha))
+            shear = cap_shear(shear, limit)
+            contact_shear[s] = shear
+            f = f_n * n - shear
+            fa_total += f
+            wp.atomic_sub(force, b, f)
+            if rotations != 0:
+                ta_total -= wp.cross(arm_a, shear)
+                wp.atomic_add(torque, b, wp.cross(arm_b, shear))
+        wp.atomic_add(force, a, fa_total)
         if rotations != 0:
-            ta_total -= wp.cross(arm_a, shear)
-            wp.atomic_add(torque, b, wp.cross(arm_b, shear))
-    wp.atomic_add(force, a, fa_total)
-    if rotations != 0:
-        wp.atomic_add(torque, a, ta_total)
+            wp.atomic_add(torque, a, ta_total)
+        if wp.static(track_work):
+            friction_work[a] = friction_work[a] + wp.float64(dissipated)
+
+    return contact_forces

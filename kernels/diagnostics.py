@@ -47,6 +47,14 @@ def momentum(mass: wp.array(dtype=float), inertia: wp.array(dtype=float), x0: wp
         wp.atomic_add(out, 1, k, wp.float64(h[k]))
 
 
+@wp.func
+def shear_energy(shear: wp.vec3, k_s: float):
+    """1/2 |F_s|^2 / K_s, J (0 without shear stiffness)."""
+    if k_s > 0.0:
+        return 0.5 * wp.dot(shear, shear) / k_s
+    return 0.0
+
+
 @wp.kernel
 def link_elastic_energy(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
                         link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
@@ -59,11 +67,7 @@ def link_elastic_energy(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype
         return
     du = u[link_b[l]] - u[link_a[l]]
     u_n = stretch(link_d0[l], link_d_eq[l], du, link_d0[l] + du)
-    e = 0.5 * link_f_n[l] * u_n
-    k_s = link_k_s[l]
-    if k_s > 0.0:
-        s = link_shear[l]
-        e += 0.5 * wp.dot(s, s) / k_s
+    e = 0.5 * link_f_n[l] * u_n + shear_energy(link_shear[l], link_k_s[l])
     wp.atomic_add(out, 0, wp.float64(e))
 
 
@@ -81,8 +85,10 @@ def add_pair_stiffness(k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3
 def link_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
                    link_d0: wp.array(dtype=wp.vec3), link_k_n: wp.array(dtype=float),
                    link_k_s: wp.array(dtype=float), link_state: wp.array(dtype=wp.int32),
-                   radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3),
+                   radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), normal_factor: float,
                    k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3)):
+    """Equivalent stiffness of the unbroken links; K_n is scaled by normal_factor (the largest
+    tangent stiffness of the normal law over K_n, e.g. with compaction)."""
     l = wp.tid()
     if link_state[l] == BROKEN:
         return
@@ -90,8 +96,9 @@ def link_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.i
     ib = link_b[l]
     d = link_d0[l] + u[ib] - u[ia]
     n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
-    add_pair_stiffness(k_t, k_r, ia, n, arm_a, link_k_n[l], link_k_s[l])
-    add_pair_stiffness(k_t, k_r, ib, n, arm_b, link_k_n[l], link_k_s[l])
+    k_n = normal_factor * link_k_n[l]
+    add_pair_stiffness(k_t, k_r, ia, n, arm_a, k_n, link_k_s[l])
+    add_pair_stiffness(k_t, k_r, ib, n, arm_b, k_n, link_k_s[l])
 
 
 @wp.kernel

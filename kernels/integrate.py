@@ -6,6 +6,8 @@ symplectic, and the shear increment K_s dt V_s uses exactly the mid-step velocit
 the spheres from t - dt to t. Cundall's local non-viscous damping removes damping |F| per
 component against the sign of the velocity (predicted at t).
 """
+import functools
+
 import warp as wp
 
 from kernels.constants import DRIVEN_ROT, DRIVEN_X, STATUS_NONFINITE
@@ -33,25 +35,68 @@ def damped_kick(v: wp.vec3, f: wp.vec3, inv_m: float, damping: float, dt: float,
     return out
 
 
-@wp.kernel
-def leapfrog(
-    flags: wp.array(dtype=wp.int32), inv_mass: wp.array(dtype=float), inv_inertia: wp.array(dtype=float),
-    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3), damping: float,
-    dt_value: wp.array(dtype=float), rotations: int,
-    u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
-    status: wp.array(dtype=float),
-):
-    i = wp.tid()
-    dt = dt_value[0]
-    mask = flags[i]
-    vi = damped_kick(v[i], force[i], inv_mass[i], damping, dt, mask)
-    ui = u[i] + dt * vi
-    v[i] = vi
-    u[i] = ui
-    ok = wp.isfinite(ui) and wp.isfinite(vi)
-    if rotations != 0 and (mask & DRIVEN_ROT) == 0:
-        wi = damped_kick(w[i], torque[i], inv_inertia[i], damping, dt, 0)
-        w[i] = wi
-        ok = ok and wp.isfinite(wi)
-    if not ok:
-        wp.atomic_max(status, STATUS_NONFINITE, 1.0)
+@functools.cache
+def leapfrog_kernel(track_work: bool = False):
+    """The leapfrog update; ``track_work`` (compile-time) also sums per sphere the energy the
+    local damping removes and the work the protocol does on driven degrees of freedom."""
+
+    @wp.func
+    def damped_kick_work(v: wp.vec3, f: wp.vec3, inv_m: float, damping: float, dt: float, driven_mask: int):
+        """Like damped_kick; also returns (damping dissipation, work of the driver) of the step."""
+        out = v
+        dissipated = float(0.0)
+        driver = float(0.0)
+        for k in range(3):
+            fk = f[k]
+            if (driven_mask & (DRIVEN_X << k)) == 0:
+                predicted = v[k] + 0.5 * dt * fk * inv_m
+                damp = damping * wp.abs(fk) * sign_or_zero(predicted)
+                out[k] = v[k] + dt * (fk - damp) * inv_m
+                dissipated += damp * 0.5 * (v[k] + out[k]) * dt
+            else:
+                driver -= fk * v[k] * dt   # the driver holds the velocity against the specimen's force
+        return out, dissipated, driver
+
+    @wp.kernel(module="unique")
+    def leapfrog(
+        flags: wp.array(dtype=wp.int32), inv_mass: wp.array(dtype=float), inv_inertia: wp.array(dtype=float),
+        force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3), damping: float,
+        dt_value: wp.array(dtype=float), rotations: int,
+        u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
+        status: wp.array(dtype=float), damping_work: wp.array(dtype=wp.float64),
+        driver_work: wp.array(dtype=wp.float64),
+    ):
+        i = wp.tid()
+        dt = dt_value[0]
+        mask = flags[i]
+        lost = float(0.0)
+        driven = float(0.0)
+        vi = v[i]
+        if wp.static(track_work):
+            vi, lost, driven = damped_kick_work(v[i], force[i], inv_mass[i], damping, dt, mask)
+        else:
+            vi = damped_kick(v[i], force[i], inv_mass[i], damping, dt, mask)
+        ui = u[i] + dt * vi
+        v[i] = vi
+        u[i] = ui
+        ok = wp.isfinite(ui) and wp.isfinite(vi)
+        if rotations != 0:
+            if (mask & DRIVEN_ROT) == 0:
+                wi = w[i]
+                if wp.static(track_work):
+                    wi, lost_r, unused = damped_kick_work(w[i], torque[i], inv_inertia[i], damping, dt, 0)
+                    lost += lost_r
+                else:
+                    wi = damped_kick(w[i], torque[i], inv_inertia[i], damping, dt, 0)
+                w[i] = wi
+                ok = ok and wp.isfinite(wi)
+            else:
+                if wp.static(track_work):
+                    driven -= wp.dot(torque[i], w[i]) * dt
+        if wp.static(track_work):
+            damping_work[i] = damping_work[i] + wp.float64(lost)
+            driver_work[i] = driver_work[i] + wp.float64(driven)
+        if not ok:
+            wp.atomic_max(status, STATUS_NONFINITE, 1.0)
+
+    return leapfrog

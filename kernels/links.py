@@ -1,12 +1,15 @@
 """Cohesive links: pair search at t = 0 and the link force kernel (MODEL.md §3-§4)."""
+import functools
+
 import warp as wp
 
+from kernels.compaction import CompactionLaw, compaction_slider, compaction_spring_force
 from kernels.constants import BROKEN, CONTACT, SOFTENING, STATUS_PAIR_ERROR
 from kernels.geometry import contact_arms, relative_velocity, step_geometry, stretch
 from kernels.laws import InteractionLaw
 from kernels.normal_law import cohesive_normal_force, contact_normal_force
 from kernels.shear_law import (cap_shear, cohesive_shear_limit, contact_shear_limit, rotate_shear,
-                               shear_increment)
+                               shear_increment, slip_work)
 
 
 @wp.kernel
@@ -66,103 +69,138 @@ class LinkArrays:
     shear: wp.array(dtype=wp.vec3)
     u_max: wp.array(dtype=float)
     f_n: wp.array(dtype=float)
+    slip: wp.array(dtype=float)          # compaction slider slip, m (read only with compaction on)
 
 
-@wp.func
-def link_force(l: int, ia: int, ib: int, L: LinkArrays, laws: wp.array(dtype=InteractionLaw),
-               radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-               w: wp.array(dtype=wp.vec3), dt: float, rotations: int):
-    """Law of link l (MODEL.md §4); updates its history and returns (force on a, torque on a,
-    torque on b). The force on b is the opposite of the force on a."""
-    zero = wp.vec3(0.0)
-    state = L.state[l]
-    du = u[ib] - u[ia]
-    d = L.d0[l] + du
-    d_eq = L.d_eq[l]
-    if state == BROKEN:
-        if wp.length(d) > d_eq:
-            return zero, zero, zero
-        state = CONTACT  # the broken pair touches again: revived as a contact from the old D_eq
-        L.shear[l] = zero
-    u_n = stretch(L.d0[l], d_eq, du, d)
-    va = v[ia]
-    vb = v[ib]
-    wa = zero
-    wb = zero
-    if rotations != 0:
-        wa = w[ia]
-        wb = w[ib]
-    n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
-    n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, radius[ia], radius[ib])
-    k_n = L.k_n[l]
-    law = laws[L.law[l]]
-    shear = rotate_shear(L.shear[l], n_old, n, wa, wb, dt)
-    shear = shear_increment(shear, L.k_s[l], dt, relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
-    f_n = float(0.0)
-    if state == CONTACT:
-        f_n = contact_normal_force(u_n, k_n)
-        shear = cap_shear(shear, contact_shear_limit(law.tan_contact_friction, f_n))
-    else:
+@functools.cache
+def link_kernels(compaction: bool = False, track_work: bool = False):
+    """The two link kernels (per link, per sphere) for one set of physics switches.
+
+    The switches are compile-time (``wp.static``): a scene without compaction or energy
+    tracking runs code that has neither, so it pays nothing for them.
+    """
+
+    @wp.func
+    def link_force(l: int, ia: int, ib: int, L: LinkArrays, laws: wp.array(dtype=InteractionLaw),
+                   compaction_law: CompactionLaw, radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3),
+                   v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), dt: float, rotations: int):
+        """Law of link l (MODEL.md §4); updates its history and returns (force on a, torque on a,
+        torque on b, energy dissipated by sliding). The force on b is the opposite of a's."""
+        zero = wp.vec3(0.0)
+        state = L.state[l]
+        du = u[ib] - u[ia]
+        d = L.d0[l] + du
+        d_eq = L.d_eq[l]
+        if state == BROKEN:
+            if wp.length(d) > d_eq:
+                return zero, zero, zero, 0.0
+            state = CONTACT  # the broken pair touches again: revived as a contact from the old D_eq
+            L.shear[l] = zero
+        u_n = stretch(L.d0[l], d_eq, du, d)
+        u_spring = u_n
+        if wp.static(compaction):
+            slip = L.slip[l]
+            u_spring, new_slip = compaction_slider(u_n, slip, d_eq, compaction_law)
+            if new_slip != slip:
+                L.slip[l] = new_slip
+        va = v[ia]
+        vb = v[ib]
+        wa = zero
+        wb = zero
+        if rotations != 0:
+            wa = w[ia]
+            wb = w[ib]
+        n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
+        n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, radius[ia], radius[ib])
+        k_n = L.k_n[l]
+        law = laws[L.law[l]]
+        shear = rotate_shear(L.shear[l], n_old, n, wa, wb, dt)
+        shear = shear_increment(shear, L.k_s[l], dt, relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
+        f_n = float(0.0)
+        limit = float(0.0)
         s_int = L.s_int[l]
-        u_max = L.u_max[l]
-        f, memory, broken = cohesive_normal_force(u_n, k_n, s_int, law.tensile_strength, law.softening, u_max)
-        if broken == 1:
-            state = BROKEN
-            shear = zero
+        if state == CONTACT:
+            f_n = contact_normal_force(u_spring, k_n)
+            limit = contact_shear_limit(law.tan_contact_friction, f_n)
         else:
-            f_n = f
-            if memory != u_max:
-                L.u_max[l] = memory
-            if memory * k_n > s_int * law.tensile_strength:
-                state = SOFTENING
-            shear = cap_shear(shear, cohesive_shear_limit(s_int, law.cohesion, law.tan_internal_friction, f_n))
-    if state != L.state[l]:
-        L.state[l] = state
-    L.shear[l] = shear
-    L.f_n[l] = f_n
-    return f_n * n - shear, -wp.cross(arm_a, shear), wp.cross(arm_b, shear)
+            u_max = L.u_max[l]
+            f, memory, broken = cohesive_normal_force(u_spring, k_n, s_int, law.tensile_strength, law.softening,
+                                                      u_max)
+            if broken == 1:
+                state = BROKEN
+                shear = zero
+            else:
+                f_n = f
+                if memory != u_max:
+                    L.u_max[l] = memory
+                if memory * k_n > s_int * law.tensile_strength:
+                    state = SOFTENING
+                limit = cohesive_shear_limit(s_int, law.cohesion, law.tan_internal_friction, f_n)
+        if wp.static(compaction):
+            if state != BROKEN:
+                f_n -= compaction_spring_force(u_n, d_eq, k_n, compaction_law)
+                limit = wp.min(limit, s_int * compaction_law.shear_cap)
+        work = float(0.0)
+        if state != BROKEN:
+            if wp.static(track_work):
+                work = slip_work(shear, limit, L.k_s[l])
+            shear = cap_shear(shear, limit)
+        if state != L.state[l]:
+            L.state[l] = state
+        L.shear[l] = shear
+        L.f_n[l] = f_n
+        return f_n * n - shear, -wp.cross(arm_a, shear), wp.cross(arm_b, shear), work
 
-
-@wp.kernel
-def link_forces(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), radius: wp.array(dtype=float),
-                u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
-                dt_value: wp.array(dtype=float), rotations: int,
-                force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3)):
-    """One thread per link: adds +f_n n - F_s to a and -f_n n + F_s to b (MODEL.md §1, §4)."""
-    l = wp.tid()
-    ia = L.a[l]
-    ib = L.b[l]
-    fa, ta, tb = link_force(l, ia, ib, L, laws, radius, u, v, w, dt_value[0], rotations)
-    wp.atomic_add(force, ia, fa)
-    wp.atomic_sub(force, ib, fa)
-    if rotations != 0:
-        wp.atomic_add(torque, ia, ta)
-        wp.atomic_add(torque, ib, tb)
-
-
-@wp.kernel
-def link_forces_by_sphere(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), radius: wp.array(dtype=float),
-                          u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
-                          dt_value: wp.array(dtype=float), rotations: int,
-                          force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3)):
-    """One thread per sphere a over its links (a, b > a), which are contiguous since links are
-    sorted by a: a's force is summed in registers, only b's goes through atomics."""
-    ia = wp.tid()
-    start = L.first[ia]
-    end = L.first[ia + 1]
-    if start == end:
-        return
-    dt = dt_value[0]
-    f_sum = wp.vec3(0.0)
-    t_sum = wp.vec3(0.0)
-    for l in range(start, end):
+    @wp.kernel(module="unique")
+    def link_forces(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), compaction_law: CompactionLaw,
+                    radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                    w: wp.array(dtype=wp.vec3), dt_value: wp.array(dtype=float), rotations: int,
+                    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
+                    friction_work: wp.array(dtype=wp.float64)):
+        """One thread per link: adds +f_n n - F_s to a and -f_n n + F_s to b (MODEL.md §1, §4)."""
+        l = wp.tid()
+        ia = L.a[l]
         ib = L.b[l]
-        fa, ta, tb = link_force(l, ia, ib, L, laws, radius, u, v, w, dt, rotations)
-        f_sum += fa
+        fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt_value[0], rotations)
+        wp.atomic_add(force, ia, fa)
         wp.atomic_sub(force, ib, fa)
         if rotations != 0:
-            t_sum += ta
+            wp.atomic_add(torque, ia, ta)
             wp.atomic_add(torque, ib, tb)
-    wp.atomic_add(force, ia, f_sum)
-    if rotations != 0:
-        wp.atomic_add(torque, ia, t_sum)
+        if wp.static(track_work):
+            wp.atomic_add(friction_work, ia, wp.float64(work))
+
+    @wp.kernel(module="unique")
+    def link_forces_by_sphere(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), compaction_law: CompactionLaw,
+                              radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3),
+                              v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
+                              dt_value: wp.array(dtype=float), rotations: int,
+                              force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
+                              friction_work: wp.array(dtype=wp.float64)):
+        """One thread per sphere a over its links (a, b > a), which are contiguous since links are
+        sorted by a: a's force is summed in registers, only b's goes through atomics."""
+        ia = wp.tid()
+        start = L.first[ia]
+        end = L.first[ia + 1]
+        if start == end:
+            return
+        dt = dt_value[0]
+        f_sum = wp.vec3(0.0)
+        t_sum = wp.vec3(0.0)
+        dissipated = float(0.0)
+        for l in range(start, end):
+            ib = L.b[l]
+            fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt, rotations)
+            f_sum += fa
+            dissipated += work
+            wp.atomic_sub(force, ib, fa)
+            if rotations != 0:
+                t_sum += ta
+                wp.atomic_add(torque, ib, tb)
+        wp.atomic_add(force, ia, f_sum)
+        if rotations != 0:
+            wp.atomic_add(torque, ia, t_sum)
+        if wp.static(track_work):
+            friction_work[ia] = friction_work[ia] + wp.float64(dissipated)
+
+    return link_forces, link_forces_by_sphere

@@ -53,3 +53,16 @@ def cohesive_shear_limit(s_int: float, cohesion: float, tan_internal_friction: f
 def contact_shear_limit(tan_contact_friction: float, f_n: float):
     """Coulomb friction of a contact: |F_s| <= -tan(phi_c) f_n."""
     return -tan_contact_friction * f_n
+
+
+@wp.func
+def slip_work(trial: wp.vec3, limit: float, k_s: float):
+    """Energy dissipated when the trial F_s is scaled back onto the limit, J: the limit times
+    the plastic slip (|F_trial| - limit) / K_s of that step."""
+    if k_s <= 0.0:
+        return 0.0
+    magnitude = wp.length(trial)
+    bound = wp.max(limit, 0.0)
+    if magnitude <= bound:
+        return 0.0
+    return bound * (magnitude - bound) / k_s

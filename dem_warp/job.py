@@ -1,0 +1,184 @@
+"""Runs a scene end to end: specimen, model, simulator, protocol, outputs, checkpoints.
+
+``run_scene`` is what ``dem-warp run SCENE.toml`` calls; it works the same from a notebook.
+Outputs in ``out_dir``: ``result.h5`` (README, "Result file"), ``curve.csv``, the PNG plots,
+``specimen.h5`` (the specimen the run used), ``checkpoint.h5`` and, when asked, VTK snapshots
+``snapshot_*.vtp`` with ``snapshot.pvd``.
+"""
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
+from dem_warp.loading import GluedPlatens, Walls
+from dem_warp.measure import Measurement
+from dem_warp.protocols import Runner
+from dem_warp.results import VtkSeries, plot_result, write_csv, write_result
+from dem_warp.scene import SceneError, compaction_of, materials_of, protocol_of, scene_hash
+from dem_warp.simulator import Simulator
+from dem_warp.specimen import Specimen, concrete_model
+
+OUTPUTS = ("result.h5", "curve.csv", "checkpoint.h5", "specimen.h5")
+
+
+def resolve_device(name: str) -> str:
+    if name == "auto":
+        return "cuda" if wp.get_cuda_device_count() > 0 else "cpu"
+    if name.startswith("cuda") and wp.get_cuda_device_count() == 0:
+        raise SceneError(f"device {name!r}: no CUDA device is visible here; use 'cpu' or 'auto'.")
+    if not (name == "cpu" or name.startswith("cuda")):
+        raise SceneError(f"device {name!r} must be 'cpu', 'cuda', 'cuda:N' or 'auto'.")
+    return name
+
+
+def prepare_out_dir(out_dir: Path, overwrite: bool, resume: bool) -> None:
+    """Refuses a result directory that holds a run unless --overwrite or --resume; nothing
+    already there is touched before the scene has been checked."""
+    if resume and overwrite:
+        raise SceneError("--resume and --overwrite exclude each other.")
+    if resume:
+        if not (out_dir / "checkpoint.h5").exists():
+            raise SceneError(f"--resume: {out_dir / 'checkpoint.h5'} does not exist; nothing to resume.")
+        return
+    if out_dir.exists() and any(out_dir.iterdir()):
+        if not overwrite:
+            raise SceneError(f"result directory {out_dir} exists and is not empty; pass --overwrite to replace its "
+                             "run or --resume to continue it.")
+
+
+def specimen_of(scene: dict, out_dir: Path, resume: bool) -> Specimen:
+    sp = scene["specimen"]
+    saved = out_dir / "specimen.h5"
+    if resume and saved.exists():
+        return Specimen.load(saved)
+    if sp["file"]:
+        if not Path(sp["file"]).exists():
+            raise SceneError(f"[specimen] file {sp['file']} does not exist.")
+        return Specimen.load(sp["file"])
+    from dem_warp.build import build_specimen
+    spec, _ = build_specimen(sp["shape"], sp["size"], sp["height"] or None, sp["r_min"], sp["r_max"], sp["k1"],
+                             mesostructure=sp["mesostructure"] or None, seed=sp["seed"],
+                             voxel_size=sp["voxel_size"])
+    return spec
+
+
+class Job:
+    """The objects of one run, built from a validated scene (see :func:`run_scene`)."""
+
+    def __init__(self, scene: dict, specimen: Specimen, device: str):
+        self.scene = scene
+        self.specimen = specimen
+        self.device = device
+        mortar, rock = materials_of(scene)
+        mo = scene["model"]
+        kw = {"links_per_sphere": mo["links_per_sphere"]}
+        if mo["interaction_radius"] > 0:
+            kw["interaction_radius"] = mo["interaction_radius"]
+        self.model = concrete_model(specimen, mortar, rock, mo["interface_factor"], scene["specimen"]["keep_pores"],
+                                    device=device, **kw)
+        ph, so = scene["physics"], scene["solver"]
+        self.protocol = protocol_of(scene)
+        self.protocol.check()
+        self.sim = Simulator(self.model, safety_factor=so["safety_factor"], damping=so["damping"],
+                             time_step=so["time_step"] or None, contacts=ph["contacts"], rotations=ph["rotations"],
+                             contact_interaction_radius=ph["contact_interaction_radius"], skin=so["skin"],
+                             contact_capacity=so["contact_capacity"], chunk=so["chunk"],
+                             link_kernel=so["link_kernel"], compaction=compaction_of(scene),
+                             track_work=ph["track_energy"])
+        shape = specimen.shape if specimen.shape in ("box", "cylinder") else "box"
+        self.shape = shape
+        self.frame = GluedPlatens(self.model) if self.protocol.needs_glued_platens else Walls(self.model, shape)
+        self.sim.add_load(self.frame)
+        self.measurement = Measurement(self.sim, self.frame, shape)
+        self.runner = Runner(self.sim, self.protocol, self.frame, self.measurement,
+                             record_every=scene["output"]["record_every"])
+
+
+def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None = None, overwrite: bool = False,
+              resume: bool = False, progress: bool = True, stop_after_points: int | None = None) -> dict:
+    """Runs a validated scene (``dem_warp.scene.load_scene``); returns the run summary.
+
+    ``stop_after_points`` ends the run early (as a kill would, after a checkpoint) - for tests.
+    """
+    out_dir = Path(out_dir)
+    prepare_out_dir(out_dir, overwrite, resume)
+    device = resolve_device(device or scene["solver"]["device"])
+    fingerprint = scene_hash(scene)
+    specimen = specimen_of(scene, out_dir, resume)
+    job = Job(scene, specimen, device)
+    if overwrite and out_dir.exists():
+        shutil.rmtree(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sim, runner = job.sim, job.runner
+    out = scene["output"]
+    vtk = VtkSeries(out_dir) if out["snapshot_every"] > 0 else None
+    wall_before = 0.0
+    if resume:
+        extra = restore_checkpoint(out_dir / "checkpoint.h5", sim, runner, fingerprint)
+        wall_before = extra.get("wall_time_s", 0.0)
+        if vtk is not None:
+            vtk.entries = [tuple(e) for e in extra.get("vtk", [])]
+    else:
+        specimen.save(out_dir / "specimen.h5")
+    t0 = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=job.protocol.estimated_steps(sim.dt), unit="step", desc=job.protocol.kind, dynamic_ncols=True,
+                   initial=sim.state.step, mininterval=1.0)
+    state = {"points": 0}
+
+    def on_record(run, point):
+        n = len(run.curve["step"])
+        state["points"] += 1
+        if bar is not None:
+            if point["step"] > bar.total:
+                bar.total = point["step"]
+            bar.update(point["step"] - bar.n)
+            bar.set_postfix(strain=f"{point['axial_strain']:.2e}", stress=f"{point['axial_stress'] / 1e6:.1f}MPa")
+        if vtk is not None and n % out["snapshot_every"] == 0:
+            vtk.write(job.model, sim.state, job.measurement.damage.per_sphere(sim.state), sim.state.time,
+                      sim.state.step)
+        if out["checkpoint_every"] and n % out["checkpoint_every"] == 0:
+            save_checkpoint(out_dir / "checkpoint.h5", sim, run, fingerprint,
+                            {"wall_time_s": wall_before + time.perf_counter() - t0,
+                             "vtk": vtk.entries if vtk else []})
+        if stop_after_points is not None and state["points"] >= stop_after_points:
+            raise _Stop()
+
+    runner.on_record = on_record
+    try:
+        summary = runner.run()
+    except _Stop:
+        return {"stopped_early": True, "step": sim.state.step}
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = wall_before + time.perf_counter() - t0
+    m = job.model
+    attrs = {"protocol": job.protocol.kind, "n_spheres": m.n_spheres, "n_links": m.links.count,
+             "links_per_sphere": float(m.links_per_sphere), "dt": float(sim.dt), "device": str(m.device),
+             "precision": "float32 (float64 reference branch vectors, walls and sums)", "wall_time_s": wall,
+             "steps": sim.state.step, "interaction_radius": float(m.interaction_radius), "shape": job.shape,
+             "scene_hash": fingerprint, "specimen_spheres": len(specimen.radius)}
+    curve = {k: np.asarray(v) for k, v in runner.curve.items()}
+    write_result(out_dir / "result.h5", curve, attrs, summary, scene_text)
+    write_csv(out_dir / "curve.csv", curve)
+    files = [out_dir / "result.h5", out_dir / "curve.csv"]
+    if out["plots"]:
+        from dem_warp.results import read_result
+        files += plot_result(read_result(out_dir / "result.h5"), out_dir)
+    if vtk is not None:
+        files.append(out_dir / "snapshot.pvd")
+    summary.update(files=[str(f) for f in files], wall_time_s=wall, steps=sim.state.step,
+                   n_spheres=m.n_spheres, device=str(m.device), dt=float(sim.dt))
+    return summary
+
+
+class _Stop(Exception):
+    pass

@@ -1,0 +1,269 @@
+"""Loading devices: rigid walls and platens with a servo, a membrane, glued platens (MODEL.md §6).
+
+:class:`Walls` holds the six walls of a box specimen, or the two platens and the membrane of a
+cylinder; each wall is strain-controlled (moves at a velocity), stress-controlled (servo) or
+off. :class:`GluedPlatens` drives the top and bottom layers of spheres (tension needs platens
+that can pull; a wall cannot). The axial direction is z.
+"""
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from dem_warp.simulator import Simulator
+from kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z
+from kernels.diagnostics import group_force
+from kernels.walls import (RADIAL, SHAPE_BOX, SHAPE_CYLINDER, WALL_OFF, WALL_PRESSURE, WALL_STRESS, WALL_VELOCITY,
+                           WallSet, membrane_forces, update_walls, wall_contacts, wall_energy)
+
+MODES = {"off": int(WALL_OFF), "strain": int(WALL_VELOCITY), "stress": int(WALL_STRESS),
+         "pressure": int(WALL_PRESSURE)}
+FIELDS_F64 = ("pos0", "disp", "vel", "target", "target_rate", "target_final", "ratio", "gain", "max_speed", "force",
+              "stiffness", "reaction", "stress", "target_now", "area", "work", "radius")
+FIELDS_I32 = ("axis", "side", "mode", "source")
+
+
+def mirror_stiffness(model) -> np.ndarray:
+    """K_w = 2 K_n(E, nu, pi R^2, 2R) of every sphere against a wall (kernels.walls)."""
+    mm = model.micro_macro
+    rows = model.law_rows
+    diag = np.array(model.pair_law.numpy()).reshape(model.n_phases, model.n_phases).diagonal()
+    young = np.array([rows[k].young for k in diag])[model.phase_host]
+    nu = np.array([rows[k].poisson for k in diag])[model.phase_host]
+    r = model.radii
+    k_n = young * np.pi * r ** 2 / (2 * r) * (1 + mm.alpha) / (mm.beta * (1 + nu) + mm.gamma * (1 - mm.alpha * nu))
+    return 2.0 * k_n
+
+
+class Walls:
+    """Walls of a box (``shape='box'``: x-, x+, y-, y+, z-, z+) or platens z-, z+ and a membrane
+    (``shape='cylinder'``), placed touching the outermost spheres."""
+
+    def __init__(self, model, shape: str = "box", membrane_layer: float | None = None):
+        if shape not in ("box", "cylinder"):
+            raise ValueError(f"shape = {shape!r} must be 'box' or 'cylinder'.")
+        self.model = model
+        self.shape = shape
+        dev = model.device
+        x = model.centers - model.origin
+        r = model.radii
+        self.lo = (x - r[:, None]).min(axis=0)
+        self.hi = (x + r[:, None]).max(axis=0)
+        if shape == "box":
+            axes = [0, 0, 1, 1, 2, 2]
+            sides = [1, -1, 1, -1, 1, -1]
+        else:
+            axes = [2, 2, int(RADIAL)]
+            sides = [1, -1, -1]
+        n = len(axes)
+        self.n = n
+        self.radius0 = float(np.max(np.hypot(x[:, 0], x[:, 1]) + r)) if shape == "cylinder" else 0.0
+        pos0 = np.array([self.lo[a] if s > 0 else self.hi[a] for a, s in zip(axes, sides)]) if shape == "box" else \
+            np.array([self.lo[2], self.hi[2], self.radius0])
+        self.host = {k: np.zeros(n) for k in FIELDS_F64}
+        self.host.update({k: np.zeros(n, dtype=np.int32) for k in FIELDS_I32})
+        self.host["radius"] = np.array([self.radius0])
+        self.host["axis"][:] = axes
+        self.host["side"][:] = sides
+        self.host["source"][:] = -1
+        self.host["pos0"][:] = pos0
+        self.host["gain"][:] = 0.05
+        self.W = WallSet()
+        for k in FIELDS_F64:
+            setattr(self.W, k, wp.array(self.host[k], dtype=wp.float64, device=dev))
+        for k in FIELDS_I32:
+            setattr(self.W, k, wp.array(self.host[k], dtype=wp.int32, device=dev))
+        self.W.shape = int(SHAPE_BOX if shape == "box" else SHAPE_CYLINDER)
+        self.wall_k = wp.array(mirror_stiffness(model).astype(np.float32), dtype=float, device=dev)
+        self.membrane = None
+        if shape == "cylinder":
+            layer = membrane_layer if membrane_layer is not None else model.r_max
+            rr = np.hypot(x[:, 0], x[:, 1]) + r
+            ids = np.flatnonzero(rr >= self.radius0 - layer).astype(np.int32)
+            weight = r[ids] ** 2 / np.sum(r[ids] ** 2)
+            self.membrane = (wp.array(ids, dtype=wp.int32, device=dev),
+                             wp.array(weight.astype(np.float32), dtype=float, device=dev))
+            self.membrane_ids = ids
+
+    # configuration (host) --------------------------------------------------------------------
+    def walls_of(self, axis: int | str) -> list[int]:
+        code = {"x": 0, "y": 1, "z": 2, "radial": int(RADIAL), "lateral": -1}.get(axis, axis)
+        if code == -1:
+            return [w for w in range(self.n) if self.host["axis"][w] != 2]
+        return [w for w in range(self.n) if self.host["axis"][w] == code]
+
+    def control(self, axis, mode: str, *, speed: float = 0.0, stress: float | None = None, stress_rate: float = 0.0,
+                final: float | None = None, ratio: float = 0.0, source=None, gain: float | None = None,
+                max_speed: float | None = None) -> None:
+        """Sets how the walls of ``axis`` ('x', 'y', 'z', 'radial' or 'lateral') are driven.
+
+        mode 'strain': each wall moves inwards at ``speed`` (m/s; negative pulls out). mode 'stress':
+        the servo holds ``stress`` (Pa, compression positive), ramped at ``stress_rate`` (Pa/s) up to
+        ``final``, plus ``ratio`` x the stress of axis ``source`` (proportional paths). A membrane
+        takes mode 'pressure' with the same stress arguments. mode 'off': the wall touches nothing.
+        """
+        if mode not in MODES:
+            raise ValueError(f"wall mode {mode!r} must be one of {sorted(MODES)}.")
+        h = self.host
+        self.pull()
+        for w in self.walls_of(axis):
+            is_membrane = h["axis"][w] == int(RADIAL)
+            if is_membrane != (mode == "pressure") and mode != "off":
+                raise ValueError("a membrane takes mode 'pressure' (or 'off'); walls take 'strain', 'stress' or 'off'.")
+            h["mode"][w] = MODES[mode]
+            h["vel"][w] = h["side"][w] * speed if mode == "strain" else 0.0
+            if stress is not None:
+                h["target"][w] = stress
+                h["target_now"][w] = stress
+            h["target_rate"][w] = stress_rate
+            h["target_final"][w] = final if final is not None else h["target"][w]
+            h["ratio"][w] = ratio
+            h["source"][w] = self.walls_of(source)[0] if source is not None else -1
+            if gain is not None:
+                h["gain"][w] = gain
+            if max_speed is not None:
+                h["max_speed"][w] = max_speed
+        self.push()
+
+    def push(self) -> None:
+        for k in FIELDS_F64 + FIELDS_I32:
+            getattr(self.W, k).assign(self.host[k])
+
+    def pull(self) -> dict:
+        for k in FIELDS_F64 + FIELDS_I32:
+            self.host[k] = getattr(self.W, k).numpy().copy()
+        return self.host
+
+    # geometry (host) ------------------------------------------------------------------------
+    def positions(self) -> np.ndarray:
+        return self.host["pos0"] + self.host["disp"]
+
+    def span(self, axis: int) -> tuple[float, float]:
+        """(current, initial) distance between the two walls of an axis, m."""
+        lo, hi = self.walls_of(axis)
+        p = self.positions()
+        return float(p[hi] - p[lo]), float(self.host["pos0"][hi] - self.host["pos0"][lo])
+
+    def follow_specimen(self, lateral_extension: dict[int, float]) -> None:
+        """Walls that are off sit on the specimen's faces, moved by the measured extension per axis
+        (so stresses use the current area); the cylinder's radius likewise."""
+        h = self.pull()
+        changed = False
+        for w in range(self.n):
+            a = h["axis"][w]
+            if h["mode"][w] == int(WALL_OFF) and a in lateral_extension and a != int(RADIAL):
+                half = 0.5 * (self.hi[a] - self.lo[a])
+                mid = 0.5 * (self.hi[a] + self.lo[a])
+                h["disp"][w] = mid - h["side"][w] * half * (1.0 + lateral_extension[a]) - h["pos0"][w]
+                changed = True
+        if self.shape == "cylinder" and int(RADIAL) in lateral_extension:
+            h["radius"][0] = self.radius0 * (1.0 + lateral_extension[int(RADIAL)])
+            changed = True
+        if changed:
+            for k in ("disp", "radius"):
+                getattr(self.W, k).assign(h[k])
+
+    # the step -------------------------------------------------------------------------------
+    def force_commands(self, sim: Simulator) -> list:
+        m, s = sim.model, sim.state
+        cmds = [wp.launch(wall_contacts, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, s.force],
+                          device=m.device, record_cmd=True).launch]
+        if self.membrane is not None:
+            ids, weight = self.membrane
+            cmds.append(wp.launch(membrane_forces, len(self.membrane_ids),
+                                  inputs=[self.W, self.n - 1, ids, weight, m.x0, s.u, s.v, s.dt,
+                                          1 if sim.track_work else 0, s.force, s.driver_work],
+                                  device=m.device, record_cmd=True).launch)
+        return cmds
+
+    def update_commands(self, sim: Simulator) -> list:
+        return [wp.launch(update_walls, 1, inputs=[self.W, sim.state.dt], device=sim.model.device,
+                          record_cmd=True).launch]
+
+    def add_stiffness(self, sim: Simulator, k_t: wp.array) -> None:
+        """Adds K_w on its axis to the spheres of the layer next to each wall (time step)."""
+        m = self.model
+        x = m.centers - m.origin + sim.state.u.numpy()
+        k = k_t.numpy()
+        kw = mirror_stiffness(m)
+        p = self.positions()
+        for w in range(self.n):
+            a = self.host["axis"][w]
+            if a == int(RADIAL):
+                continue
+            near = self.host["side"][w] * (x[:, a] - p[w]) - m.radii < m.r_max
+            k[near, a] += kw[near]
+        k_t.assign(k)
+
+    def elastic_energy(self, sim: Simulator) -> float:
+        m, s = sim.model, sim.state
+        out = wp.zeros(1, dtype=wp.float64, device=m.device)
+        wp.launch(wall_energy, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, out], device=m.device)
+        return float(out.numpy()[0])
+
+    def arrays(self) -> dict:
+        return {f"walls/{k}": v.copy() for k, v in self.pull().items()}
+
+    def restore(self, arrays: dict) -> None:
+        for k in FIELDS_F64 + FIELDS_I32:
+            self.host[k] = np.asarray(arrays[f"walls/{k}"]).copy()
+        self.push()
+
+
+ALL_DRIVEN = int(DRIVEN_X | DRIVEN_Y | DRIVEN_Z | DRIVEN_ROT)
+
+
+class GluedPlatens:
+    """The bottom and top layers (thickness ``layer``, default 1.5 R_max) move as rigid platens
+    glued to the specimen: their spheres' velocities are imposed, so the platens can pull."""
+
+    def __init__(self, model, layer: float | None = None):
+        self.model = model
+        z = model.centers[:, 2]
+        layer = layer if layer is not None else 1.5 * model.r_max
+        self.bottom = np.flatnonzero(z < z.min() + layer)
+        self.top = np.flatnonzero(z > z.max() - layer)
+        flags = model.flags.numpy()
+        flags[self.bottom] = ALL_DRIVEN
+        flags[self.top] = ALL_DRIVEN
+        model.flags.assign(flags)
+        self.height0 = float(z[self.top].mean() - z[self.bottom].mean())
+        self.top_ids = wp.array(self.top.astype(np.int32), dtype=wp.int32, device=model.device)
+        self.bottom_ids = wp.array(self.bottom.astype(np.int32), dtype=wp.int32, device=model.device)
+        self._sum = wp.zeros(3, dtype=wp.float64, device=model.device)
+        self.speed = 0.0
+
+    def drive(self, sim: Simulator, speed: float, affine: bool = True) -> None:
+        """Platens move apart at ``speed`` each (m/s; negative: towards each other). ``affine``
+        starts the free spheres on the matching linear velocity field, so there is no shock."""
+        m = self.model
+        z = m.centers[:, 2]
+        zc = 0.5 * (z[self.top].mean() + z[self.bottom].mean())
+        v = sim.state.v.numpy()
+        if affine:
+            v[:, 2] = speed * (z - zc) / (0.5 * self.height0)
+        v[self.top] = 0.0
+        v[self.bottom] = 0.0
+        v[self.top, 2] = speed
+        v[self.bottom, 2] = -speed
+        sim.state.v.assign(v)
+        self.speed = speed
+
+    def reaction(self, sim: Simulator) -> float:
+        """Axial force the specimen exerts on the top platen, N, compression positive."""
+        self._sum.zero_()
+        wp.launch(group_force, len(self.top), inputs=[self.top_ids, sim.state.force, self._sum], device=self.model.device)
+        return float(self._sum.numpy()[2])
+
+    def height(self, sim: Simulator) -> float:
+        u = sim.state.u.numpy()
+        return self.height0 + float(u[self.top, 2].mean() - u[self.bottom, 2].mean())
+
+    def force_commands(self, sim):
+        return []
+
+    def update_commands(self, sim):
+        return []
+
+    def add_stiffness(self, sim, k_t):
+        return None

@@ -1,0 +1,216 @@
+"""Stress, strain, damage and energy as the thesis measures them (MODEL.md §6).
+
+Stresses come from the forces on the platens or walls over the current area. Axial strain
+comes from the platens; lateral (radial) strain from least-squares fits of the displacements of
+gauge spheres at mid-height, away from the faces and from the centre (thesis §3.1.7, fig. 19).
+Everything reported is compression positive; extension of a gauge is therefore negative strain.
+"""
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from dem_warp.loading import GluedPlatens, Walls
+from kernels.diagnostics import BLOCK
+from kernels.measurement import (GAUGE_RADIAL, GAUGE_SUMS, GAUGE_X, GAUGE_Y, broken_by_law, contact_energy,
+                                 gauge_sums, link_energies, sum_float64)
+
+
+def gauge_mask(model, shape: str = "box", inner: float = 0.25, band: float = 0.5, edge: float | None = None):
+    """Gauge spheres: within the middle ``band`` of the height, and laterally between ``inner``
+    of the half-width from the axis and ``edge`` (default 2 R_max) from the faces."""
+    x = model.centers - model.origin
+    r = model.radii
+    lo = (x - r[:, None]).min(axis=0)
+    hi = (x + r[:, None]).max(axis=0)
+    mid = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo)
+    edge = 2.0 * model.r_max if edge is None else edge
+    rel = x - mid
+    mid_height = np.abs(rel[:, 2]) <= band * half[2]
+    mask = np.zeros(model.n_spheres, dtype=np.int32)
+    if shape == "cylinder":
+        radius = float(np.max(np.hypot(rel[:, 0], rel[:, 1]) + r))
+        rr = np.hypot(rel[:, 0], rel[:, 1])
+        sel = mid_height & (rr >= inner * radius) & (rr <= radius - edge)
+        mask[sel] |= int(GAUGE_RADIAL)
+    else:
+        for axis, bit in ((0, GAUGE_X), (1, GAUGE_Y)):
+            other = 1 - axis
+            sel = (mid_height & (np.abs(rel[:, axis]) >= inner * half[axis])
+                   & (np.abs(rel[:, axis]) <= half[axis] - edge) & (np.abs(rel[:, other]) <= half[other] - edge))
+            mask[sel] |= int(bit)
+    return mask
+
+
+class Gauge:
+    """Least-squares lateral strains of gauge spheres, from one small reduction on the device."""
+
+    def __init__(self, model, shape: str = "box", **kw):
+        self.model = model
+        self.shape = shape
+        mask = gauge_mask(model, shape, **kw)
+        if shape == "cylinder":
+            need = [("radial", int(GAUGE_RADIAL))]
+        else:
+            need = [("x", int(GAUGE_X)), ("y", int(GAUGE_Y))]
+        for name, bit in need:
+            if np.count_nonzero(mask & bit) < 4:
+                raise ValueError(f"the {name} strain gauge has {np.count_nonzero(mask & bit)} spheres: the specimen "
+                                 "is too small to measure lateral strain away from its faces and centre.")
+        self.counts = {name: int(np.count_nonzero(mask & bit)) for name, bit in need}
+        self.mask = wp.array(mask, dtype=wp.int32, device=model.device)
+        self._out = wp.zeros(GAUGE_SUMS, dtype=wp.float64, device=model.device)
+
+    def extensions(self, u: wp.array) -> dict[int, float]:
+        """Fitted extension (positive when the gauge lengthens) per axis: {0: e_x, 1: e_y} or {3: e_r}."""
+        self._out.zero_()
+        n = self.model.n_spheres
+        wp.launch(gauge_sums, (n + BLOCK - 1) // BLOCK, inputs=[self.mask, self.model.x0, u, self._out],
+                  device=self.model.device)
+        s = self._out.numpy()
+
+        def fit(cnt, sx, su, sxu, sxx):
+            return (sxu - sx * su / cnt) / (sxx - sx * sx / cnt)
+        if self.shape == "cylinder":
+            n_r = s[10]
+            cov = s[11] - (s[13] * s[15] + s[14] * s[16]) / n_r
+            var = s[12] - (s[13] ** 2 + s[14] ** 2) / n_r
+            return {3: float(cov / var)}
+        return {0: float(fit(*s[0:5])), 1: float(fit(*s[5:10]))}
+
+
+class Damage:
+    """Broken-link fractions overall and per link type (law row); per sphere on request."""
+
+    def __init__(self, model):
+        self.model = model
+        n = len(model.law_rows)
+        self.names = [r.name for r in model.law_rows]
+        self._broken = wp.zeros(n, dtype=wp.int32, device=model.device)
+        self._total = wp.zeros(n, dtype=wp.int32, device=model.device)
+
+    def by_type(self, state) -> tuple[float, dict[str, float]]:
+        L = self.model.links
+        if L.count == 0:
+            return 0.0, {}
+        self._broken.zero_()
+        self._total.zero_()
+        wp.launch(broken_by_law, L.count, inputs=[state.link_state, L.law, self._broken, self._total],
+                  device=self.model.device)
+        b, t = self._broken.numpy(), self._total.numpy()
+        per = {name: float(b[k] / t[k]) for k, name in enumerate(self.names) if t[k] > 0}
+        return float(b.sum() / max(t.sum(), 1)), per
+
+    def per_sphere(self, state) -> np.ndarray:
+        """Broken links over initial links of each sphere (input order of the device arrays)."""
+        a, b = self.model.link_pairs()
+        n = self.model.n_spheres
+        broken = state.link_state.numpy() >= 2
+        total = np.bincount(a, minlength=n) + np.bincount(b, minlength=n)
+        nb = np.bincount(a, weights=broken, minlength=n) + np.bincount(b, weights=broken, minlength=n)
+        return np.where(total > 0, nb / np.maximum(total, 1), 0.0)
+
+
+def energy_terms(sim, loads) -> dict[str, float]:
+    """Stored, kinetic and dissipated energies and the work done on the specimen (J), with the
+    balance residual W_ext - (E_el + E_kin + D_damping + D_friction + D_softening + D_slider).
+
+    The damping, friction and driver terms exist only when the run tracks work (``track_work``).
+    """
+    m, s = sim.model, sim.state
+    dev = m.device
+    out = wp.zeros(3, dtype=wp.float64, device=dev)
+    L = m.links
+    comp = sim.compaction is not None
+    if L.count:
+        wp.launch(link_energies, L.count,
+                  inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws, s.link_state, s.link_shear,
+                          s.link_f_n, s.link_u_max, s.link_slip, int(comp), sim._compaction_law, s.u, out], device=dev)
+    e_links, d_soft, d_slider = (float(x) for x in out.numpy())
+    e_contacts = 0.0
+    if sim.contacts:
+        tmp = wp.zeros(1, dtype=wp.float64, device=dev)
+        mm = m.micro_macro
+        wp.launch(contact_energy, m.n_spheres,
+                  inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.x0, s.u, m.radius,
+                          m.phase, m.n_phases, m.pair_law, m.laws, sim.contact_radius, mm.alpha, mm.beta, mm.gamma,
+                          tmp], device=dev)
+        e_contacts = float(tmp.numpy()[0])
+    e_walls = sum(load.elastic_energy(sim) for load in loads if isinstance(load, Walls))
+    terms = {"elastic": e_links + e_contacts + e_walls, "kinetic": sim.kinetic_energy(),
+             "softening": d_soft, "slider": d_slider}
+    w_walls = sum(float(load.pull()["work"].sum()) for load in loads if isinstance(load, Walls))
+    if sim.track_work:
+        def total(a):
+            tmp = wp.zeros(1, dtype=wp.float64, device=dev)
+            wp.launch(sum_float64, (a.shape[0] + BLOCK - 1) // BLOCK, inputs=[a, tmp], device=dev)
+            return float(tmp.numpy()[0])
+        terms.update(damping=total(s.damping_work), friction=total(s.friction_work))
+        external = w_walls + total(s.driver_work)
+        terms["external_work"] = external
+        lost = terms["damping"] + terms["friction"] + d_soft + d_slider
+        terms["residual"] = external - terms["elastic"] - terms["kinetic"] - lost
+    return terms
+
+
+class Measurement:
+    """Samples the curve point of a run: stresses, strains, damage, a quasi-static indicator."""
+
+    def __init__(self, sim, frame, shape: str = "box", gauge: Gauge | None = None):
+        self.sim = sim
+        self.frame = frame
+        self.shape = shape
+        self.gauge = gauge if gauge is not None else Gauge(sim.model, shape)
+        self.damage = Damage(sim.model)
+        m = sim.model
+        x = m.centers - m.origin
+        r = m.radii
+        self.extent0 = (x + r[:, None]).max(axis=0) - (x - r[:, None]).min(axis=0)
+        self.radius0 = float(np.max(np.hypot(x[:, 0], x[:, 1]) + r)) if shape == "cylinder" else 0.0
+
+    def sample(self) -> dict:
+        sim, frame = self.sim, self.frame
+        ext = self.gauge.extensions(sim.state.u)
+        point = {"step": sim.state.step, "time": sim.state.time}
+        if self.shape == "cylinder":
+            lateral = {"lateral_strain": -ext[3]}
+            area_factor = (1.0 + ext[3]) ** 2
+            axial_area = np.pi * self.radius0 ** 2
+        else:
+            lateral = {"lateral_strain_x": -ext[0], "lateral_strain_y": -ext[1],
+                       "lateral_strain": -0.5 * (ext[0] + ext[1])}
+            area_factor = (1.0 + ext[0]) * (1.0 + ext[1])
+            axial_area = self.extent0[0] * self.extent0[1]
+        if isinstance(frame, Walls):
+            frame.follow_specimen(ext)
+            h = frame.pull()
+            current, initial = frame.span(2)
+            point["axial_strain"] = -(current - initial) / initial
+            z = frame.walls_of(2)
+            point["axial_stress"] = float(np.mean(h["stress"][z]))
+            lat = frame.walls_of("lateral")
+            active = [w for w in lat if h["mode"][w] != 0]
+            point["lateral_stress"] = float(np.mean(h["stress"][active])) if active else 0.0
+            if self.shape == "box":
+                for axis, name in ((0, "x"), (1, "y")):
+                    ws = [w for w in frame.walls_of(axis) if h["mode"][w] != 0]
+                    point[f"lateral_stress_{name}"] = float(np.mean(h["stress"][ws])) if ws else 0.0
+                    # strain between the walls (or the faces they follow when off)
+                    current, initial = frame.span(axis)
+                    point[f"wall_strain_{name}"] = -(current - initial) / initial
+        else:
+            height = frame.height(sim)
+            point["axial_strain"] = -(height - frame.height0) / frame.height0
+            point["axial_stress"] = frame.reaction(sim) / (axial_area * area_factor)
+            point["lateral_stress"] = 0.0
+        point.update(lateral)
+        if self.shape == "cylinder":
+            point["volumetric_strain"] = point["axial_strain"] + 2.0 * point["lateral_strain"]
+        else:
+            point["volumetric_strain"] = point["axial_strain"] + point["lateral_strain_x"] + point["lateral_strain_y"]
+        overall, per = self.damage.by_type(sim.state)
+        point["broken_link_fraction"] = overall
+        for name, value in per.items():
+            point["broken_" + name.replace(" ", "_").replace("-", "_")] = value
+        return point

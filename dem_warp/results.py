@@ -1,0 +1,164 @@
+"""Result files: the HDF5 curve file, its CSV twin, PNG plots and VTK snapshot series.
+
+Schema (README, "Result file"): group ``curve`` of equal-length datasets (SI, compression
+positive), the run's attributes at the root, ``summary`` attributes, and the scene text.
+Files are written to a temporary name and renamed, so a crash never leaves a half file.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+FORMAT = "dem-warp-result"
+VERSION = 1
+CURVE_REQUIRED = ("step", "time", "axial_strain", "axial_stress", "lateral_strain", "lateral_stress",
+                  "volumetric_strain", "broken_link_fraction")
+ATTRS_REQUIRED = ("protocol", "n_spheres", "n_links", "links_per_sphere", "dt", "device", "precision", "wall_time_s")
+
+
+def atomic_path(path: Path) -> Path:
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, scene_text: str = "") -> None:
+    path = Path(path)
+    missing = [k for k in CURVE_REQUIRED if k not in curve]
+    if missing:
+        raise ValueError(f"the curve lacks {missing}.")
+    lengths = {len(v) for v in curve.values()}
+    if len(lengths) != 1:
+        raise ValueError("every curve column must have the same length.")
+    missing = [k for k in ATTRS_REQUIRED if k not in attrs]
+    if missing:
+        raise ValueError(f"result attributes lack {missing}.")
+    tmp = atomic_path(path)
+    with h5py.File(tmp, "w") as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["version"] = VERSION
+        for k, v in attrs.items():
+            f.attrs[k] = v
+        g = f.create_group("curve")
+        for k, v in curve.items():
+            g.create_dataset(k, data=np.asarray(v))
+        s = f.create_group("summary")
+        for k, v in (summary or {}).items():
+            s.attrs[k] = json.dumps(v) if isinstance(v, (list, dict)) else v
+        f.create_dataset("scene", data=scene_text)
+    os.replace(tmp, path)
+
+
+def read_result(path) -> dict:
+    """{'attrs', 'curve', 'summary', 'scene'}; refuses files of another format or version."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"result file {path} does not exist.")
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("format") != FORMAT:
+            raise ValueError(f"{path} is not a dem-warp result (format = {f.attrs.get('format')!r}).")
+        if int(f.attrs.get("version", -1)) != VERSION:
+            raise ValueError(f"{path} has result version {f.attrs.get('version')}; this dem-warp reads {VERSION}.")
+        attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
+        curve = {k: f["curve"][k][()] for k in f["curve"]}
+        summary = {}
+        for k, v in f["summary"].attrs.items():
+            v = v.item() if hasattr(v, "item") else v
+            if isinstance(v, str) and v[:1] in "[{":
+                v = json.loads(v)
+            summary[k] = v
+        scene = f["scene"][()].decode() if "scene" in f else ""
+    return {"attrs": attrs, "curve": curve, "summary": summary, "scene": scene}
+
+
+def write_csv(path, curve: dict) -> None:
+    path = Path(path)
+    tmp = atomic_path(path)
+    keys = list(curve)
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(keys)
+        w.writerows(zip(*(curve[k] for k in keys)))
+    os.replace(tmp, path)
+
+
+def plot_result(result: dict, out_dir) -> list[Path]:
+    """PNG plots like the thesis' figures: stress against axial and lateral strain (compression
+    positive, so lateral extension lies on the left, as in figs. 25-35), and volumetric strain."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    out_dir = Path(out_dir)
+    c = result["curve"]
+    protocol = result["attrs"].get("protocol", "")
+    mpa = 1e-6
+    hydro = protocol == "hydrostatic"
+    stress = (np.asarray(c["axial_stress"]) + 2 * np.asarray(c["lateral_stress"])) / 3 if hydro else \
+        np.asarray(c["axial_stress"]) - np.asarray(c["lateral_stress"])
+    label = "mean stress p (MPa)" if hydro else ("axial stress (MPa)" if protocol.startswith("uniaxial")
+                                                else "deviatoric stress q = sigma_a - sigma_l (MPa)")
+    paths = []
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    ax.plot(100 * np.asarray(c["axial_strain"]), stress * mpa, label="axial strain")
+    ax.plot(100 * np.asarray(c["lateral_strain"]), stress * mpa, label="lateral (radial) strain")
+    ax.axvline(0.0, color="0.7", lw=0.8)
+    ax.set_xlabel("strain (%), compression positive")
+    ax.set_ylabel(label)
+    ax.set_title(f"{protocol}")
+    ax.legend()
+    fig.tight_layout()
+    p = out_dir / "stress_strain.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    paths.append(p)
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    ax.plot(100 * np.asarray(c["volumetric_strain"]), stress * mpa)
+    ax.set_xlabel("volumetric strain (%), compression positive")
+    ax.set_ylabel(label)
+    ax.set_title(f"{protocol}: volumetric strain")
+    fig.tight_layout()
+    p = out_dir / "volumetric.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    paths.append(p)
+    return paths
+
+
+class VtkSeries:
+    """Snapshots as ParaView points (radius, phase, aggregate, damage, displacement) and a
+    ``.pvd`` collection that orders them in time."""
+
+    def __init__(self, out_dir, name: str = "snapshot"):
+        self.dir = Path(out_dir)
+        self.name = name
+        self.entries: list[tuple[float, str]] = []
+
+    def write(self, model, state, damage: np.ndarray, time: float, step: int) -> Path:
+        import pyvista as pv
+        u = state.u.numpy().astype(np.float64)
+        cloud = pv.PolyData(model.centers + u)
+        cloud["radius"] = model.radii
+        cloud["phase"] = model.phase_host.astype(np.int32)
+        agg = model.aggregate if model.aggregate is not None else np.full(model.n_spheres, -1)
+        cloud["aggregate"] = np.asarray(agg, dtype=np.int32)
+        cloud["damage"] = damage
+        cloud["displacement"] = u
+        name = f"{self.name}_{step:09d}.vtp"
+        cloud.save(self.dir / name)
+        self.entries.append((time, name))
+        self._write_pvd()
+        return self.dir / name
+
+    def _write_pvd(self) -> None:
+        root = ET.Element("VTKFile", type="Collection", version="0.1")
+        col = ET.SubElement(root, "Collection")
+        for t, name in self.entries:
+            ET.SubElement(col, "DataSet", timestep=repr(t), part="0", file=name)
+        path = self.dir / f"{self.name}.pvd"
+        tmp = atomic_path(path)
+        ET.ElementTree(root).write(tmp)
+        os.replace(tmp, path)

@@ -1,0 +1,188 @@
+"""Rigid walls, platens, the membrane and their servo control (MODEL.md §6).
+
+A wall is a plane normal to one axis. Sphere-wall contacts follow the contact law with the
+wall acting as a mirror sphere: D_eq = 2R, S_int = pi R^2, and the overlap counts twice, so
+K_w = 2 K_n(E, nu, pi R^2, 2R). On a simple cubic lattice this makes the last layer exactly as
+stiff as the bulk. Walls are frictionless (lubricated platens). A membrane (cylinders) is a
+pressure on a fixed set of lateral spheres, shared in proportion to R^2.
+
+Everything a step needs stays on the device: the wall positions, the servo and the stress
+ramps advance in ``update_walls`` (one thread), so a chunk runs with no host synchronisation.
+"""
+import warp as wp
+
+WALL_OFF = wp.constant(0)        # not touching spheres; the host keeps its position on the specimen's face
+WALL_VELOCITY = wp.constant(1)   # strain-controlled: moves at a given velocity
+WALL_STRESS = wp.constant(2)     # stress-controlled by the servo
+WALL_PRESSURE = wp.constant(3)   # membrane: the target stress is applied as a pressure
+
+SHAPE_BOX = wp.constant(0)
+SHAPE_CYLINDER = wp.constant(1)
+RADIAL = wp.constant(3)          # axis code of a membrane
+
+
+@wp.struct
+class WallSet:
+    axis: wp.array(dtype=wp.int32)          # 0, 1, 2 or RADIAL
+    side: wp.array(dtype=wp.int32)          # +1: low wall (pushes towards +axis), -1: high wall
+    mode: wp.array(dtype=wp.int32)
+    pos0: wp.array(dtype=wp.float64)        # initial position along the axis, m (model origin)
+    disp: wp.array(dtype=wp.float64)        # displacement along the axis, m
+    vel: wp.array(dtype=wp.float64)         # velocity along the axis, m/s
+    target: wp.array(dtype=wp.float64)      # base target stress, Pa, compression positive
+    target_rate: wp.array(dtype=wp.float64)  # ramp of the base target, Pa/s
+    target_final: wp.array(dtype=wp.float64)  # the ramp stops here
+    ratio: wp.array(dtype=wp.float64)       # target += ratio * stress[source] (proportional paths)
+    source: wp.array(dtype=wp.int32)        # -1: none
+    gain: wp.array(dtype=wp.float64)
+    max_speed: wp.array(dtype=wp.float64)   # servo speed cap, m/s
+    force: wp.array(dtype=wp.float64)       # normal force summed during the step, N (compressive)
+    stiffness: wp.array(dtype=wp.float64)   # sum of K_w of touching spheres, N/m
+    reaction: wp.array(dtype=wp.float64)    # force of the last finished step, N
+    stress: wp.array(dtype=wp.float64)      # reaction / current area, Pa
+    target_now: wp.array(dtype=wp.float64)  # effective target, Pa
+    area: wp.array(dtype=wp.float64)        # current area, m2
+    work: wp.array(dtype=wp.float64)        # work done on the specimen, J
+    radius: wp.array(dtype=wp.float64)      # [0]: current cylinder radius, m (host-updated)
+    shape: int
+
+
+@wp.func
+def span(W: WallSet, axis: int):
+    """Distance between the high and the low wall of an axis."""
+    low = wp.float64(0.0)
+    high = wp.float64(0.0)
+    for w in range(W.axis.shape[0]):
+        if W.axis[w] == axis:
+            if W.side[w] > 0:
+                low = W.pos0[w] + W.disp[w]
+            else:
+                high = W.pos0[w] + W.disp[w]
+    return high - low
+
+
+@wp.func
+def current_area(W: WallSet, w: int):
+    axis = W.axis[w]
+    r = W.radius[0]
+    pi = wp.float64(3.141592653589793)
+    if axis == RADIAL:
+        return wp.float64(2.0) * pi * r * span(W, 2)
+    if W.shape == SHAPE_CYLINDER:
+        return pi * r * r
+    return span(W, (axis + 1) % 3) * span(W, (axis + 2) % 3)
+
+
+@wp.func
+def wall_gap(W: WallSet, w: int, x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), i: int, r: wp.float64):
+    """Gap between sphere i and wall w, m, in float64 (negative: overlap); +1 for walls that are off."""
+    mode = W.mode[w]
+    if mode != WALL_VELOCITY and mode != WALL_STRESS:
+        return wp.float64(1.0)
+    k = W.axis[w]
+    x = wp.float64(x0[i][k]) + wp.float64(u[i][k])
+    return wp.float64(float(W.side[w])) * (x - (W.pos0[w] + W.disp[w])) - r
+
+
+@wp.kernel
+def wall_contacts(W: WallSet, x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3),
+                  radius: wp.array(dtype=float), wall_k: wp.array(dtype=float), force: wp.array(dtype=wp.vec3)):
+    """Frictionless sphere-wall contacts, f = K_w overlap; the gap is formed in float64."""
+    i = wp.tid()
+    r = wp.float64(radius[i])
+    f = wp.vec3(0.0)
+    touched = int(0)
+    for w in range(W.axis.shape[0]):
+        gap = wall_gap(W, w, x0, u, i, r)
+        if gap < wp.float64(0.0):
+            kw = wall_k[i]
+            fn = -wp.float64(kw) * gap
+            k = W.axis[w]
+            f[k] = f[k] + float(W.side[w]) * float(fn)
+            wp.atomic_add(W.force, w, fn)
+            wp.atomic_add(W.stiffness, w, wp.float64(kw))
+            touched = 1
+    if touched != 0:
+        force[i] = force[i] + f
+
+
+@wp.kernel
+def membrane_forces(W: WallSet, membrane: int, ids: wp.array(dtype=wp.int32), weight: wp.array(dtype=float),
+                    x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                    dt_value: wp.array(dtype=float), track_work: int, force: wp.array(dtype=wp.vec3),
+                    driver_work: wp.array(dtype=wp.float64)):
+    """Pressure of the membrane on its spheres, radially inwards, total = p x lateral area."""
+    k = wp.tid()
+    i = ids[k]
+    x = x0[i] + u[i]
+    h = wp.vec3(x[0], x[1], 0.0)
+    rr = wp.length(h)
+    if rr == 0.0:
+        return
+    total = float(W.target_now[membrane] * W.area[membrane])
+    f = -(total * weight[k] / rr) * h
+    force[i] = force[i] + f
+    if track_work != 0:
+        driver_work[i] = driver_work[i] + wp.float64(wp.dot(f, v[i]) * dt_value[0])
+
+
+@wp.kernel
+def update_walls(W: WallSet, dt_value: wp.array(dtype=float)):
+    """One thread: stresses, ramps, servo, then the walls move for the next step.
+
+    Servo (WALL_STRESS): per step the wall moves inwards by gain x (target - stress) x area / sum K_w,
+    a fraction ``gain`` of the move that would cancel the error if only the wall contacts
+    deformed, capped at max_speed dt. A wall that touches nothing approaches at max_speed.
+    """
+    dt = wp.float64(dt_value[0])
+    n = W.axis.shape[0]
+    for w in range(n):
+        area = current_area(W, w)
+        W.area[w] = area
+        W.reaction[w] = W.force[w]
+        if W.mode[w] == WALL_PRESSURE:
+            W.stress[w] = W.target_now[w]
+        elif area > wp.float64(0.0):
+            W.stress[w] = W.force[w] / area
+    for w in range(n):
+        rate = W.target_rate[w]
+        if rate != wp.float64(0.0):
+            t = W.target[w] + rate * dt
+            if (rate > wp.float64(0.0) and t > W.target_final[w]) or (rate < wp.float64(0.0) and t < W.target_final[w]):
+                t = W.target_final[w]
+            W.target[w] = t
+        target = W.target[w]
+        src = W.source[w]
+        if src >= 0:
+            target = target + W.ratio[w] * W.stress[src]
+        W.target_now[w] = target
+        mode = W.mode[w]
+        side = wp.float64(float(W.side[w]))
+        if mode == WALL_STRESS:
+            cap = W.max_speed[w]
+            inward = cap
+            k = W.stiffness[w]
+            if k > wp.float64(0.0):
+                inward = W.gain[w] * (target - W.stress[w]) * W.area[w] / (k * dt)
+                inward = wp.max(-cap, wp.min(cap, inward))
+            W.vel[w] = side * inward
+        if mode == WALL_VELOCITY or mode == WALL_STRESS:
+            W.work[w] = W.work[w] + W.force[w] * side * W.vel[w] * dt
+            W.disp[w] = W.disp[w] + W.vel[w] * dt
+        W.force[w] = wp.float64(0.0)
+        W.stiffness[w] = wp.float64(0.0)
+
+
+@wp.kernel
+def wall_energy(W: WallSet, x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3),
+                radius: wp.array(dtype=float), wall_k: wp.array(dtype=float), out: wp.array(dtype=wp.float64)):
+    """Elastic energy of the sphere-wall contacts, 1/2 K_w overlap^2 (J)."""
+    i = wp.tid()
+    r = wp.float64(radius[i])
+    e = wp.float64(0.0)
+    for w in range(W.axis.shape[0]):
+        gap = wall_gap(W, w, x0, u, i, r)
+        if gap < wp.float64(0.0):
+            e += wp.float64(0.5) * wp.float64(wall_k[i]) * gap * gap
+    if e > wp.float64(0.0):
+        wp.atomic_add(out, 0, e)

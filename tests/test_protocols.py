@@ -1,0 +1,181 @@
+"""Walls, servo, protocols and measurement (MODEL.md §6) on small specimens."""
+import numpy as np
+import pytest
+import warp as wp
+
+import dem_warp as dw
+from dem_warp.build import build_specimen
+from dem_warp.loading import GluedPlatens, Walls, mirror_stiffness
+from dem_warp.measure import Gauge, Measurement
+from dem_warp.protocols import Protocol, Runner
+from dem_warp.specimen import concrete_model
+
+
+@pytest.fixture(scope="module")
+def cube():
+    """Jerier packing of a 6 mm cube (392 spheres), faces tangent to the walls."""
+    return build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3)[0]
+
+
+def run_protocol(model, protocol, record_every=200, **sim_kw):
+    sim = dw.Simulator(model, damping=0.4, **sim_kw)
+    frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
+    sim.add_load(frame)
+    runner = Runner(sim, protocol, frame, Measurement(sim, frame), record_every=record_every)
+    summary = runner.run()
+    return {k: np.asarray(v) for k, v in runner.curve.items()}, summary, sim
+
+
+def simple_cubic(n=6, radius=0.5e-3):
+    idx = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    return idx * 2.0 * radius, np.full(len(idx), radius)
+
+
+def test_uniaxial_modulus_of_simple_cubic_lattice_by_hand():
+    """Six links per sphere along the axes: a column of n spheres has n - 1 links and two wall
+    contacts of K_w = 2 K_n in series, compliance n / K_n over height 2 R n, area (2 R n)^2, so
+    E = K_n / (2 R) exactly, and nu = 0."""
+    radius = 0.5e-3
+    centers, radii = simple_cubic(6, radius)
+    model = dw.Model.from_spheres(centers, radii, [dw.MORTAR], interaction_radius=1.01)
+    assert model.links_per_sphere == pytest.approx(2 * 3 * 5 * 36 / 216)
+    mat, mm = dw.MORTAR, model.micro_macro
+    k_n = mat.young * np.pi * radius ** 2 / (2 * radius) * (1 + mm.alpha) / (
+        mm.beta * (1 + mat.poisson) + mm.gamma * (1 - mm.alpha * mat.poisson))
+    assert mirror_stiffness(model) == pytest.approx(np.full(model.n_spheres, 2 * k_n), rel=1e-12)
+    expected = k_n / (2 * radius)
+    curve, _, _ = run_protocol(model, Protocol(strain_rate=2.0, max_strain=3e-4, peak_drop=0.0,
+                                               seating_stress=0.2e6), record_every=100)
+    load = (curve["phase"] == 1) & (curve["axial_strain"] > 1e-4)
+    slope = np.polyfit(curve["axial_strain"][load], curve["axial_stress"][load], 1)[0]
+    assert slope == pytest.approx(expected, rel=0.01)
+    assert np.max(np.abs(curve["lateral_strain"][load])) < 1e-3 * np.max(curve["axial_strain"])
+
+
+def test_servo_holds_the_confinement_within_one_percent(cube):
+    """Triaxial compression at 20 MPa: once reached, every lateral wall stays within 1 % of
+    the target while the axial strain runs (the stated servo tolerance)."""
+    p = Protocol(kind="triaxial_compression", confinement=20e6, stress_rate=1e12, strain_rate=20.0, max_strain=0.004)
+    curve, summary, _ = run_protocol(concrete_model(cube), p)
+    assert summary["stops"][0].startswith("confinement")
+    loading = curve["phase"] == 1
+    assert loading.sum() > 20
+    lateral = np.concatenate([curve["lateral_stress_x"][loading], curve["lateral_stress_y"][loading]])
+    assert np.max(np.abs(lateral - 20e6)) <= 0.01 * 20e6
+    deviator = curve["axial_stress"][loading] - curve["lateral_stress"][loading]
+    assert deviator.max() > 20e6      # the axial platens really loaded the specimen
+
+
+def test_hydrostatic_strains_equal_on_three_axes(cube):
+    """Hydrostatic 50 MPa on the (near-isotropic) Jerier cube: the strains between opposite
+    walls agree within 3 % on the three axes, and the stresses within the tolerance."""
+    curve, summary, _ = run_protocol(concrete_model(cube), Protocol(kind="hydrostatic", pressure=50e6,
+                                                                    stress_rate=1e12))
+    e = np.array([curve["wall_strain_x"][-1], curve["wall_strain_y"][-1], curve["axial_strain"][-1]])
+    assert e.min() > 0
+    assert (e.max() - e.min()) / e.mean() < 0.03
+    s = np.array([curve["lateral_stress_x"][-1], curve["lateral_stress_y"][-1], curve["axial_stress"][-1]])
+    assert np.all(np.abs(s - 50e6) <= 0.02 * 50e6)
+
+
+def affine(model, strain):
+    """Displacement field u = strain . (x - centre) (strain a 3x3 matrix)."""
+    x = model.centers - model.origin
+    return (x - 0.5 * ((x - model.radii[:, None]).min(0) + (x + model.radii[:, None]).max(0))) @ np.asarray(strain).T
+
+
+def test_lateral_gauges_return_an_imposed_affine_strain(cube):
+    model = concrete_model(cube)
+    gauge = Gauge(model, "box")
+    u = affine(model, np.diag([2e-4, -3e-5, 7e-4])) + np.array([1e-5, -2e-6, 3e-6])   # plus a rigid shift
+    ext = gauge.extensions(wp.array(u.astype(np.float32), dtype=wp.vec3, device="cpu"))
+    assert ext[0] == pytest.approx(2e-4, rel=1e-4)
+    assert ext[1] == pytest.approx(-3e-5, rel=1e-3)
+
+
+def test_radial_gauge_of_a_cylinder_returns_the_imposed_strain():
+    rng = np.random.default_rng(1)
+    from dem_warp.packings import random_packing
+    centers, radii = random_packing(3000, 0.01, polydispersity=0.3, seed=2)
+    mid = centers.mean(0)
+    keep = np.hypot(centers[:, 0] - mid[0], centers[:, 1] - mid[1]) + radii <= 0.005
+    model = dw.Model.from_spheres(centers[keep], radii[keep], [dw.MORTAR])
+    gauge = Gauge(model, "cylinder")
+    eps_r = -1.5e-4 + 1e-5 * rng.random()
+    u = affine(model, np.diag([eps_r, eps_r, 3e-4]))
+    ext = gauge.extensions(wp.array(u.astype(np.float32), dtype=wp.vec3, device="cpu"))
+    assert ext[3] == pytest.approx(eps_r, rel=1e-4)
+
+
+def test_triaxial_extension_and_proportional_paths_run(cube):
+    p = Protocol(kind="triaxial_extension", confinement=20e6, stress_rate=1e12, strain_rate=20.0, max_strain=0.002)
+    curve, summary, _ = run_protocol(concrete_model(cube), p)
+    loading = curve["phase"] == 1
+    assert np.all(np.diff(curve["axial_strain"][loading]) < 0)          # the platens move apart
+    assert curve["axial_stress"][loading][-1] < 0.9 * 20e6              # axial stress falls below the confinement
+    p = Protocol(kind="proportional", ratio=0.3, strain_rate=20.0, max_strain=0.002, seating_stress=0.0)
+    curve, summary, _ = run_protocol(concrete_model(cube), p)
+    late = curve["axial_stress"] > 10e6
+    assert late.sum() > 5
+    assert np.allclose(curve["lateral_stress"][late], 0.3 * curve["axial_stress"][late], rtol=0.05)
+
+
+def test_tension_between_glued_platens_peaks_and_softens(cube):
+    p = Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=3e-3, peak_drop=0.5)
+    curve, summary, _ = run_protocol(concrete_model(cube), p, record_every=100)
+    assert summary["peak_axial_stress"] < -1e6                        # tension is negative
+    assert summary["stops"][-1].startswith("tension: load fell")
+    assert curve["broken_link_fraction"][-1] > curve["broken_link_fraction"][0]
+    assert np.all(np.diff(curve["axial_strain"]) <= 0)
+
+
+def test_energy_balance_closes_in_compression(cube):
+    """W_ext = E_el + E_kin + damping + friction + softening within 1 % of W_ext, past the peak."""
+    p = Protocol(strain_rate=20.0, max_strain=0.008, peak_drop=0.8)
+    curve, summary, _ = run_protocol(concrete_model(cube), p, track_work=True)
+    w = curve["energy_external_work"][-1]
+    assert w > 0 and curve["energy_softening"][-1] > 0
+    assert abs(curve["energy_residual"][-1]) < 0.01 * w
+
+
+@pytest.fixture(scope="module")
+def cylinder():
+    return build_specimen("cylinder", 0.006, 0.012, r_min=0.25e-3, r_max=0.75e-3)[0]
+
+
+def test_membrane_pressure_totals_p_times_the_lateral_area(cylinder):
+    from kernels.walls import membrane_forces
+    model = concrete_model(cylinder)
+    sim = dw.Simulator(model, damping=0.4)
+    frame = Walls(model, "cylinder")
+    sim.add_load(frame)
+    frame.control("radial", "pressure", stress=10e6)
+    sim.run(1)                                  # one update: current areas on the device
+    force = wp.zeros(model.n_spheres, dtype=wp.vec3, device="cpu")
+    ids, weight = frame.membrane
+    wp.launch(membrane_forces, len(frame.membrane_ids),
+              inputs=[frame.W, frame.n - 1, ids, weight, model.x0, sim.state.u, sim.state.v, sim.state.dt, 0, force,
+                      sim.state.driver_work], device="cpu")
+    f = force.numpy()[frame.membrane_ids].astype(np.float64)
+    x = (model.centers - model.origin)[frame.membrane_ids]
+    inward = -(f[:, 0] * x[:, 0] + f[:, 1] * x[:, 1]) / np.hypot(x[:, 0], x[:, 1])
+    height = frame.span(2)[0]
+    assert np.all(inward > 0) and np.allclose(f[:, 2], 0.0)
+    assert inward.sum() == pytest.approx(10e6 * 2 * np.pi * frame.radius0 * height, rel=1e-5)
+
+
+def test_triaxial_compression_of_a_cylinder_between_platens_and_membrane(cylinder):
+    model = concrete_model(cylinder)
+    sim = dw.Simulator(model, damping=0.4)
+    frame = Walls(model, "cylinder")
+    sim.add_load(frame)
+    p = Protocol(kind="triaxial_compression", confinement=10e6, stress_rate=1e12, strain_rate=20.0, max_strain=0.004)
+    runner = Runner(sim, p, frame, Measurement(sim, frame, "cylinder"), record_every=200)
+    summary = runner.run()
+    c = {k: np.asarray(v) for k, v in runner.curve.items()}
+    assert summary["stops"][0].startswith("confinement")
+    loading = c["phase"] == 1
+    assert np.allclose(c["lateral_stress"][loading], 10e6, rtol=1e-9)      # the membrane applies exactly p
+    assert (c["axial_stress"] - c["lateral_stress"])[loading].max() > 10e6
+    assert c["lateral_strain"][-1] < c["lateral_strain"][np.argmax(loading)]  # the specimen bulges
+    assert c["volumetric_strain"][-1] == pytest.approx(c["axial_strain"][-1] + 2 * c["lateral_strain"][-1])

@@ -1,0 +1,196 @@
+"""Scenes, the result file, checkpoints and resume, and the `dem-warp` command line."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from dem_warp.cli import main
+from dem_warp.results import read_result, write_result
+from dem_warp.scene import SceneError, load_scene, reference_table, scene_from_dict
+
+SMALL = """
+[specimen]
+size = 0.006
+r_min = 0.25e-3
+r_max = 0.75e-3
+
+[protocol]
+kind = "uniaxial_compression"
+strain_rate = 20.0
+max_strain = 0.004
+
+[output]
+record_every = 200
+checkpoint_every = 2
+"""
+
+
+def write_scene(tmp_path, text=SMALL, name="scene.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_demo_scene_small_runs_end_to_end(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    assert main(["run", str(scene), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "peak axial stress" in printed and "result.h5" in printed
+    for name in ("result.h5", "curve.csv", "stress_strain.png", "volumetric.png", "specimen.h5", "checkpoint.h5"):
+        assert (tmp_path / "out" / name).exists(), name
+    r = read_result(tmp_path / "out" / "result.h5")
+    assert r["attrs"]["protocol"] == "uniaxial_compression" and r["attrs"]["device"] == "cpu"
+    assert r["curve"]["axial_stress"].max() > 10e6
+    assert main(["info", str(tmp_path / "out" / "result.h5")]) == 0
+    assert main(["info", str(tmp_path / "out" / "specimen.h5")]) == 0
+    assert main(["plot", str(tmp_path / "out" / "result.h5"), "--out", str(tmp_path / "plots")]) == 0
+    assert (tmp_path / "plots" / "stress_strain.png").exists()
+    csv = np.genfromtxt(tmp_path / "out" / "curve.csv", delimiter=",", names=True)
+    assert np.allclose(csv["axial_stress"], r["curve"]["axial_stress"])
+
+
+def test_builtin_demo_scene_is_mortar_compression_on_a_thesis_cube():
+    from dem_warp.demo import demo_scene
+    scene, _ = demo_scene()
+    assert scene["protocol"]["kind"] == "uniaxial_compression"
+    assert scene["specimen"]["size"] == 0.025 and scene["materials"]["mortar"]["young"] == 19e9
+
+
+def test_result_file_round_trip(tmp_path):
+    n = 5
+    curve = {k: np.linspace(0, 1, n) for k in ("step", "time", "axial_strain", "axial_stress", "lateral_strain",
+                                              "lateral_stress", "volumetric_strain", "broken_link_fraction")}
+    curve["energy_elastic"] = np.arange(n) * 2.0
+    attrs = {"protocol": "hydrostatic", "n_spheres": 10, "n_links": 60, "links_per_sphere": 12.0, "dt": 1e-8,
+             "device": "cpu", "precision": "float32", "wall_time_s": 1.5}
+    write_result(tmp_path / "r.h5", curve, attrs, {"stops": ["x"], "peak": 3.0}, "scene text")
+    r = read_result(tmp_path / "r.h5")
+    assert r["attrs"]["format"] == "dem-warp-result" and r["attrs"]["version"] == 1
+    for k, v in attrs.items():
+        assert r["attrs"][k] == v
+    for k, v in curve.items():
+        assert np.array_equal(r["curve"][k], v)
+    assert r["summary"] == {"stops": ["x"], "peak": 3.0} and r["scene"] == "scene text"
+    with pytest.raises(ValueError, match="lacks"):
+        write_result(tmp_path / "bad.h5", {"step": [1]}, attrs)
+    with h5py.File(tmp_path / "other.h5", "w") as f:
+        f.attrs["format"] = "something-else"
+    with pytest.raises(ValueError, match="not a dem-warp result"):
+        read_result(tmp_path / "other.h5")
+
+
+def test_resume_after_a_kill_reproduces_the_curve_bit_for_bit(tmp_path):
+    scene = write_scene(tmp_path)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[1])] + sys.path))
+    cmd = [sys.executable, "-m", "dem_warp.cli", "run", str(scene), "--quiet", "--out"]
+    subprocess.run(cmd + [str(tmp_path / "whole")], check=True, env=env, capture_output=True)
+    rng = np.random.default_rng()
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(cmd + [str(killed)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    while not (killed / "checkpoint.h5").exists():
+        assert proc.poll() is None, "the run ended before its first checkpoint"
+        time.sleep(0.01)
+    time.sleep(rng.uniform(0.0, 1.0))
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (killed / "result.h5").exists(), "the kill came after the end of the run"
+    with pytest.raises(SystemExit, match="exists and is not empty"):
+        main(["run", str(scene), "--out", str(killed), "--quiet"])
+    assert main(["run", str(scene), "--out", str(killed), "--quiet", "--resume"]) == 0
+    a = read_result(tmp_path / "whole" / "result.h5")["curve"]
+    b = read_result(killed / "result.h5")["curve"]
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+
+
+def test_checkpoint_of_another_scene_is_refused(tmp_path):
+    scene = write_scene(tmp_path)
+    from dem_warp.job import run_scene
+    s, text = load_scene(scene)
+    assert run_scene(s, tmp_path / "out", progress=False, stop_after_points=3)["stopped_early"]
+    other = write_scene(tmp_path, SMALL.replace("strain_rate = 20.0", "strain_rate = 10.0"), "other.toml")
+    before = (tmp_path / "out" / "checkpoint.h5").read_bytes()
+    with pytest.raises(SystemExit, match="different scene"):
+        main(["run", str(other), "--out", str(tmp_path / "out"), "--quiet", "--resume"])
+    assert (tmp_path / "out" / "checkpoint.h5").read_bytes() == before
+
+
+@pytest.mark.parametrize("edit, message", [
+    ({"protocol": {"strain_rat": 1.0}}, "did you mean 'strain_rate'"),
+    ({"protocoll": {"kind": "hydrostatic"}}, "did you mean 'protocol'"),
+    ({"specimen": {"file": "missing.h5"}}, "does not exist"),
+    ({"protocol": {"kind": "triaxial_compression", "confinement": -5e6}}, "confinement"),
+    ({"solver": {"safety_factor": 1.5}}, "safety factor"),
+    ({"solver": {"safety_factor": 0.0}}, "safety factor"),
+    ({"materials": {"mortar": {"softening": -1.0}}}, "softening"),
+    ({"physics": {"compaction": True}, "compaction": {"a": -0.5}}, "a \\+ c"),
+    ({"physics": {"compaction": True}, "compaction": {"eps_jeu": -0.01}}, "eps_jeu"),
+    ({"physics": {"compaction": {"a": 1.0}}}, "did you mean 'compaction'"),
+    ({"physics": {"contacts": 1}}, "true or false"),
+    ({"specimen": {"size": 25.0}}, "metres"),
+    ({"protocol": {"confinement": 50.0}}, "in Pa"),
+    ({"solver": {"chunk": 2.5}}, "integer"),
+])
+def test_bad_scenes_fail_before_any_work(tmp_path, edit, message):
+    import tomllib
+    data = tomllib.loads(SMALL)
+    for section, values in edit.items():
+        data.setdefault(section, {})
+        for k, v in values.items():
+            data[section][k] = v
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("earlier work")
+    with pytest.raises((SceneError, ValueError, FileNotFoundError), match=message):
+        from dem_warp.job import run_scene
+        run_scene(scene_from_dict(data, tmp_path), out, progress=False, overwrite=True)
+    assert (out / "keep.txt").read_text() == "earlier work"
+
+
+def test_compaction_switch_and_constants_parse_from_toml():
+    """The switch lives in [physics], the constants in [compaction] (TOML cannot have both under
+    one name)."""
+    import tomllib
+    s = scene_from_dict(tomllib.loads("[physics]\ncompaction = true\n[compaction]\na = 2.0\n"))
+    assert s["physics"]["compaction"] is True and s["physics"]["compaction_law"]["a"] == 2.0
+    table = reference_table()
+    assert "`strain_rate`" in table and "1/s" in table
+
+
+def test_existing_result_directory_needs_overwrite_or_resume(tmp_path):
+    scene = write_scene(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(SystemExit, match="--overwrite"):
+        main(["run", str(scene), "--out", str(out), "--quiet"])
+    with pytest.raises(SystemExit, match="nothing to resume"):
+        main(["run", str(scene), "--out", str(out), "--quiet", "--resume"])
+    assert (out / "notes.txt").read_text() == "mine"
+
+
+def test_vtk_snapshot_series_and_specimen_from_a_scene(tmp_path):
+    import pyvista as pv
+    scene = write_scene(tmp_path, SMALL.replace("checkpoint_every = 2", "checkpoint_every = 0\nsnapshot_every = 5\n"
+                                                "plots = false"))
+    assert main(["run", str(scene), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    pvd = (tmp_path / "out" / "snapshot.pvd").read_text()
+    files = sorted((tmp_path / "out").glob("snapshot_*.vtp"))
+    assert len(files) >= 2 and all(f.name in pvd for f in files)
+    cloud = pv.read(files[-1])
+    for name in ("radius", "phase", "aggregate", "damage", "displacement"):
+        assert name in cloud.point_data.keys(), name
+    assert cloud.point_data["displacement"].shape == (cloud.n_points, 3)
+    assert np.abs(cloud.point_data["displacement"]).max() > 0
+    assert not (tmp_path / "out" / "checkpoint.h5").exists() and not (tmp_path / "out" / "stress_strain.png").exists()
+    assert main(["specimen", "--scene", str(scene), "--out", str(tmp_path / "spec.h5")]) == 0
+    from dem_warp.specimen import Specimen
+    a, b = Specimen.load(tmp_path / "spec.h5"), Specimen.load(tmp_path / "out" / "specimen.h5")
+    assert np.array_equal(a.center, b.center)
