@@ -38,13 +38,20 @@ class Packing:
 def solve_tangent(A: np.ndarray, e: np.ndarray, d: np.ndarray, c0: np.ndarray, r0: np.ndarray):
     """Spheres (x, r) with A x + e r = d (three linear conditions) and |x - c0| = r + r0.
 
-    Returns (x, r) with r the smallest positive root; r = nan where there is none.
+    Returns (x, r) with r the smallest positive root; r = nan where there is none. The 3x3
+    systems are solved by cofactors (A^-1 = [a1 x a2, a2 x a0, a0 x a1] / det), vectorised:
+    several times faster than a batched LU for millions of tiny systems.
     """
-    det = np.linalg.det(A)
+    a0, a1, a2 = A[:, 0], A[:, 1], A[:, 2]
+    c12, c20, c01 = np.cross(a1, a2), np.cross(a2, a0), np.cross(a0, a1)
+    det = np.einsum("ij,ij->i", a0, c12)
     ok = np.abs(det) > 1e-30 * np.abs(A).max(axis=(1, 2)) ** 3
-    A = np.where(ok[:, None, None], A, np.eye(3))
-    p = np.linalg.solve(A, d[..., None])[..., 0]
-    q = -np.linalg.solve(A, e[..., None])[..., 0]
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)[:, None]
+
+    def solve(rhs):
+        return (rhs[:, 0:1] * c12 + rhs[:, 1:2] * c20 + rhs[:, 2:3] * c01) * inv
+    p = solve(d)
+    q = -solve(e)
     w = p - c0
     a = np.einsum("ij,ij->i", q, q) - 1.0
     b = 2.0 * (np.einsum("ij,ij->i", w, q) - r0)
@@ -62,12 +69,15 @@ def solve_tangent(A: np.ndarray, e: np.ndarray, d: np.ndarray, c0: np.ndarray, r
 
 
 def tangent_to_four(c: np.ndarray, r: np.ndarray):
-    """Sphere tangent (outside) to four spheres c (K,4,3), r (K,4)."""
-    A = 2.0 * (c[:, 1:] - c[:, :1])
+    """Sphere tangent (outside) to four spheres c (K,4,3), r (K,4). Solved relative to the first
+    centre, so |c|^2 terms do not cancel digits far from the origin."""
+    origin = c[:, 0]
+    rel = c[:, 1:] - origin[:, None]
+    A = 2.0 * rel
     e = 2.0 * (r[:, 1:] - r[:, :1])
-    d = (np.einsum("kij,kij->ki", c[:, 1:], c[:, 1:]) - np.einsum("ki,ki->k", c[:, 0], c[:, 0])[:, None]
-         - r[:, 1:] ** 2 + r[:, :1] ** 2)
-    return solve_tangent(A, e, d, c[:, 0], r[:, 0])
+    d = np.einsum("kij,kij->ki", rel, rel) - r[:, 1:] ** 2 + r[:, :1] ** 2
+    x, rad = solve_tangent(A, e, d, np.zeros_like(origin), r[:, 0])
+    return x + origin, rad
 
 
 def tangent_to_three_in_plane(c: np.ndarray, r: np.ndarray):
@@ -84,6 +94,8 @@ def tangent_to_three_in_plane(c: np.ndarray, r: np.ndarray):
 
 class _Assembly:
     """Growing set of accepted spheres with the overlap test against all of them."""
+
+    NEIGHBOURS = 24
 
     def __init__(self, r_min, r_max, tolerance, domain):
         self.r_min, self.r_max, self.tol, self.domain = r_min, r_max, tolerance, domain
@@ -102,16 +114,25 @@ class _Assembly:
         keep &= self.domain.inside(c, r, tol=1e-9 * self.r_max)
         idx = np.flatnonzero(keep)
         c, r = c[idx], r[idx]
-        # against the spheres already accepted (all pairs within reach, found in C by the KD-trees)
+        # against the spheres already accepted: the k nearest within reach (parallel KD-tree
+        # query); a candidate with k neighbours in reach may have more, and is checked exactly
         if len(self.r) and len(idx):
-            pairs = cKDTree(c).sparse_distance_matrix(self.tree, float(r.max()) + self.r_max, output_type="ndarray")
-            if len(pairs):
-                who, other, dist = pairs["i"], pairs["j"], pairs["v"]
-                over = r[who] + self.r[other] - dist
-                bad = over > self.tol * np.minimum(r[who], self.r[other])
-                ok = np.ones(len(idx), dtype=bool)
-                ok[who[bad]] = False
-                idx, c, r = idx[ok], c[ok], r[ok]
+            reach = float(r.max()) + self.r_max
+            k = min(self.NEIGHBOURS, len(self.r))
+            dist, near = self.tree.query(c, k=k, distance_upper_bound=reach, workers=-1)
+            dist, near = dist.reshape(len(idx), k), near.reshape(len(idx), k)
+            found = np.isfinite(dist)
+            near = np.where(found, near, 0)
+            other = self.r[near]
+            bad = found & (r[:, None] + other - dist > self.tol * np.minimum(r[:, None], other))
+            ok = ~bad.any(axis=1)
+            full = np.flatnonzero(found[:, -1] & ok)
+            if len(full):
+                pairs = cKDTree(c[full]).sparse_distance_matrix(self.tree, reach, output_type="ndarray")
+                who, j, d = pairs["i"], pairs["j"], pairs["v"]
+                over = r[full][who] + self.r[j] - d
+                ok[full[who[over > self.tol * np.minimum(r[full][who], self.r[j])]]] = False
+            idx, c, r = idx[ok], c[ok], r[ok]
         # among the candidates: larger first, a candidate yields to an overlapping larger one
         if len(idx) > 1:
             tree = cKDTree(c)
@@ -138,7 +159,8 @@ class _Assembly:
         self.c = np.vstack([self.c, c])
         self.r = np.concatenate([self.r, r])
         self.t = np.concatenate([self.t, np.full(len(r), kind, dtype=np.int8)])
-        self.tree = cKDTree(self.c)
+        # unbalanced, non-compact: half the build time, the same query time (rebuilt on every add)
+        self.tree = cKDTree(self.c, balanced_tree=False, compact_nodes=False)
         out[idx] = start + np.arange(len(idx))
         return out
 
