@@ -43,7 +43,7 @@ def main(argv=None):
     rows = [row("thesis cube 2.5 cm", 0.025, 1.0, "synthetic", 1e-4),
             row("finer cube 2.5 cm", 0.025, 0.51, "synthetic", 5.2e-5)]
     if args.million:
-        rows.append(row("cube 1e6 spheres", 0.025 * (1e6 / 7203) ** (1 / 3), 1.0, None, 0))
+        rows.append(row("cube 1e6 spheres", 0.025 * (1.05e6 / 7117) ** (1 / 3), 1.0, None, 0))
     print(f"{'specimen':<20} {'N':>9} {'solid':>6} {'inter.':>6} {'overlap':>8} {'fab.dev':>8} {'links':>6} "
           f"{'pack s':>7} {'sph/s':>8} {'vox agg/pore %':>15} {'sph agg/pore %':>15}")
     for r in rows:

@@ -56,6 +56,31 @@ def _check_inputs(centers: np.ndarray, radii: np.ndarray, phase: np.ndarray, n_m
                          f"got range [{phase.min()}, {phase.max()}].")
 
 
+def device_bytes_per_sphere(links_per_sphere: float = 12.0, contact_capacity: int = 16) -> float:
+    """Device memory of one sphere in a run, B: Model, State, contact rows (two sets), the
+    hash grid and the links (links_per_sphere / 2 per sphere, both ends in the adjacency)."""
+    sphere = 44 + 4                                 # x0, radius, masses, inertias, phase, flags, offsets
+    state = 60 + 24 + 4 + 16 * contact_capacity     # u v w force torque, u_build u_chunk, rows
+    search = 12 + 8 + 4 + 16 * contact_capacity     # positions, grid, rebuild rows
+    link = 40 + 24 + 8                               # static, history, adjacency
+    return sphere + state + search + link * links_per_sphere / 2.0
+
+
+def check_device_memory(n: int, device, links_per_sphere: float = 12.0, contact_capacity: int = 16) -> None:
+    """Refuses, before any allocation, a specimen that cannot fit in the GPU's free memory."""
+    dev = device if hasattr(device, "is_cuda") else wp.get_device(device)
+    if not dev.is_cuda:
+        return
+    need = 1.25 * n * device_bytes_per_sphere(links_per_sphere, contact_capacity)   # + link search buffers
+    free = float(getattr(dev, "free_memory", dev.total_memory))
+    if need > free:
+        raise MemoryError(
+            f"{n:,} spheres need about {need / 2**30:.1f} GiB on {dev.alias} ({need / n:.0f} B per sphere with "
+            f"{links_per_sphere:g} links per sphere and {contact_capacity} contact slots, plus 25 % for the link "
+            f"search); {free / 2**30:.1f} GiB are free of {dev.total_memory / 2**30:.1f} GiB. Use fewer spheres, "
+            f"a smaller contact_capacity, or a larger GPU.")
+
+
 @dataclass
 class Links:
     """Link arrays on the device (SoA). State-dependent link arrays are in :class:`State`."""
@@ -197,6 +222,7 @@ class Model:
             compactness = float(np.sum(4.0 / 3.0 * np.pi * radii ** 3) / np.prod(extent))
         if not (0.0 < compactness <= 1.0):
             raise ValueError(f"compactness c = {compactness} must be in (0, 1].")
+        check_device_memory(len(radii), device, links_per_sphere)
         order = morton_order(centers) if sort else np.arange(len(radii))
         centers, radii, phase = centers[order], radii[order], phase[order]
         if aggregate is not None:

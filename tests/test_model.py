@@ -150,3 +150,16 @@ def test_link_kernels_agree(cube):
             broken = [np.count_nonzero(o["link_state"] >= 2) for o in out]
             assert broken[0] > 0.1 * model.links.count
             assert abs(broken[0] - broken[1]) <= 0.02 * broken[0]
+
+
+def test_a_specimen_too_large_for_the_gpu_is_refused_before_allocation():
+    from types import SimpleNamespace
+    from dem_warp.model import check_device_memory, device_bytes_per_sphere
+    # the layout's Model + State + links part is what throughput.py measured on the GPU (822 B)
+    search = 12 + 8 + 4 + 16 * 16
+    assert device_bytes_per_sphere(12.0, 16) - search == pytest.approx(822, abs=5)
+    gpu = SimpleNamespace(is_cuda=True, alias="cuda:0", free_memory=8 * 2**30, total_memory=80 * 2**30)
+    check_device_memory(5_000_000, gpu)                         # ~6.4 GiB fits in 8 GiB free
+    with pytest.raises(MemoryError, match=r"20,000,000 spheres need about .* GiB on cuda:0 .* 8.0 GiB are free"):
+        check_device_memory(20_000_000, gpu)
+    check_device_memory(10**9, SimpleNamespace(is_cuda=False))   # host memory is not checked here
