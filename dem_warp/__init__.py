@@ -8,12 +8,12 @@ import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING  # no banner or module-load lines in users' output
 
-from dem_warp.guard import ContactCapacityError, DivergenceError  # noqa: E402
+from dem_warp.guard import ContactCapacityError, DivergenceError, QuasiStaticWarning  # noqa: E402
 from dem_warp.materials import MORTAR, ROCK, Material, MicroMacro  # noqa: E402
 from dem_warp.model import Model  # noqa: E402
 from dem_warp.simulator import Simulator  # noqa: E402
 from dem_warp.state import State  # noqa: E402
 
 __all__ = ["Model", "State", "Simulator", "Material", "MicroMacro", "MORTAR", "ROCK", "DivergenceError",
-           "ContactCapacityError"]
+           "ContactCapacityError", "QuasiStaticWarning"]
 __version__ = "0.1.0"

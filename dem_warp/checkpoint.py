@@ -17,7 +17,7 @@ import numpy as np
 from dem_warp.results import atomic_path
 
 FORMAT = "dem-warp-checkpoint"
-SIM_SCALARS = ("dt", "dt_critical", "chunk", "_last_energy", "rebuilds", "_need_rebuild")
+SIM_SCALARS = ("dt", "dt_critical", "chunk", "_last_energy", "_growth_strikes", "rebuilds", "_need_rebuild")
 
 
 def save_checkpoint(path, sim, runner, scene_fingerprint: str, extra: dict | None = None) -> None:

@@ -46,3 +46,21 @@ def check_run_parameters(safety_factor: float, damping: float, time_step: float 
         raise ValueError(f"skin = {skin} must be > 0 (fraction of R_min).")
     if not (contact_radius >= 1.0):
         raise ValueError(f"contact interaction radius lambda_c = {contact_radius} must be >= 1.")
+
+
+class QuasiStaticWarning(UserWarning):
+    """A protocol's loading is too fast, or too fine, for the quasi-static curve it reports."""
+
+
+def too_fast_message(ratio: float, strain: float, strain_rate: float, damping: float) -> str:
+    return (f"loading too fast for quasi-static: kinetic / elastic energy = {ratio:.3g} at axial strain "
+            f"{strain:.3e} (above 0.05 for 3 points in a row). Likely cause: strain_rate = {strain_rate:g} /s "
+            f"excites the specimen's waves (damping {damping}). Remedy: lower strain_rate (at least "
+            f"{max(ratio / 0.01, 2.0):.0f}x), or raise damping; peaks of a dynamic test are not the quasi-static ones")
+
+
+def float32_increment_message(strain_per_step: float, max_strain: float) -> str:
+    return (f"strain increment per step {strain_per_step:.2e} is below 6e-7 x the strain limit {max_strain:g}: "
+            "float32 displacements near the end of the test keep less than one significant digit of each "
+            "increment (relative resolution 6e-8). Remedy: raise strain_rate or lower max_strain (a float64 "
+            "state is not available)")

@@ -8,9 +8,12 @@ checkpoints. The axial direction is z. Stresses and strains are compression posi
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+
+from dem_warp.guard import QuasiStaticWarning, float32_increment_message, too_fast_message
 
 from dem_warp.loading import GluedPlatens, Walls
 from dem_warp.measure import Measurement, energy_terms
@@ -211,6 +214,8 @@ class RunnerState:
     peak_load: float = 0.0
     peak_index: int = -1
     stops: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    fast_points: int = 0
 
 
 class Runner:
@@ -280,6 +285,20 @@ class Runner:
             self.curve.setdefault(k, []).append(v)
         return point
 
+    def warn(self, message: str) -> None:
+        if message.split(":")[0] not in [w.split(":")[0] for w in self.rs.warnings]:
+            self.rs.warnings.append(message)
+            warnings.warn(message, QuasiStaticWarning, stacklevel=3)
+
+    def check_quasi_static(self, phase, point: dict) -> None:
+        """Loading phases: kinetic over elastic energy above 0.05 three points in a row."""
+        ratio = point.get("kinetic_ratio")
+        if not isinstance(phase, Loading) or ratio is None:
+            return
+        self.rs.fast_points = self.rs.fast_points + 1 if ratio > 0.05 else 0
+        if self.rs.fast_points >= 3:
+            self.warn(too_fast_message(ratio, point["axial_strain"], self.protocol.strain_rate, self.sim.damping))
+
     def run(self) -> dict:
         sim, p = self.sim, self.protocol
         if not self.curve:
@@ -292,11 +311,14 @@ class Runner:
                 self.rs.phase_started = True
                 self.rs.phase_start_strain = self.curve["axial_strain"][-1]
                 self.rs.peak_load, self.rs.peak_index = 0.0, -1
+                if isinstance(phase, Loading) and p.strain_rate * sim.dt < 6e-7 * p.max_strain:
+                    self.warn(float32_increment_message(p.strain_rate * sim.dt, p.max_strain))
             if sim.state.step >= p.max_steps:
                 self.rs.stops.append(f"step limit {p.max_steps} reached")
                 break
             sim.run(min(self.record_every, p.max_steps - sim.state.step))
             point = self.record()
+            self.check_quasi_static(phase, point)
             reason = phase.stop(self, point)
             if reason is not None:
                 self.rs.stops.append(reason)
@@ -308,7 +330,7 @@ class Runner:
 
     def summary(self) -> dict:
         c = self.curve
-        out = {"stops": list(self.rs.stops), "points": len(c.get("step", []))}
+        out = {"stops": list(self.rs.stops), "warnings": list(self.rs.warnings), "points": len(c.get("step", []))}
         if self.rs.peak_index >= 0:
             i = self.rs.peak_index
             out.update(peak_axial_stress=c["axial_stress"][i], peak_axial_strain=c["axial_strain"][i],

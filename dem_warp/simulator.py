@@ -42,7 +42,8 @@ class Simulator:
       skin            Verlet skin as a fraction of R_min
       contact_capacity  contact slots per sphere; overflow stops the run with an error
       chunk           steps between two host checks (one CUDA graph)
-      energy_growth   divergence if the free kinetic energy grows more than this factor in one chunk
+      energy_growth   divergence if the free kinetic energy grows more than this factor in one
+                      chunk (two chunks in a row when loads drive the specimen)
       link_kernel     'per_sphere' (a thread per sphere over its links, a's sum in registers; the
                       default, faster on both devices) or 'per_link' (a thread per link, atomics
                       at both ends); same law, sums in another order
@@ -97,6 +98,7 @@ class Simulator:
         self._motion = wp.zeros(2, dtype=float, device=self.device)
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_energy = None
+        self._growth_strikes = 0
         self._need_rebuild = contacts
         dims = grid_dims(model.n_spheres)
         self._grid = wp.HashGrid(dims, dims, dims, device=self.device) if contacts else None
@@ -301,13 +303,18 @@ class Simulator:
         if status[STATUS_NONFINITE] > 0:
             raise diagnose("a position or velocity became non-finite", s.step, self.dt, self.dt_critical,
                            self.damping)
-        # runaway: the kinetic energy of the free degrees of freedom jumps within one chunk
-        # (external work by driven spheres raises it smoothly, an unstable mode exponentially)
+        # runaway: the kinetic energy of the free degrees of freedom jumps within a chunk (an
+        # unstable mode grows exponentially). With loads, two chunks in a row: a fast platen
+        # hitting the specimen makes one jump, which the protocol's quasi-static check reports.
         energy = self.kinetic_energy(free_only=True)
         floor = self._floor
         if energy > floor and energy > self.energy_growth * max(self._last_energy, floor):
-            raise diagnose(f"kinetic energy grew from {self._last_energy:.3e} J to {energy:.3e} J in "
-                           f"{steps} steps", s.step, self.dt, self.dt_critical, self.damping)
+            self._growth_strikes += 1
+            if self._growth_strikes >= (2 if self.loads else 1):
+                raise diagnose(f"kinetic energy grew more than {self.energy_growth:g}x in a chunk, to "
+                               f"{energy:.3e} J", s.step, self.dt, self.dt_critical, self.damping)
+        else:
+            self._growth_strikes = 0
         self._last_energy = energy
         if self.contacts:
             self._motion.zero_()

@@ -179,3 +179,35 @@ def test_triaxial_compression_of_a_cylinder_between_platens_and_membrane(cylinde
     assert (c["axial_stress"] - c["lateral_stress"])[loading].max() > 10e6
     assert c["lateral_strain"][-1] < c["lateral_strain"][np.argmax(loading)]  # the specimen bulges
     assert c["volumetric_strain"][-1] == pytest.approx(c["axial_strain"][-1] + 2 * c["lateral_strain"][-1])
+
+
+def test_loading_too_fast_is_reported_with_cause_and_remedy(cube):
+    p = Protocol(strain_rate=2000.0, max_strain=0.004, peak_drop=0.0, seating_stress=0.0)
+    with pytest.warns(dw.QuasiStaticWarning, match=r"loading too fast for quasi-static: kinetic / elastic energy"):
+        curve, summary, _ = run_protocol(concrete_model(cube), p, record_every=10)
+    assert "lower strain_rate" in summary["warnings"][0]
+    assert np.max(curve["kinetic_ratio"][curve["phase"] == 0]) > 0.05
+
+
+def test_a_quasi_static_test_raises_no_warning(cube, recwarn):
+    p = Protocol(strain_rate=20.0, max_strain=0.002, peak_drop=0.0)
+    _, summary, _ = run_protocol(concrete_model(cube), p)
+    assert summary["warnings"] == [] and not [w for w in recwarn if w.category is dw.QuasiStaticWarning]
+
+
+def test_strain_increments_below_float32_resolution_are_reported(cube):
+    p = Protocol(strain_rate=1e-3, max_strain=0.01, max_steps=400, seating_stress=0.0)
+    with pytest.warns(dw.QuasiStaticWarning, match=r"less than one significant digit .* float64 state is not"):
+        run_protocol(concrete_model(cube), p)
+
+
+def test_switching_off_unused_physics_leaves_the_curve_unchanged(cube):
+    """Tension to the peak: energy tracking only adds sums, and no contact forms before the
+    peak, so the curve without them equals the full one bit for bit (same dt)."""
+    p = Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=1e-3, peak_drop=0.0)
+    dt = 1.5e-8
+    full, _, _ = run_protocol(concrete_model(cube), p, record_every=100, time_step=dt, track_work=True)
+    lean, _, sim = run_protocol(concrete_model(cube), p, record_every=100, time_step=dt, contacts=False)
+    assert np.array_equal(full["axial_stress"], lean["axial_stress"])
+    assert np.array_equal(full["broken_link_fraction"], lean["broken_link_fraction"])
+    assert sim.state.friction_work.shape[0] == 1        # no work arrays without energy tracking

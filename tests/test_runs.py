@@ -194,3 +194,13 @@ def test_vtk_snapshot_series_and_specimen_from_a_scene(tmp_path):
     from dem_warp.specimen import Specimen
     a, b = Specimen.load(tmp_path / "spec.h5"), Specimen.load(tmp_path / "out" / "specimen.h5")
     assert np.array_equal(a.center, b.center)
+
+
+def test_packaged_scenes_parse():
+    from importlib import resources
+    names = [p.name for p in resources.files("dem_warp").joinpath("scenes").iterdir() if p.name.endswith(".toml")]
+    assert {"demo.toml", "triaxial.toml", "hydrostatic.toml"} <= set(names)
+    for name in names:
+        with resources.as_file(resources.files("dem_warp").joinpath("scenes", name)) as path:
+            scene, _ = load_scene(path)
+        assert scene["protocol"]["kind"]
