@@ -38,7 +38,8 @@ def run(spec, protocol, p=0.5, damping=0.4, mortar=MORTAR, compaction=None, reco
     sim = dw.Simulator(model, damping=damping, compaction=compaction)
     frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
     sim.add_load(frame)
-    sim.set_time_step(p * sim.dt_critical)
+    sim.time_step = p * sim.dt_critical      # fixed: contact rebuilds must not lower it back
+    sim.set_time_step(sim.time_step)
     runner = Runner(sim, protocol, frame, Measurement(sim, frame), record_every=record_every)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

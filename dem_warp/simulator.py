@@ -43,7 +43,8 @@ class Simulator:
       contact_capacity  contact slots per sphere; overflow stops the run with an error
       chunk           steps between two host checks (one CUDA graph)
       energy_growth   divergence if the free kinetic energy grows more than this factor in one
-                      chunk (two chunks in a row when loads drive the specimen)
+                      chunk (two chunks in a row when loads drive the specimen and dt is
+                      within the critical estimate)
       link_kernel     'per_sphere' (a thread per sphere over its links, a's sum in registers; the
                       default, faster on both devices) or 'per_link' (a thread per link, atomics
                       at both ends); same law, sums in another order
@@ -304,13 +305,15 @@ class Simulator:
             raise diagnose("a position or velocity became non-finite", s.step, self.dt, self.dt_critical,
                            self.damping)
         # runaway: the kinetic energy of the free degrees of freedom jumps within a chunk (an
-        # unstable mode grows exponentially). With loads, two chunks in a row: a fast platen
-        # hitting the specimen makes one jump, which the protocol's quasi-static check reports.
+        # unstable mode grows exponentially). With loads and dt within the estimate, two chunks
+        # in a row: a fast platen hitting the specimen makes one jump, which the protocol's
+        # quasi-static check reports.
         energy = self.kinetic_energy(free_only=True)
         floor = self._floor
         if energy > floor and energy > self.energy_growth * max(self._last_energy, floor):
             self._growth_strikes += 1
-            if self._growth_strikes >= (2 if self.loads else 1):
+            # one jump is enough without loads, or with dt above the estimate
+            if self._growth_strikes >= (2 if self.loads and self.dt <= self.dt_critical else 1):
                 raise diagnose(f"kinetic energy grew more than {self.energy_growth:g}x in a chunk, to "
                                f"{energy:.3e} J", s.step, self.dt, self.dt_critical, self.damping)
         else:
