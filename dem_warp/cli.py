@@ -1,4 +1,4 @@
-"""Command line: ``dem-warp run | specimen | plot | info``."""
+"""Command line: ``dem-warp run | specimen | plot | info | sweep``."""
 from __future__ import annotations
 
 import argparse
@@ -41,7 +41,15 @@ def main(argv=None) -> int:
     plot.add_argument("--out", type=Path, help="folder of the plots (default: beside the result)")
     info = sub.add_parser("info", help="summarise a specimen or result file")
     info.add_argument("file", type=Path)
+    sw = sub.add_parser("sweep", help="run the variants of a scene as tasks on dask.distributed")
+    sw.add_argument("sweep", type=Path, help="sweep file, .toml ([sweep] scene, [sweep.grid], [[sweep.variants]])")
+    sw.add_argument("--out", type=Path, help="sweep directory (default ./dem-warp-sweep-<name>)")
+    sw.add_argument("--scheduler", help="address of an existing dask scheduler (default: a LocalCluster)")
+    sw.add_argument("--workers", type=int, help="LocalCluster workers (default: one per GPU, else per core)")
+    sw.add_argument("--device", help="device of every task (default: each worker's GPU, else cpu)")
     args = ap.parse_args(argv)
+    if args.command == "sweep":
+        return _sweep(args)
     if args.command == "specimen":
         return _specimen(args)
     if args.command == "plot":
@@ -77,6 +85,25 @@ def _run(args) -> int:
     print("files:")
     for f in summary["files"]:
         print(f"  {f}")
+    return 0
+
+
+def _sweep(args) -> int:
+    from dem_warp.scene import SceneError
+    from dem_warp.sweep import load_sweep, run_sweep
+    try:
+        base, tasks, base_dir = load_sweep(args.sweep)
+    except SceneError as err:
+        sys.exit(f"dem-warp sweep: {err}")
+    out = args.out or Path(f"dem-warp-sweep-{args.sweep.stem}")
+    rows = run_sweep(base, tasks, out, base_dir=base_dir, scheduler=args.scheduler, workers=args.workers,
+                     device=args.device)
+    for r in rows:
+        peak = r.get("peak_axial_stress")
+        shown = f"peak {peak / 1e6:8.2f} MPa" if isinstance(peak, float) and peak == peak else ""
+        print(f"{r['task']:40s} {r['status']:16s} {shown} {r.get('error', '')}")
+    failed = sum(r["status"] == "failed" for r in rows)
+    print(f"{len(rows)} tasks, {failed} failed; table in {out / 'sweep.csv'} and {out / 'sweep.h5'}")
     return 0
 
 

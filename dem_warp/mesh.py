@@ -114,7 +114,9 @@ def orient(nodes: np.ndarray, tets: np.ndarray) -> np.ndarray:
 
 def _gmsh_mesh(build, edge: float) -> tuple[np.ndarray, np.ndarray]:
     import gmsh
-    gmsh.initialize()
+    # not interruptible: gmsh would install a SIGINT handler, which fails outside the main thread
+    # (a dask worker runs its tasks in a thread)
+    gmsh.initialize(interruptible=False)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("specimen")

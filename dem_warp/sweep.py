@@ -1,0 +1,215 @@
+"""Parameter sweeps on dask.distributed: one scene, many variants, one result folder each.
+
+A sweep is a base scene plus variants, given as a grid (every combination of the listed values)
+or a list (each a set of overrides); keys are dotted scene paths such as
+``protocol.strain_rate`` or ``materials.mortar.tensile_strength``. Each variant runs as one task
+(``run_scene``) writing ``DIR/<task>/result.h5``; the sweep collects ``DIR/sweep.csv`` and
+``DIR/sweep.h5``: the parameters and the derived quantities of every task. A failing task is
+reported with its error and the others go on; rerunning a sweep skips the tasks whose result
+exists. A LocalCluster is started unless a scheduler address is given; where CUDA devices are
+visible, one worker per device, each task on its worker's device.
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import itertools
+import json
+import os
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from dem_warp.scene import SceneError, scene_from_dict
+
+DERIVED = ("peak_axial_stress", "peak_axial_strain", "peak_deviator", "young_modulus", "poisson_ratio",
+           "final_broken_link_fraction", "steps", "wall_time_s")
+
+
+def variants_of(grid: dict | None = None, variants: list | None = None) -> list[dict]:
+    """The overrides of every task: the cartesian product of ``grid``, then the ``variants``."""
+    out = []
+    if grid:
+        keys = list(grid)
+        for values in itertools.product(*(grid[k] if isinstance(grid[k], list) else [grid[k]] for k in keys)):
+            out.append(dict(zip(keys, values)))
+    out += [dict(v) for v in (variants or [])]
+    if not out:
+        raise SceneError("a sweep needs a [sweep.grid] or at least one [[sweep.variants]] entry.")
+    return out
+
+
+def apply_overrides(base: dict, overrides: dict) -> dict:
+    """The raw scene dict with dotted keys set (validated later with the whole scene)."""
+    data = copy.deepcopy(base)
+    for key, value in overrides.items():
+        parts = key.split(".")
+        node = data
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return data
+
+
+def task_name(index: int, overrides: dict) -> str:
+    label = "_".join(f"{k.split('.')[-1]}={v}" for k, v in overrides.items())
+    safe = "".join(ch if ch.isalnum() or ch in "=._-" else "-" for ch in label)[:80]
+    return f"task{index:03d}_{safe}"
+
+
+def derived_quantities(result: dict) -> dict:
+    """Peak, strain at peak, secant E and nu between 10 % and 40 % of the peak of the loading."""
+    c, s, a = result["curve"], result["summary"], result["attrs"]
+    out = {k: s.get(k, np.nan) for k in ("peak_axial_stress", "peak_axial_strain", "peak_deviator")}
+    phase = np.asarray(c["phase"])
+    load = phase == phase.max()
+    q = np.abs(np.asarray(c["axial_stress"]) - np.asarray(c["lateral_stress"]))[load]
+    ea = np.asarray(c["axial_strain"])[load]
+    el = np.asarray(c["lateral_strain"])[load]
+    peak_i = int(np.argmax(q)) if len(q) else 0
+    window = (q[:peak_i + 1] >= 0.1 * q.max()) & (q[:peak_i + 1] <= 0.4 * q.max()) if len(q) else []
+    if np.count_nonzero(window) >= 2:
+        x = ea[:peak_i + 1][window]
+        out["young_modulus"] = float(abs(np.polyfit(x, q[:peak_i + 1][window], 1)[0]))
+        out["poisson_ratio"] = float(-np.polyfit(x, el[:peak_i + 1][window], 1)[0])
+    else:
+        out["young_modulus"] = out["poisson_ratio"] = np.nan
+    out["final_broken_link_fraction"] = float(c["broken_link_fraction"][-1])
+    out["steps"] = int(a.get("steps", -1))
+    out["wall_time_s"] = float(a["wall_time_s"])
+    return out
+
+
+def run_task(base: dict, overrides: dict, out_dir: str, base_dir: str | None, device: str | None) -> dict:
+    """One task (runs in a worker). Never raises: failures come back as a row with the error."""
+    from dem_warp.job import run_scene
+    from dem_warp.results import read_result
+    row = {"task": Path(out_dir).name, **{f"param:{k}": v for k, v in overrides.items()}}
+    result_file = Path(out_dir) / "result.h5"
+    try:
+        if result_file.exists():
+            row["status"] = "done (skipped)"
+        else:
+            if device is None:
+                device = worker_device()
+            scene = scene_from_dict(apply_overrides(base, overrides), Path(base_dir) if base_dir else None)
+            resume = (Path(out_dir) / "checkpoint.h5").exists()     # a killed task continues
+            run_scene(scene, out_dir, scene_text=json.dumps(apply_overrides(base, overrides), default=str),
+                      device=device, overwrite=not resume, resume=resume, progress=False)
+            row["status"] = "done (resumed)" if resume else "done"
+        row.update(derived_quantities(read_result(result_file)))
+        row["error"] = ""
+    except Exception as err:   # a task's failure is data for the table, not the end of the sweep
+        row["status"] = "failed"
+        row["error"] = f"{type(err).__name__}: {err}"
+        row["traceback"] = traceback.format_exc(limit=3)
+    return row
+
+
+def worker_device() -> str:
+    """The device of this worker: cuda:<worker index modulo the visible GPUs>, else cpu."""
+    import warp as wp
+    n = wp.get_cuda_device_count()
+    if n == 0:
+        return "cpu"
+    try:
+        from distributed import get_worker
+        name = get_worker().name
+        index = int(name) if str(name).isdigit() else abs(hash(name))
+    except (ImportError, ValueError):
+        index = 0
+    return f"cuda:{index % n}"
+
+
+def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, scheduler: str | None = None,
+              workers: int | None = None, device: str | None = None, retries: int = 2) -> list[dict]:
+    """Runs every task on dask.distributed and writes the table; returns its rows.
+
+    ``device`` None: each worker uses its own GPU (one worker per visible GPU) or the CPU.
+    """
+    from distributed import Client, LocalCluster, as_completed
+    import warp as wp
+    scene_from_dict(base, Path(base_dir) if base_dir else None)       # the base must be valid itself
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        gpus = wp.get_cuda_device_count()
+        n = workers or (gpus if gpus and device in (None, "cuda", "auto") else max(1, (os.cpu_count() or 1)))
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    try:
+        futures = {}
+        for i, overrides in enumerate(tasks):
+            name = task_name(i, overrides)
+            fut = client.submit(run_task, base, overrides, str(out_dir / name), str(base_dir) if base_dir else None,
+                                device, key=f"{name}-{out_dir.resolve()}", retries=retries, pure=False)
+            futures[fut] = i
+        rows = [None] * len(tasks)
+        for fut in as_completed(futures):
+            i = futures[fut]
+            try:
+                rows[i] = fut.result()
+            except Exception as err:    # the worker itself was lost more often than ``retries``
+                rows[i] = {"task": task_name(i, tasks[i]), "status": "failed", "error": f"worker lost: {err}",
+                           **{f"param:{k}": v for k, v in tasks[i].items()}}
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    write_table(rows, out_dir)
+    return rows
+
+
+def write_table(rows: list[dict], out_dir: Path) -> None:
+    import h5py
+    keys = []
+    for r in rows:
+        for k in r:
+            if k not in keys and k != "traceback":
+                keys.append(k)
+    with open(out_dir / "sweep.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    with h5py.File(out_dir / "sweep.h5", "w") as f:
+        f.attrs["format"] = "dem-warp-sweep"
+        f.attrs["version"] = 1
+        for k in keys:
+            values = [r.get(k, np.nan if k in DERIVED else "") for r in rows]
+            if all(isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool) for v in values):
+                f.create_dataset(k.replace("/", "_"), data=np.asarray(values, dtype=float))
+            else:
+                f.create_dataset(k.replace("/", "_"), data=np.asarray([str(v) for v in values], dtype=object),
+                                 dtype=h5py.string_dtype())
+
+
+def load_sweep(path) -> tuple[dict, list[dict], Path]:
+    """(base scene dict, task overrides, base folder) from a sweep TOML: ``[sweep] scene = FILE``
+    (or the scene's sections inline), ``[sweep.grid]`` and/or ``[[sweep.variants]]``."""
+    import tomllib
+    path = Path(path)
+    if not path.exists():
+        raise SceneError(f"sweep file {path} does not exist.")
+    data = tomllib.loads(path.read_text())
+    sweep = data.pop("sweep", None)
+    if sweep is None:
+        raise SceneError(f"{path}: a sweep file needs a [sweep] section.")
+    unknown = set(sweep) - {"scene", "grid", "variants"}
+    if unknown:
+        raise SceneError(f"unknown key(s) {sorted(unknown)} in [sweep] (valid: scene, grid, variants).")
+    base, base_dir = data, path.parent
+    if "scene" in sweep:
+        scene_path = Path(sweep["scene"])
+        scene_path = scene_path if scene_path.is_absolute() else path.parent / scene_path
+        if not scene_path.exists():
+            raise SceneError(f"[sweep] scene {scene_path} does not exist.")
+        base = tomllib.loads(scene_path.read_text())
+        base_dir = scene_path.parent
+    tasks = variants_of(sweep.get("grid"), sweep.get("variants"))
+    for t in tasks:        # every variant must make a valid scene before anything runs
+        scene_from_dict(apply_overrides(base, t), base_dir)
+    return base, tasks, base_dir

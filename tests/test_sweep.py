@@ -1,0 +1,68 @@
+"""Sweeps on dask.distributed: grid expansion, failures reported, finished tasks skipped."""
+import os
+
+import numpy as np
+import pytest
+
+from dem_warp.cli import main
+from dem_warp.scene import SceneError
+from dem_warp.sweep import apply_overrides, load_sweep, run_sweep, variants_of
+
+BASE = """
+[specimen]
+size = 0.006
+r_min = 0.25e-3
+r_max = 0.75e-3
+[protocol]
+kind = "uniaxial_compression"
+strain_rate = 20.0
+max_strain = 0.002
+peak_drop = 0.0
+[output]
+record_every = 200
+plots = false
+checkpoint_every = 0
+"""
+
+
+def test_grid_and_list_of_variants():
+    tasks = variants_of({"protocol.strain_rate": [1.0, 2.0], "solver.damping": [0.2, 0.4]},
+                        [{"protocol.kind": "uniaxial_tension"}])
+    assert len(tasks) == 5 and tasks[0] == {"protocol.strain_rate": 1.0, "solver.damping": 0.2}
+    data = apply_overrides({"protocol": {"kind": "hydrostatic"}}, {"materials.mortar.young": 1e10})
+    assert data == {"protocol": {"kind": "hydrostatic"}, "materials": {"mortar": {"young": 1e10}}}
+    with pytest.raises(SceneError, match="needs a"):
+        variants_of(None, None)
+
+
+def test_a_variant_with_a_bad_key_is_refused_before_anything_runs(tmp_path):
+    (tmp_path / "base.toml").write_text(BASE)
+    (tmp_path / "s.toml").write_text('[sweep]\nscene = "base.toml"\n[sweep.grid]\n"protocol.strain_rat" = [1.0]\n')
+    with pytest.raises(SceneError, match="did you mean 'strain_rate'"):
+        load_sweep(tmp_path / "s.toml")
+
+
+def test_sweep_on_two_workers_reports_failures_and_skips_finished_tasks(tmp_path, capsys):
+    (tmp_path / "base.toml").write_text(BASE)
+    (tmp_path / "s.toml").write_text('[sweep]\nscene = "base.toml"\n[sweep.grid]\n"protocol.strain_rate" = [20.0, 40.0]\n'
+                                     '[[sweep.variants]]\n"specimen.file" = "missing.h5"\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(out), "--workers", "2", "--device", "cpu"]) == 0
+    printed = capsys.readouterr().out
+    assert "3 tasks, 1 failed" in printed
+    base, tasks, base_dir = load_sweep(tmp_path / "s.toml")
+    import csv
+    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    assert [r["status"] for r in rows] == ["done", "done", "failed"]
+    assert "does not exist" in rows[2]["error"]
+    peaks = [float(r["peak_axial_stress"]) for r in rows[:2]]
+    assert all(p > 10e6 for p in peaks)
+    assert all(float(r["young_modulus"]) > 5e9 for r in rows[:2])
+    first = [os.path.getmtime(out / r["task"] / "result.h5") for r in rows[:2]]
+    again = run_sweep(base, tasks, out, base_dir=base_dir, workers=2, device="cpu")
+    assert [r["status"] for r in again] == ["done (skipped)", "done (skipped)", "failed"]
+    assert [os.path.getmtime(out / r["task"] / "result.h5") for r in again[:2]] == first
+    assert np.allclose([r["peak_axial_stress"] for r in again[:2]], peaks)
+    import h5py
+    with h5py.File(out / "sweep.h5") as f:
+        assert f.attrs["format"] == "dem-warp-sweep" and len(f["task"]) == 3
