@@ -1,0 +1,225 @@
+"""Identification of the local parameters from macroscopic targets (MODEL.md §7).
+
+The thesis' order, automated: the micro nu that gives the macro nu (elastic test; root
+finding), then the micro E (the elastic response is linear in E, so one rescaling is exact),
+then T on the tension peak, then C0 on the compression peak, then optionally C0 on a triaxial
+peak. Strengths are found by secant iterations on the logarithm of the parameter; T and C0 are
+iterated in turn until both targets hold (C0 moves the tension peak a little through the
+Mohr-Coulomb cap). zeta is kept (no macroscopic target fixes it here). Each step can run on a
+small specimen first and then be confirmed, with one more correction, on the full one.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.optimize import brentq
+
+import dem_warp as dw
+from dem_warp.loading import GluedPlatens, Walls
+from dem_warp.materials import MORTAR, Material, MicroMacro
+from dem_warp.measure import Measurement
+from dem_warp.protocols import Protocol, Runner
+from dem_warp.specimen import concrete_model
+
+
+@dataclass
+class Targets:
+    """Macroscopic values to reach (SI, compression positive; strengths as positive numbers)."""
+    young: float
+    poisson: float
+    tensile_strength: float | None = None
+    compressive_strength: float | None = None
+    triaxial: tuple[float, float] | None = None      # (confinement, peak axial stress), Pa
+
+
+@dataclass
+class Run:
+    test: str
+    specimen: str
+    material: dict
+    result: dict
+    seconds: float
+
+
+@dataclass
+class Report:
+    material: Material
+    residuals: dict
+    runs: list = field(default_factory=list)
+    confirmed: dict = field(default_factory=dict)
+
+    @property
+    def seconds(self) -> float:
+        return sum(r.seconds for r in self.runs)
+
+    def format(self) -> str:
+        m = self.material
+        lines = [f"identified: E = {m.young / 1e9:.3f} GPa, nu = {m.poisson:.4f}, T = {m.tensile_strength / 1e6:.3f} MPa, "
+                 f"C0 = {m.cohesion / 1e6:.3f} MPa (zeta = {m.softening:g} kept)"]
+        for name, res in (("small specimen", self.residuals), ("full specimen", self.confirmed)):
+            if res:
+                lines.append(f"residuals on the {name}: " + ", ".join(f"{k} {100 * v:+.2f} %" for k, v in res.items()))
+        lines.append(f"{len(self.runs)} runs, {self.seconds:.1f} s")
+        return "\n".join(lines)
+
+
+class Tester:
+    """Macroscopic tests of one specimen (no files): elastic, tension, compression, triaxial."""
+
+    def __init__(self, specimen, name: str, strain_rate: float = 20.0, damping: float = 0.4, device: str = "cpu",
+                 record_every: int = 100):
+        self.specimen, self.name = specimen, name
+        self.strain_rate, self.damping, self.device, self.record_every = strain_rate, damping, device, record_every
+        self.runs: list[Run] = []
+        self._done: dict = {}
+
+    def run(self, test: str, material: Material) -> dict:
+        """The test's result; a test already run with the same material is not run again."""
+        key = (test, material)
+        if key in self._done:
+            return self._done[key]
+        t = time.perf_counter()
+        if test == "elastic":      # strengths out of reach: only the elastic response is measured
+            mat = material.with_(tensile_strength=1e3 * material.tensile_strength, cohesion=1e3 * material.cohesion)
+            protocol = Protocol(strain_rate=self.strain_rate, max_strain=4e-4, peak_drop=0.0)
+        elif test == "tension":
+            mat = material
+            protocol = Protocol(kind="uniaxial_tension", strain_rate=self.strain_rate, max_strain=0.01, peak_drop=0.7)
+        elif test == "compression":
+            mat = material
+            protocol = Protocol(strain_rate=self.strain_rate, max_strain=0.03, peak_drop=0.8)
+        else:
+            mat = material
+            protocol = Protocol(kind="triaxial_compression", confinement=float(test.split(":")[1]),
+                                stress_rate=1e12, strain_rate=self.strain_rate, max_strain=0.05, peak_drop=0.9)
+        model = concrete_model(self.specimen, mortar=mat, device=self.device)
+        sim = dw.Simulator(model, damping=self.damping)
+        frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
+        sim.add_load(frame)
+        runner = Runner(sim, protocol, frame, Measurement(sim, frame), record_every=self.record_every,
+                        track_energy=False)
+        summary = runner.run()
+        c = {k: np.asarray(v) for k, v in runner.curve.items()}
+        load = c["phase"] == c["phase"].max()
+        out = {"peak": abs(summary.get("peak_axial_stress", np.nan))}
+        if test == "elastic":
+            ea, sa, el = c["axial_strain"][load], c["axial_stress"][load], c["lateral_strain"][load]
+            keep = ea > 0.25 * ea.max()
+            out["young"] = float(np.polyfit(ea[keep], sa[keep], 1)[0])
+            out["poisson"] = float(-np.polyfit(ea[keep], el[keep], 1)[0])
+        self.runs.append(Run(test, self.name, {"young": mat.young, "poisson": mat.poisson,
+                                               "tensile_strength": mat.tensile_strength, "cohesion": mat.cohesion},
+                             out, time.perf_counter() - t))
+        self._done[key] = out
+        return out
+
+
+def _secant_log(f, x0: float, target: float, tol: float, max_iter: int = 8) -> tuple[float, float, bool]:
+    """x with f(x) within tol of target, by secant steps on (log x, log f); f increasing.
+
+    Returns (best x, its f, reached). Stops early, unreached, when f does not respond to x
+    (less than 1 % of log-slope): that target is not controlled by this parameter.
+    """
+    xs, ys = [x0], [f(x0)]
+    while abs(ys[-1] / target - 1.0) > tol and len(xs) < max_iter:
+        if len(xs) == 1:
+            x = xs[-1] * target / ys[-1]          # first step: proportional
+        else:
+            slope = (math.log(ys[-1]) - math.log(ys[-2])) / (math.log(xs[-1]) - math.log(xs[-2]) or 1e-12)
+            if slope < 0.01:
+                break
+            x = xs[-1] * math.exp((math.log(target) - math.log(ys[-1])) / slope)
+        xs.append(x)
+        ys.append(f(x))
+    i = int(np.argmin([abs(y / target - 1.0) for y in ys]))
+    return xs[i], ys[i], abs(ys[i] / target - 1.0) <= tol
+
+
+def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 0.03,
+                micro_macro: MicroMacro = MicroMacro()) -> tuple[Material, dict]:
+    """One specimen: returns the identified material and the relative residual of each target."""
+    mat = start
+    # nu: macro nu depends on micro nu only (K_s / K_n); brentq on the micro nu
+    nu_max = 1.0 / micro_macro.alpha - 1e-4
+    nu_of = {}
+
+    def nu_gap(nu):
+        r = tester.run("elastic", mat.with_(poisson=nu))
+        nu_of[nu] = r
+        return r["poisson"] - targets.poisson
+    lo, hi = 0.0, nu_max
+    g_lo, g_hi = nu_gap(lo), nu_gap(hi)
+    if g_lo * g_hi > 0:
+        nu = lo if abs(g_lo) < abs(g_hi) else hi      # target out of the reachable range: the nearest end
+    else:
+        nu = brentq(nu_gap, lo, hi, xtol=1e-4, rtol=1e-3, maxiter=12)
+    mat = mat.with_(poisson=float(nu))
+    # E: the elastic response is linear in E, one rescaling is exact
+    elastic = nu_of.get(nu) or tester.run("elastic", mat)
+    mat = mat.with_(young=mat.young * targets.young / elastic["young"])
+    residuals = {"young": 0.0, "poisson": (elastic["poisson"] - targets.poisson) / targets.poisson}
+    # strengths, in turn until both hold
+    for _ in range(3):
+        done = True
+        if targets.tensile_strength:
+            t, peak, _ = _secant_log(lambda x: tester.run("tension", mat.with_(tensile_strength=x))["peak"],
+                                     mat.tensile_strength, targets.tensile_strength, tol / 2)
+            mat = mat.with_(tensile_strength=t)
+            residuals["tensile_strength"] = peak / targets.tensile_strength - 1.0
+        if targets.compressive_strength:
+            c0, peak, _ = _secant_log(lambda x: tester.run("compression", mat.with_(cohesion=x))["peak"],
+                                      mat.cohesion, targets.compressive_strength, tol / 2)
+            mat = mat.with_(cohesion=c0)
+            residuals["compressive_strength"] = peak / targets.compressive_strength - 1.0
+        if targets.tensile_strength and targets.compressive_strength:
+            check = tester.run("tension", mat)["peak"]
+            residuals["tensile_strength"] = check / targets.tensile_strength - 1.0
+            done = abs(residuals["tensile_strength"]) <= tol
+        if done:
+            break
+    if targets.triaxial:
+        conf, peak_target = targets.triaxial
+        c0, peak, _ = _secant_log(lambda x: tester.run(f"triaxial:{conf}", mat.with_(cohesion=x))["peak"],
+                                  mat.cohesion, peak_target, tol / 2)
+        mat = mat.with_(cohesion=c0)
+        residuals["triaxial_peak"] = peak / peak_target - 1.0
+    return mat, residuals
+
+
+def confirm(tester: Tester, targets: Targets, mat: Material) -> dict:
+    """The identified material on another specimen: the residual of every target."""
+    res = {}
+    e = tester.run("elastic", mat)
+    res["young"] = e["young"] / targets.young - 1.0
+    res["poisson"] = e["poisson"] / targets.poisson - 1.0
+    if targets.tensile_strength:
+        res["tensile_strength"] = tester.run("tension", mat)["peak"] / targets.tensile_strength - 1.0
+    if targets.compressive_strength:
+        res["compressive_strength"] = tester.run("compression", mat)["peak"] / targets.compressive_strength - 1.0
+    if targets.triaxial:
+        conf, peak = targets.triaxial
+        res["triaxial_peak"] = tester.run(f"triaxial:{conf}", mat)["peak"] / peak - 1.0
+    return res
+
+
+def identify(specimen, targets: Targets, start: Material = MORTAR, *, small=None, tol: float = 0.03,
+             strain_rate: float = 20.0, device: str = "cpu") -> Report:
+    """Identifies the local parameters (on ``small`` first when given, then confirmed on
+    ``specimen``: E rescaled exactly there, and the full identification rerun from the small
+    specimen's values if any target is still off by more than ``tol``)."""
+    first = Tester(small if small is not None else specimen, "small" if small is not None else "full", strain_rate,
+                   device=device)
+    mat, residuals = identify_on(first, targets, start, tol)
+    runs = list(first.runs)
+    confirmed = {}
+    if small is not None:
+        full = Tester(specimen, "full", strain_rate, device=device)
+        confirmed = confirm(full, targets, mat)
+        if any(abs(v) > tol for v in confirmed.values()):
+            mat, _ = identify_on(full, targets, replace(mat, young=mat.young / (1.0 + confirmed["young"])), tol)
+            confirmed = confirm(full, targets, mat)
+        runs += full.runs
+    return Report(mat, residuals, runs, confirmed)

@@ -1,0 +1,21 @@
+"""Identification (MODEL.md §7): targets reached within 3 %, confirmed on another packing."""
+import pytest
+
+from dem_warp.build import build_specimen
+from dem_warp.identify import Targets, identify
+from dem_warp.materials import MORTAR
+
+
+@pytest.mark.slow
+def test_identification_reaches_every_target_within_three_percent():
+    small = build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3, seed=0)[0]
+    other = build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3, seed=1)[0]
+    targets = Targets(young=15e9, poisson=0.10, tensile_strength=9e6, compressive_strength=50e6)
+    report = identify(other, targets, MORTAR, small=small)
+    assert set(report.residuals) == {"young", "poisson", "tensile_strength", "compressive_strength"}
+    assert all(abs(v) <= 0.03 for v in report.residuals.values()), report.format()
+    assert all(abs(v) <= 0.03 for v in report.confirmed.values()), report.format()
+    m = report.material
+    assert 0.0 < m.poisson < 1 / 3.7 and m.softening == MORTAR.softening
+    assert {r.specimen for r in report.runs} == {"small", "full"} and report.seconds > 0
+    assert "identified: E =" in report.format()
