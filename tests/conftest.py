@@ -37,3 +37,21 @@ def set_kinematics(state, u=None, v=None, w=None):
     for name, value in (("u", u), ("v", v), ("w", w)):
         if value is not None:
             getattr(state, name).assign(np.asarray(value, dtype=np.float32).reshape(-1, 3))
+
+
+# a scene that runs in seconds: the 6 mm Jerier cube in simple compression
+SMALL_SCENE = """
+[specimen]
+size = 0.006
+r_min = 0.25e-3
+r_max = 0.75e-3
+
+[protocol]
+kind = "uniaxial_compression"
+strain_rate = 20.0
+max_strain = 0.004
+
+[output]
+record_every = 200
+checkpoint_every = 2
+"""

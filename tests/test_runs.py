@@ -14,21 +14,7 @@ from dem_warp.cli import main
 from dem_warp.results import read_result, write_result
 from dem_warp.scene import SceneError, load_scene, reference_table, scene_from_dict
 
-SMALL = """
-[specimen]
-size = 0.006
-r_min = 0.25e-3
-r_max = 0.75e-3
-
-[protocol]
-kind = "uniaxial_compression"
-strain_rate = 20.0
-max_strain = 0.004
-
-[output]
-record_every = 200
-checkpoint_every = 2
-"""
+from conftest import SMALL_SCENE as SMALL  # noqa: E402
 
 
 def write_scene(tmp_path, text=SMALL, name="scene.toml"):

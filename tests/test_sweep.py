@@ -4,25 +4,13 @@ import os
 import numpy as np
 import pytest
 
+from conftest import SMALL_SCENE
 from dem_warp.cli import main
 from dem_warp.scene import SceneError
 from dem_warp.sweep import apply_overrides, load_sweep, run_sweep, variants_of
 
-BASE = """
-[specimen]
-size = 0.006
-r_min = 0.25e-3
-r_max = 0.75e-3
-[protocol]
-kind = "uniaxial_compression"
-strain_rate = 20.0
-max_strain = 0.002
-peak_drop = 0.0
-[output]
-record_every = 200
-plots = false
-checkpoint_every = 0
-"""
+BASE = (SMALL_SCENE.replace("max_strain = 0.004", "max_strain = 0.002\npeak_drop = 0.0")
+        .replace("checkpoint_every = 2", "checkpoint_every = 0\nplots = false"))
 
 
 def test_grid_and_list_of_variants():
