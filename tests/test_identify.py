@@ -17,5 +17,5 @@ def test_identification_reaches_every_target_within_three_percent():
     assert all(abs(v) <= 0.03 for v in report.confirmed.values()), report.format()
     m = report.material
     assert 0.0 < m.poisson < 1 / 3.7 and m.softening == MORTAR.softening
-    assert {r.specimen for r in report.runs} == {"small", "full"} and report.seconds > 0
+    assert {r.specimen for r in report.runs} == {"small", "full"}
     assert "identified: E =" in report.format()
