@@ -183,8 +183,8 @@ class Measurement:
             area_factor = (1.0 + ext[0]) * (1.0 + ext[1])
             axial_area = self.extent0[0] * self.extent0[1]
         if isinstance(frame, Walls):
-            frame.follow_specimen(ext)
-            h = frame.pull()
+            frame.follow_specimen(ext)      # pulls the walls from the device, then moves the free ones
+            h = frame.host
             current, initial = frame.span(2)
             point["axial_strain"] = -(current - initial) / initial
             z = frame.walls_of(2)
