@@ -105,6 +105,11 @@ class Tester:
         c = {k: np.asarray(v) for k, v in runner.curve.items()}
         load = c["phase"] == c["phase"].max()
         out = {"peak": abs(summary.get("peak_axial_stress", np.nan))}
+        if "peak_axial_strain" in summary:    # post-peak: mean slope from the peak to the end
+            i = int(np.argmax(np.abs(c["axial_stress"])))
+            d_strain = abs(c["axial_strain"][-1] - c["axial_strain"][i])
+            out["strain_at_peak"] = abs(float(summary["peak_axial_strain"]))
+            out["post_peak_slope"] = float((abs(c["axial_stress"][-1]) - out["peak"]) / d_strain) if d_strain else np.nan
         if test == "elastic":
             ea, sa, el = c["axial_strain"][load], c["axial_stress"][load], c["lateral_strain"][load]
             keep = ea > 0.25 * ea.max()
