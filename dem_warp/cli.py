@@ -1,4 +1,4 @@
-"""Command line: ``dem-warp run | specimen | plot | info | sweep``."""
+"""Command line: ``dem-warp run | specimen | plot | info | sweep | identify``."""
 from __future__ import annotations
 
 import argparse
@@ -47,7 +47,21 @@ def main(argv=None) -> int:
     sw.add_argument("--scheduler", help="address of an existing dask scheduler (default: a LocalCluster)")
     sw.add_argument("--workers", type=int, help="LocalCluster workers (default: one per GPU, else per core)")
     sw.add_argument("--device", help="device of every task (default: each worker's GPU, else cpu)")
+    idf = sub.add_parser("identify", help="identify E, nu, T, C0 from macroscopic targets (MODEL.md §7)")
+    idf.add_argument("--specimen", type=Path, required=True, help="specimen file the parameters are for (.h5)")
+    idf.add_argument("--small", type=Path, help="a smaller specimen to identify on first (.h5)")
+    idf.add_argument("--young", type=float, required=True, help="macro Young's modulus, Pa")
+    idf.add_argument("--poisson", type=float, required=True, help="macro Poisson ratio")
+    idf.add_argument("--tensile", type=float, help="tensile strength, Pa")
+    idf.add_argument("--compressive", type=float, help="compressive strength, Pa")
+    idf.add_argument("--triaxial", type=float, nargs=2, metavar=("CONFINEMENT", "PEAK"),
+                     help="a triaxial peak axial stress at a confinement, Pa")
+    idf.add_argument("--strain-rate", type=float, default=20.0, help="strain rate of the tests, 1/s (20)")
+    idf.add_argument("--device", default="cpu")
+    idf.add_argument("--out", type=Path, help="also write the report as JSON")
     args = ap.parse_args(argv)
+    if args.command == "identify":
+        return _identify(args)
     if args.command == "sweep":
         return _sweep(args)
     if args.command == "specimen":
@@ -85,6 +99,34 @@ def _run(args) -> int:
     print("files:")
     for f in summary["files"]:
         print(f"  {f}")
+    return 0
+
+
+def _identify(args) -> int:
+    import json
+    from dem_warp.identify import Targets, identify
+    from dem_warp.specimen import Specimen
+    for path in (args.specimen, args.small):
+        if path is not None and not path.exists():
+            sys.exit(f"dem-warp identify: specimen file {path} does not exist.")
+    if not (args.young > 0 and 0 <= args.poisson < 0.5):
+        sys.exit(f"dem-warp identify: --young {args.young} Pa must be > 0 and --poisson {args.poisson} in [0, 0.5).")
+    targets = Targets(args.young, args.poisson, args.tensile, args.compressive,
+                      tuple(args.triaxial) if args.triaxial else None)
+    small = Specimen.load(args.small) if args.small else None
+    report = identify(Specimen.load(args.specimen), targets, small=small, strain_rate=args.strain_rate,
+                      device=args.device)
+    print(report.format())
+    if args.out:
+        m = report.material
+        args.out.write_text(json.dumps({
+            "material": {k: getattr(m, k) for k in ("young", "poisson", "cohesion", "tensile_strength", "softening",
+                                                   "internal_friction_angle", "contact_friction_angle", "density")},
+            "residuals": report.residuals, "confirmed": report.confirmed,
+            "runs": [{"test": r.test, "specimen": r.specimen, "material": r.material,
+                      "result": {k: float(v) for k, v in r.result.items()}, "seconds": r.seconds}
+                     for r in report.runs]}, indent=1))
+        print(f"report written to {args.out}")
     return 0
 
 

@@ -165,7 +165,9 @@ def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 
     # E: the elastic response is linear in E, one rescaling is exact
     elastic = nu_of.get(nu) or tester.run("elastic", mat)
     mat = mat.with_(young=mat.young * targets.young / elastic["young"])
-    residuals = {"young": 0.0, "poisson": (elastic["poisson"] - targets.poisson) / targets.poisson}
+    check = tester.run("elastic", mat)              # measured, not assumed: the rescaling is checked
+    residuals = {"young": check["young"] / targets.young - 1.0,
+                 "poisson": (check["poisson"] - targets.poisson) / targets.poisson}
     # strengths, in turn until both hold
     for _ in range(3):
         done = True

@@ -19,3 +19,18 @@ def test_identification_reaches_every_target_within_three_percent():
     assert 0.0 < m.poisson < 1 / 3.7 and m.softening == MORTAR.softening
     assert {r.specimen for r in report.runs} == {"small", "full"}
     assert "identified: E =" in report.format()
+
+
+def test_identify_command_on_elastic_targets(tmp_path, capsys):
+    import json
+    from dem_warp.cli import main
+    spec = build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3)[0]
+    spec.save(tmp_path / "cube.h5")
+    assert main(["identify", "--specimen", str(tmp_path / "cube.h5"), "--young", "12e9", "--poisson", "0.08",
+                 "--out", str(tmp_path / "report.json")]) == 0
+    assert "identified: E =" in capsys.readouterr().out
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert abs(report["residuals"]["poisson"]) <= 0.03 and abs(report["residuals"]["young"]) <= 0.03
+    assert all(r["test"] == "elastic" for r in report["runs"])
+    with pytest.raises(SystemExit, match="does not exist"):
+        main(["identify", "--specimen", str(tmp_path / "missing.h5"), "--young", "1e10", "--poisson", "0.1"])
