@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from stability_map import run  # noqa: E402
 
-from dem_warp.build import build_specimen  # noqa: E402
+from dem_warp.build import small_cube  # noqa: E402
 from dem_warp.protocols import Protocol  # noqa: E402
 
 
@@ -42,7 +42,7 @@ def main() -> None:
     ap.add_argument("--png")
     ap.add_argument("--json")
     args = ap.parse_args()
-    spec = build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3)[0]
+    spec = small_cube()
 
     def one(rate, p, damping):
         t = time.perf_counter()

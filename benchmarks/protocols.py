@@ -56,8 +56,8 @@ def agreement(device, specimen_file=None) -> list[dict]:
         from dem_warp.specimen import Specimen
         spec = Specimen.load(specimen_file)
     else:
-        from dem_warp.build import build_specimen
-        spec = build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3)[0]
+        from dem_warp.build import small_cube
+        spec = small_cube()
     rows = []
     for name, (protocol, compaction) in SCENES.items():
         ref, t_cpu, n = run_scene_on(spec, protocol, compaction, "cpu")

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from dem_warp.build import build_specimen  # noqa: E402
+from dem_warp.build import small_cube  # noqa: E402
 from dem_warp.identify import Tester  # noqa: E402
 from dem_warp.materials import MORTAR  # noqa: E402
 
@@ -29,7 +29,7 @@ def main() -> None:
     ap.add_argument("--png")
     ap.add_argument("--json")
     args = ap.parse_args()
-    spec = build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3)[0]
+    spec = small_cube()
     rows = []
     for test in ("tension", "compression"):
         tester = Tester(spec, "cube", strain_rate=20.0)

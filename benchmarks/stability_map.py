@@ -25,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import dem_warp as dw  # noqa: E402
-from dem_warp.build import build_specimen  # noqa: E402
+from dem_warp.build import small_cube  # noqa: E402
 from dem_warp.loading import GluedPlatens, Walls  # noqa: E402
 from dem_warp.materials import MORTAR, Compaction  # noqa: E402
 from dem_warp.measure import Measurement  # noqa: E402
@@ -63,7 +63,7 @@ def main() -> None:
     ap.add_argument("--png")
     ap.add_argument("--json")
     args = ap.parse_args()
-    spec = build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3)[0]
+    spec = small_cube()
     out = {}
     # 1. time step x damping
     elastic = Protocol(strain_rate=20.0, max_strain=1e-3, peak_drop=0.0, seating_stress=0.0)

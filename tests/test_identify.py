@@ -1,15 +1,14 @@
 """Identification (MODEL.md §7): targets reached within 3 %, confirmed on another packing."""
 import pytest
 
-from dem_warp.build import build_specimen
+from dem_warp.build import small_cube
 from dem_warp.identify import Targets, identify
 from dem_warp.materials import MORTAR
 
 
 @pytest.mark.slow
 def test_identification_reaches_every_target_within_three_percent():
-    small = build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3, seed=0)[0]
-    other = build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3, seed=1)[0]
+    small, other = small_cube(seed=0), small_cube(seed=1)
     targets = Targets(young=15e9, poisson=0.10, tensile_strength=9e6, compressive_strength=50e6)
     report = identify(other, targets, MORTAR, small=small)
     assert set(report.residuals) == {"young", "poisson", "tensile_strength", "compressive_strength"}
@@ -24,7 +23,7 @@ def test_identification_reaches_every_target_within_three_percent():
 def test_identify_command_on_elastic_targets(tmp_path, capsys):
     import json
     from dem_warp.cli import main
-    spec = build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3)[0]
+    spec = small_cube()
     spec.save(tmp_path / "cube.h5")
     assert main(["identify", "--specimen", str(tmp_path / "cube.h5"), "--young", "12e9", "--poisson", "0.08",
                  "--out", str(tmp_path / "report.json")]) == 0

@@ -4,7 +4,7 @@ import pytest
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.build import build_specimen
+from dem_warp.build import build_specimen, small_cube
 from dem_warp.loading import GluedPlatens, Walls, mirror_stiffness
 from dem_warp.measure import Gauge, Measurement
 from dem_warp.protocols import Protocol, Runner
@@ -14,7 +14,7 @@ from dem_warp.specimen import concrete_model
 @pytest.fixture(scope="module")
 def cube():
     """Jerier packing of a 6 mm cube (392 spheres), faces tangent to the walls."""
-    return build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3)[0]
+    return small_cube()
 
 
 def run_protocol(model, protocol, record_every=200, **sim_kw):
