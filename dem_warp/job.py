@@ -23,9 +23,6 @@ from dem_warp.scene import SceneError, compaction_of, materials_of, protocol_of,
 from dem_warp.simulator import Simulator
 from dem_warp.specimen import Specimen, concrete_model
 
-OUTPUTS = ("result.h5", "curve.csv", "checkpoint.h5", "specimen.h5")
-
-
 def resolve_device(name: str) -> str:
     if name == "auto":
         return "cuda" if wp.get_cuda_device_count() > 0 else "cpu"

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from dem_warp.loading import GluedPlatens, Walls
+from dem_warp.loading import Walls
 from kernels.diagnostics import BLOCK
 from kernels.measurement import (GAUGE_RADIAL, GAUGE_SUMS, GAUGE_X, GAUGE_Y, broken_by_law, contact_energy,
                                  gauge_sums, link_energies, sum_float64)

@@ -189,7 +189,7 @@ class Loading(Phase):
     def stop(self, run, point):
         p = run.protocol
         load = abs(point["axial_stress"] - point["lateral_stress"])
-        run.track_peak(load, point)
+        run.track_peak(load)
         strain = abs(point["axial_strain"] - run.phase_start_strain)
         if strain >= p.max_strain:
             return f"{self.name}: axial strain limit {p.max_strain:g} reached"
@@ -267,7 +267,7 @@ class Runner:
                "radial": rate * self.measurement.radius0}
         return out
 
-    def track_peak(self, load: float, point: dict) -> None:
+    def track_peak(self, load: float) -> None:
         if load > self.rs.peak_load:
             self.rs.peak_load = load
             self.rs.peak_index = len(self.curve["step"]) - 1

@@ -216,7 +216,7 @@ class Simulator:
         return cmds
 
     def _link_arrays(self) -> LinkArrays:
-        m, s, L = self.model, self.state, self.model.links
+        s, L = self.state, self.model.links
         arrays = LinkArrays()
         arrays.a, arrays.b, arrays.first, arrays.d0, arrays.d_eq = L.a, L.b, L.first, L.d0, L.d_eq
         arrays.k_n, arrays.k_s, arrays.s_int, arrays.law = L.k_n, L.k_s, L.s_int, L.law
@@ -235,7 +235,7 @@ class Simulator:
 
         The link laws update their history (shear, softening memory, state) as in a step.
         """
-        m, s = self.model, self.state
+        s = self.state
         s.force.zero_()
         s.torque.zero_()
         rot = self.rotations
@@ -289,7 +289,7 @@ class Simulator:
 
     def mechanical_energy(self) -> float:
         """Kinetic plus recoverable elastic energy of the links, J (float64 sums)."""
-        m, s, L = self.model, self.state, self.model.links
+        s, L = self.state, self.model.links
         if not L.count:
             return self.kinetic_energy()
         self._energy.zero_()

@@ -5,7 +5,7 @@ import pytest
 import dem_warp as dw
 from dem_warp.materials import Compaction
 from dem_warp.protocols import Protocol
-from conftest import R, pair_model, set_kinematics
+from conftest import pair_model, set_kinematics
 from test_protocols import cube, run_protocol  # noqa: F401  (fixture)
 
 
