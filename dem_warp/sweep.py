@@ -164,6 +164,18 @@ def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, schedule
     return rows
 
 
+def run_serial(base: dict, tasks: list[dict], out_dir, *, base_dir=None, device: str | None = None) -> list[dict]:
+    """The same tasks and table as :func:`run_sweep`, one after the other in this process (a host
+    without dask.distributed, or one device shared by all tasks)."""
+    scene_from_dict(base, Path(base_dir) if base_dir else None)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = [run_task(base, t, str(out_dir / task_name(i, t)), str(base_dir) if base_dir else None, device)
+            for i, t in enumerate(tasks)]
+    write_table(rows, out_dir)
+    return rows
+
+
 def write_table(rows: list[dict], out_dir: Path) -> None:
     import h5py
     keys = []

@@ -1,0 +1,313 @@
+"""The thesis reproduced (Verga 2010, ch. 4; MODEL.md §7-8): rock, mortar and concrete.
+
+Three steps, each one command:
+
+  python benchmarks/thesis.py build  --out DIR              # specimens (gmsh, scipy: CPU host)
+  python benchmarks/thesis.py run    --out DIR [--size coarse|fine] [--only mortar,concrete]
+                                     [--tests key|all] [--device cpu|cuda] [--workers N]
+  python benchmarks/thesis.py report --out DIR [--docs docs/THESIS.md] [--figures DIR]
+
+Specimens: the thesis' 2.5 cm cube. "coarse": radii 0.91 x the thesis' bounds (0.336-1.008
+mm), which gives about the thesis' 9,449 spheres with our packing (its own bounds give 7,117);
+"fine": radii 0.51 x, about 56,500 spheres (thesis: 53,784). Mortar and rock use the packing
+with one phase; concrete the same packing with a synthetic mesostructure (MODEL.md §2).
+Parameters: Tables 3 and 4 (``dem_warp.materials``); the interface rules of MODEL.md §2.
+Compaction (MODEL.md §4, our constants) is on for the hydrostatic test and for confinements
+of 300 MPa and more, off below. ``run`` works without dask (one task after the other) on a
+host that lacks it; each material is a sweep (``dem_warp.sweep``) with its own table.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from dem_warp.materials import ROCK
+from dem_warp.sweep import run_serial, run_sweep
+
+SIZES = {"coarse": 0.91, "fine": 0.51}
+VOXEL = {"coarse": 1e-4, "fine": 5.2e-5}    # m: synthetic volume resolution (thesis scan: 52 um)
+R_MIN, R_MAX = 0.369e-3, 1.108e-3
+TENSION_RATE, COMPRESSION_RATE, TRIAXIAL_RATE = 5.0, 5.0, 10.0
+RAMP_RATE = 5e11            # Pa/s: confinement and hydrostatic ramps
+COMPACTION_FROM = 300e6     # Pa: compaction on at and above this confinement
+
+# material -> tests, as in the thesis' figures 25-35
+TESTS = {
+    "rock": [("tension", 0.0), ("compression", 0.0), ("triaxial", 50e6)],
+    "mortar": [("tension", 0.0), ("compression", 0.0), ("triaxial", 60e6), ("triaxial", 120e6),
+               ("triaxial", 300e6), ("triaxial", 650e6)],
+    "concrete": [("tension", 0.0), ("compression", 0.0), ("hydrostatic", 650e6), ("triaxial", 50e6),
+                 ("triaxial", 100e6), ("triaxial", 500e6), ("triaxial", 650e6)],
+}
+KEY_TESTS = {"tension", "compression"}
+
+
+def overrides_of(test: str, stress: float) -> dict:
+    """Scene overrides of one test (dotted keys, SI)."""
+    if test == "tension":
+        return {"protocol.kind": "uniaxial_tension", "protocol.strain_rate": TENSION_RATE,
+                "protocol.max_strain": 0.004, "protocol.peak_drop": 0.4}
+    if test == "compression":
+        return {"protocol.kind": "uniaxial_compression", "protocol.strain_rate": COMPRESSION_RATE,
+                "protocol.max_strain": 0.015, "protocol.peak_drop": 0.6}
+    if test == "hydrostatic":
+        return {"protocol.kind": "hydrostatic", "protocol.pressure": stress, "protocol.stress_rate": RAMP_RATE,
+                "physics.compaction": True}
+    return {"protocol.kind": "triaxial_compression", "protocol.confinement": stress,
+            "protocol.stress_rate": RAMP_RATE, "protocol.strain_rate": TRIAXIAL_RATE,
+            "protocol.max_strain": 0.04, "protocol.peak_drop": 0.9,
+            "physics.compaction": stress >= COMPACTION_FROM}
+
+
+def base_scene(material: str, specimen_file: Path) -> dict:
+    mats = {}
+    if material == "rock":     # the one-phase packing with the rock's parameters
+        mats = {"mortar": {k: v for k, v in asdict(ROCK).items() if k != "name"}}
+    return {"specimen": {"file": str(specimen_file.resolve())}, "materials": mats,
+            "output": {"record_every": 500, "plots": False, "checkpoint_every": 0}}
+
+
+def specimen_files(out: Path, size: str) -> dict:
+    return {"one_phase": out / f"specimen_{size}_one_phase.h5", "concrete": out / f"specimen_{size}_concrete.h5"}
+
+
+def tasks_of(material: str, which: str, select: str = "") -> list[dict]:
+    return [overrides_of(t, s) for t, s in TESTS[material]
+            if (which == "all" or t in KEY_TESTS) and select in label_of(t, s)]
+
+
+def label_of(test: str, stress: float) -> str:
+    return test if stress == 0.0 else f"{test} {stress / 1e6:.0f} MPa"
+
+
+def build(args) -> None:
+    from dem_warp.build import build_specimen
+    from dem_warp.specimen import Specimen
+    args.out.mkdir(parents=True, exist_ok=True)
+    for size in args.sizes:
+        s = SIZES[size]
+        spec, rep = build_specimen("box", 0.025, r_min=R_MIN * s, r_max=R_MAX * s, mesostructure="synthetic",
+                                   voxel_size=VOXEL[size], seed=0)
+        files = specimen_files(args.out, size)
+        spec.save(files["concrete"])
+        one = Specimen(spec.center, spec.radius, np.zeros_like(spec.phase), np.full_like(spec.aggregate, -1),
+                       spec.shape, spec.domain_min, spec.domain_max, dict(spec.attrs, mesostructure=""),
+                       spec.sphere_type)
+        one.save(files["one_phase"])
+        info = {"n_spheres": rep["n_spheres"], "links_per_sphere": rep["links_per_sphere"],
+                "interaction_radius": rep["interaction_radius"], "sphere_fractions": rep.get("sphere_fractions"),
+                "link_repartition": rep.get("link_repartition")}
+        (args.out / f"specimen_{size}.json").write_text(json.dumps(info, indent=1))
+        print(f"{size}: {rep['n_spheres']} spheres, links/sphere {rep['links_per_sphere']:.2f}, "
+              f"sphere fractions {rep.get('sphere_fractions')}")
+
+
+def run(args) -> None:
+    files = specimen_files(args.out, args.size)
+    for material in args.only:
+        spec = files["concrete" if material == "concrete" else "one_phase"]
+        if not spec.exists():
+            sys.exit(f"{spec} does not exist: run 'thesis.py build --out {args.out}' first.")
+        base, tasks = base_scene(material, spec), tasks_of(material, args.tests, args.select)
+        if not tasks:
+            continue
+        where = args.out / args.size / material
+        try:
+            import distributed  # noqa: F401
+            have_dask = args.workers != 1
+        except ImportError:
+            have_dask = False
+        if have_dask:
+            rows = run_sweep(base, tasks, where, workers=args.workers, device=args.device)
+        else:
+            rows = run_serial(base, tasks, where, device=args.device)
+        for r in rows:
+            peak = r.get("peak_axial_stress", float("nan"))
+            print(f"{args.size:<7} {material:<9} {r['task'][:60]:<60} {r['status']:<15} "
+                  f"peak {abs(peak) / 1e6:8.2f} MPa  strain {abs(r.get('peak_axial_strain', np.nan)) * 100:7.4f} %  "
+                  f"{r.get('wall_time_s', np.nan):8.1f} s  {r.get('error', '')}", flush=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# report: figures like the thesis' 25-35, and the comparison table
+
+# quantity -> (experiment quoted by the thesis, the thesis' simulation); MODEL.md §8
+THESIS = {
+    ("rock", "tension"): ("about 23 MPa", "about 23 MPa (fitted)"),
+    ("rock", "compression"): ("-", "about 40 MPa above the experiment"),
+    ("rock", "triaxial 50 MPa"): ("-", "curve followed, peak about 120 MPa short"),
+    ("mortar", "tension"): ("about 9 MPa", "about 9 MPa"),
+    ("mortar", "compression"): ("about 60 MPa, elastic to about 30 MPa", "about 60 MPa, brittle"),
+    ("mortar", "triaxial 60 MPa"): ("-", "reproduced"),
+    ("mortar", "triaxial 120 MPa"): ("-", "reproduced, peak slightly high"),
+    ("mortar", "triaxial 300 MPa"): ("-", "reproduced, peak slightly high"),
+    ("mortar", "triaxial 650 MPa"): ("-", "reproduced, peak slightly high"),
+    ("concrete", "tension"): ("about 3.5 MPa at about 0.012 %", "higher, at about 0.03 %"),
+    ("concrete", "compression"): ("40 MPa at 0.2 %", "about 37 MPa"),
+    ("concrete", "hydrostatic 650 MPa"): ("-", "-"),
+    ("concrete", "triaxial 50 MPa"): ("-", "good"),
+    ("concrete", "triaxial 100 MPa"): ("-", "good"),
+    ("concrete", "triaxial 500 MPa"): ("-", "further off"),
+    ("concrete", "triaxial 650 MPa"): ("-", "further off"),
+}
+EXPERIMENT = {("rock", "tension"): 23e6, ("mortar", "tension"): 9e6, ("mortar", "compression"): 60e6,
+              ("concrete", "tension"): 3.5e6, ("concrete", "compression"): 40e6}
+EXPERIMENT_STRAIN = {("concrete", "tension"): 1.2e-4, ("concrete", "compression"): 2e-3}
+
+
+def test_of(res: dict) -> tuple[str, float]:
+    """(test, stress) of a result, from the scene it stores."""
+    scene = json.loads(res["scene"]) if res["scene"] else {}
+    p = scene.get("protocol", {})
+    kind = p.get("kind", res["attrs"]["protocol"])
+    if kind == "hydrostatic":
+        return "hydrostatic", float(p.get("pressure", 0.0))
+    if kind.startswith("triaxial"):
+        return "triaxial", float(p.get("confinement", 0.0))
+    return ("tension" if kind == "uniaxial_tension" else "compression"), 0.0
+
+
+def collect(*roots: Path) -> dict:
+    """(size, material, label) -> result dict, for every finished task under the roots (a later
+    root wins)."""
+    from dem_warp.results import read_result
+    found = {}
+    for root in roots:
+        for size in SIZES:
+            for material in TESTS:
+                for f in sorted((root / size / material).glob("*/result.h5")):
+                    res = read_result(f)
+                    found[(size, material, label_of(*test_of(res)))] = res
+    return found
+
+
+def numbers(res: dict) -> dict:
+    c, s, a = res["curve"], res["summary"], res["attrs"]
+    load = c["phase"] == c["phase"].max()
+    q = np.abs(c["axial_stress"] - c["lateral_stress"])[load]
+    out = {"peak": float(np.max(q)) if len(q) else np.nan,
+           "strain_at_peak": float(abs(c["axial_strain"][load][int(np.argmax(q))])) if len(q) else np.nan,
+           "n": int(a["n_spheres"]), "device": str(a["device"]), "wall": float(a["wall_time_s"]),
+           "steps": int(a["steps"]), "stop": str(s.get("stop_reason", ""))}
+    if a["protocol"] == "hydrostatic":
+        out["peak"] = float(np.max(c["axial_stress"]))
+        out["volumetric_strain"] = float(np.max(c["volumetric_strain"]))
+    return out
+
+
+def report(args) -> None:
+    found = collect(*args.out)
+    if not found:
+        sys.exit(f"no results under {args.out}")
+    args.figures.mkdir(parents=True, exist_ok=True)
+    figures(found, args.figures)
+    rows = ["| material | test | experiment (quoted by the thesis) | thesis simulation | dem-warp coarse | "
+            "dem-warp fine | difference to the experiment |", "|---|---|---|---|---|---|---|"]
+    for (material, label), (exp, sim) in THESIS.items():
+        cells = []
+        best = None
+        for size in SIZES:
+            r = found.get((size, material, label))
+            if r is None:
+                cells.append("not run")
+                continue
+            v = numbers(r)
+            word = "p_max" if label.startswith("hydro") else "peak"
+            txt = f"{word} {v['peak'] / 1e6:.1f} MPa at {v['strain_at_peak'] * 100:.3f} %"
+            if label.startswith("hydro"):
+                txt = f"{v['peak'] / 1e6:.0f} MPa, eps_v {v['volumetric_strain'] * 100:.2f} %"
+            elif label.startswith("triaxial"):
+                txt = f"q {v['peak'] / 1e6:.1f} MPa at {v['strain_at_peak'] * 100:.2f} %" + \
+                      (" (no peak before the strain limit)" if "strain" in v["stop"] else "")
+            cells.append(f"{txt} ({v['n']} spheres, {v['device']})")
+            best = v
+        diff = "-"
+        if (material, label) in EXPERIMENT and best is not None:
+            diff = f"{100 * (best['peak'] / EXPERIMENT[(material, label)] - 1):+.0f} %"
+            if (material, label) in EXPERIMENT_STRAIN:
+                diff += f"; strain x{best['strain_at_peak'] / EXPERIMENT_STRAIN[(material, label)]:.1f}"
+        rows.append(f"| {material} | {label} | {exp} | {sim} | {cells[0]} | {cells[1]} | {diff} |")
+    table = "\n".join(rows)
+    print(table)
+    if args.table:
+        args.table.write_text(table + "\n")
+    summary = {f"{k[0]}/{k[1]}/{k[2]}": numbers(v) for k, v in found.items()}
+    (args.figures / "thesis_numbers.json").write_text(json.dumps(summary, indent=1))
+
+
+def figures(found: dict, where: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    style = {"coarse": "-", "fine": "--"}
+    for material, tests in TESTS.items():
+        labels = [label_of(t, s) for t, s in tests]
+        panels = ["tension", "compression"] + (["hydrostatic 650 MPa"] if material == "concrete" else []) + \
+                 (["triaxial"] if any(l.startswith("triaxial") for l in labels) else [])
+        fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6), squeeze=False)
+        for ax, panel in zip(axes[0], panels):
+            for size in SIZES:
+                for label in labels:
+                    if not label.startswith(panel):
+                        continue
+                    r = found.get((size, material, label))
+                    if r is None:
+                        continue
+                    c = r["curve"]
+                    load = c["phase"] == c["phase"].max()
+                    n = r["attrs"]["n_spheres"]
+                    if panel == "hydrostatic 650 MPa":
+                        ax.plot(100 * c["volumetric_strain"], c["axial_stress"] / 1e6, style[size], label=f"{n} sph.")
+                        ax.set_xlabel("volumetric strain (%)")
+                        ax.set_ylabel("mean stress (MPa)")
+                        continue
+                    q = np.abs(c["axial_stress"] - c["lateral_stress"])[load]
+                    ea = np.abs(c["axial_strain"][load])
+                    name = label.replace("triaxial ", "") if panel == "triaxial" else f"{n} sph."
+                    line, = ax.plot(100 * ea, q / 1e6, style[size], label=name if size == "coarse" or
+                                    panel != "triaxial" else None)
+                    if panel == "compression":
+                        ax.plot(-100 * c["lateral_strain"][load], q / 1e6, style[size], color=line.get_color(),
+                                alpha=0.5)
+                    ax.set_xlabel("axial strain (%)" + (" | lateral, light" if panel == "compression" else ""))
+                    ax.set_ylabel("deviator q (MPa)" if panel == "triaxial" else "axial stress (MPa)")
+            key = (material, panel)
+            if key in EXPERIMENT:
+                ax.axhline(EXPERIMENT[key] / 1e6, color="k", lw=0.8, ls=":", label="experiment (thesis)")
+            ax.set_title(f"{material}: {panel}")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(where / f"thesis_{material}.png", dpi=120)
+        plt.close(fig)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    b = sub.add_parser("build")
+    b.add_argument("--out", type=Path, required=True)
+    b.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
+    r = sub.add_parser("run")
+    r.add_argument("--out", type=Path, required=True)
+    r.add_argument("--size", default="coarse", choices=list(SIZES))
+    r.add_argument("--only", type=lambda s: s.split(","), default=list(TESTS))
+    r.add_argument("--tests", default="all", choices=("key", "all"))
+    r.add_argument("--select", default="", help="only the tests whose label holds this, e.g. '650 MPa'")
+    r.add_argument("--device", default=None, help="cpu, cuda (default: each worker's own device)")
+    r.add_argument("--workers", type=int, default=None, help="dask workers (1: serial, no dask)")
+    p = sub.add_parser("report")
+    p.add_argument("--out", type=Path, nargs="+", required=True, help="result roots (a later one wins)")
+    p.add_argument("--table", type=Path, default=None)
+    p.add_argument("--figures", type=Path, default=Path("benchmarks/results"))
+    args = ap.parse_args(argv)
+    {"build": build, "run": run, "report": report}[args.cmd](args)
+
+
+if __name__ == "__main__":
+    main()
