@@ -50,8 +50,11 @@ def main(argv=None) -> int:
     idf = sub.add_parser("identify", help="identify E, nu, T, C0 from macroscopic targets (MODEL.md §7)")
     idf.add_argument("--specimen", type=Path, required=True, help="specimen file the parameters are for (.h5)")
     idf.add_argument("--small", type=Path, help="a smaller specimen to identify on first (.h5)")
-    idf.add_argument("--young", type=float, required=True, help="macro Young's modulus, Pa")
-    idf.add_argument("--poisson", type=float, required=True, help="macro Poisson ratio")
+    idf.add_argument("--young", type=float, help="macro Young's modulus, Pa (omitted: micro E kept, or found "
+                     "from --tension-strain)")
+    idf.add_argument("--poisson", type=float, help="macro Poisson ratio (omitted: micro nu kept)")
+    idf.add_argument("--tension-strain", type=float, help="axial strain at the tension peak (sets E when --young "
+                     "is not given)")
     idf.add_argument("--tensile", type=float, help="tensile strength, Pa")
     idf.add_argument("--compressive", type=float, help="compressive strength, Pa")
     idf.add_argument("--triaxial", type=float, nargs=2, metavar=("CONFINEMENT", "PEAK"),
@@ -109,10 +112,14 @@ def _identify(args) -> int:
     for path in (args.specimen, args.small):
         if path is not None and not path.exists():
             sys.exit(f"dem-warp identify: specimen file {path} does not exist.")
-    if not (args.young > 0 and 0 <= args.poisson < 0.5):
-        sys.exit(f"dem-warp identify: --young {args.young} Pa must be > 0 and --poisson {args.poisson} in [0, 0.5).")
+    if args.young is not None and not args.young > 0:
+        sys.exit(f"dem-warp identify: --young {args.young} Pa must be > 0.")
+    if args.poisson is not None and not 0 <= args.poisson < 0.5:
+        sys.exit(f"dem-warp identify: --poisson {args.poisson} must be in [0, 0.5).")
+    if args.tension_strain is not None and not (args.tension_strain > 0 and args.tensile):
+        sys.exit("dem-warp identify: --tension-strain must be > 0 and needs --tensile.")
     targets = Targets(args.young, args.poisson, args.tensile, args.compressive,
-                      tuple(args.triaxial) if args.triaxial else None)
+                      tuple(args.triaxial) if args.triaxial else None, args.tension_strain)
     small = Specimen.load(args.small) if args.small else None
     report = identify(Specimen.load(args.specimen), targets, small=small, strain_rate=args.strain_rate,
                       device=args.device)

@@ -1,9 +1,11 @@
 """Identification of the local parameters from macroscopic targets (MODEL.md §7).
 
 The thesis' order, automated: the micro nu that gives the macro nu (elastic test; root
-finding), then the micro E (the elastic response is linear in E, so one rescaling is exact),
-then T on the tension peak, then C0 on the compression peak, then optionally C0 on a triaxial
-peak. Strengths are found by secant iterations on the logarithm of the parameter; T and C0 are
+finding), then the micro E (secant steps on the elastic test; for one material the response is
+linear in E and the first step is exact), then T on the tension peak, then C0 on the
+compression peak, then optionally C0 on a triaxial peak. Where no elastic modulus is known but
+the strain at the tension peak is (concrete, MODEL.md §8), the micro E is found from that strain
+instead, in turn with T. Strengths are found by secant iterations on the logarithm of the parameter; T and C0 are
 iterated in turn until both targets hold (C0 moves the tension peak a little through the
 Mohr-Coulomb cap). zeta is kept (no macroscopic target fixes it here). Each step can run on a
 small specimen first and then be confirmed, with one more correction, on the full one.
@@ -27,12 +29,14 @@ from dem_warp.specimen import concrete_model
 
 @dataclass
 class Targets:
-    """Macroscopic values to reach (SI, compression positive; strengths as positive numbers)."""
-    young: float
-    poisson: float
+    """Macroscopic values to reach (SI, compression positive; strengths as positive numbers).
+    None: not a target (the start material's value is kept)."""
+    young: float | None
+    poisson: float | None
     tensile_strength: float | None = None
     compressive_strength: float | None = None
     triaxial: tuple[float, float] | None = None      # (confinement, peak axial stress), Pa
+    tension_peak_strain: float | None = None         # axial strain at the tension peak
 
 
 @dataclass
@@ -70,9 +74,10 @@ class Tester:
     """Macroscopic tests of one specimen (no files): elastic, tension, compression, triaxial."""
 
     def __init__(self, specimen, name: str, strain_rate: float = 20.0, damping: float = 0.4, device: str = "cpu",
-                 record_every: int = 100):
+                 record_every: int = 100, tension_rate: float | None = None):
         self.specimen, self.name = specimen, name
         self.strain_rate, self.damping, self.device, self.record_every = strain_rate, damping, device, record_every
+        self.tension_rate = tension_rate or strain_rate      # a brittle tension peak comes early: load it slower
         self.runs: list[Run] = []
         self._done: dict = {}
 
@@ -87,7 +92,7 @@ class Tester:
             protocol = Protocol(strain_rate=self.strain_rate, max_strain=4e-4, peak_drop=0.0)
         elif test == "tension":
             mat = material
-            protocol = Protocol(kind="uniaxial_tension", strain_rate=self.strain_rate, max_strain=0.01, peak_drop=0.7)
+            protocol = Protocol(kind="uniaxial_tension", strain_rate=self.tension_rate, max_strain=0.01, peak_drop=0.7)
         elif test == "compression":
             mat = material
             protocol = Protocol(strain_rate=self.strain_rate, max_strain=0.03, peak_drop=0.8)
@@ -147,44 +152,51 @@ def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 
                 micro_macro: MicroMacro = MicroMacro()) -> tuple[Material, dict]:
     """One specimen: returns the identified material and the relative residual of each target."""
     mat = start
-    # nu: macro nu depends on micro nu only (K_s / K_n); brentq on the micro nu
-    nu_max = 1.0 / micro_macro.alpha - 1e-4
-    nu_of = {}
+    residuals = {}
+    if targets.poisson is not None:
+        # nu: macro nu depends on micro nu only (K_s / K_n); brentq on the micro nu
+        nu_max = 1.0 / micro_macro.alpha - 1e-4
 
-    def nu_gap(nu):
-        r = tester.run("elastic", mat.with_(poisson=nu))
-        nu_of[nu] = r
-        return r["poisson"] - targets.poisson
-    lo, hi = 0.0, nu_max
-    g_lo, g_hi = nu_gap(lo), nu_gap(hi)
-    if g_lo * g_hi > 0:
-        nu = lo if abs(g_lo) < abs(g_hi) else hi      # target out of the reachable range: the nearest end
-    else:
-        nu = brentq(nu_gap, lo, hi, xtol=1e-4, rtol=1e-3, maxiter=12)
-    mat = mat.with_(poisson=float(nu))
-    # E: the elastic response is linear in E, one rescaling is exact
-    elastic = nu_of.get(nu) or tester.run("elastic", mat)
-    mat = mat.with_(young=mat.young * targets.young / elastic["young"])
-    check = tester.run("elastic", mat)              # measured, not assumed: the rescaling is checked
-    residuals = {"young": check["young"] / targets.young - 1.0,
-                 "poisson": (check["poisson"] - targets.poisson) / targets.poisson}
-    # strengths, in turn until both hold
+        def nu_gap(nu):
+            return tester.run("elastic", mat.with_(poisson=nu))["poisson"] - targets.poisson
+        lo, hi = 0.0, nu_max
+        g_lo, g_hi = nu_gap(lo), nu_gap(hi)
+        if g_lo * g_hi > 0:
+            nu = lo if abs(g_lo) < abs(g_hi) else hi      # target out of the reachable range: the nearest end
+        else:
+            nu = brentq(nu_gap, lo, hi, xtol=1e-4, rtol=1e-3, maxiter=12)
+        mat = mat.with_(poisson=float(nu))
+    if targets.young is not None:
+        e, _, _ = _secant_log(lambda x: tester.run("elastic", mat.with_(young=x))["young"], mat.young,
+                              targets.young, tol / 2)
+        mat = mat.with_(young=e)
+        check = tester.run("elastic", mat)          # measured, not assumed
+        residuals["young"] = check["young"] / targets.young - 1.0
+        if targets.poisson is not None:
+            residuals["poisson"] = (check["poisson"] - targets.poisson) / targets.poisson
+    # strengths (and E from the strain at the tension peak), in turn until all hold
     for _ in range(3):
-        done = True
+        if targets.tension_peak_strain:     # stiffer links, earlier peak: secant on 1 / strain
+            e, strain_inv, _ = _secant_log(lambda x: 1.0 / tester.run("tension", mat.with_(young=x))["strain_at_peak"],
+                                           mat.young, 1.0 / targets.tension_peak_strain, tol / 2)
+            mat = mat.with_(young=e)
         if targets.tensile_strength:
             t, peak, _ = _secant_log(lambda x: tester.run("tension", mat.with_(tensile_strength=x))["peak"],
                                      mat.tensile_strength, targets.tensile_strength, tol / 2)
             mat = mat.with_(tensile_strength=t)
-            residuals["tensile_strength"] = peak / targets.tensile_strength - 1.0
         if targets.compressive_strength:
             c0, peak, _ = _secant_log(lambda x: tester.run("compression", mat.with_(cohesion=x))["peak"],
                                       mat.cohesion, targets.compressive_strength, tol / 2)
             mat = mat.with_(cohesion=c0)
             residuals["compressive_strength"] = peak / targets.compressive_strength - 1.0
-        if targets.tensile_strength and targets.compressive_strength:
-            check = tester.run("tension", mat)["peak"]
-            residuals["tensile_strength"] = check / targets.tensile_strength - 1.0
-            done = abs(residuals["tensile_strength"]) <= tol
+        tension = tester.run("tension", mat) if (targets.tensile_strength or targets.tension_peak_strain) else {}
+        done = True      # every target held as tightly as each secant aimed (tol / 2)
+        if targets.tensile_strength:
+            residuals["tensile_strength"] = tension["peak"] / targets.tensile_strength - 1.0
+            done = abs(residuals["tensile_strength"]) <= tol / 2
+        if targets.tension_peak_strain:
+            residuals["tension_peak_strain"] = tension["strain_at_peak"] / targets.tension_peak_strain - 1.0
+            done = done and abs(residuals["tension_peak_strain"]) <= tol / 2
         if done:
             break
     if targets.triaxial:
@@ -199,11 +211,16 @@ def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 
 def confirm(tester: Tester, targets: Targets, mat: Material) -> dict:
     """The identified material on another specimen: the residual of every target."""
     res = {}
-    e = tester.run("elastic", mat)
-    res["young"] = e["young"] / targets.young - 1.0
-    res["poisson"] = e["poisson"] / targets.poisson - 1.0
+    if targets.young is not None or targets.poisson is not None:
+        e = tester.run("elastic", mat)
+        if targets.young is not None:
+            res["young"] = e["young"] / targets.young - 1.0
+        if targets.poisson is not None:
+            res["poisson"] = e["poisson"] / targets.poisson - 1.0
     if targets.tensile_strength:
         res["tensile_strength"] = tester.run("tension", mat)["peak"] / targets.tensile_strength - 1.0
+    if targets.tension_peak_strain:
+        res["tension_peak_strain"] = tester.run("tension", mat)["strain_at_peak"] / targets.tension_peak_strain - 1.0
     if targets.compressive_strength:
         res["compressive_strength"] = tester.run("compression", mat)["peak"] / targets.compressive_strength - 1.0
     if targets.triaxial:
@@ -213,20 +230,25 @@ def confirm(tester: Tester, targets: Targets, mat: Material) -> dict:
 
 
 def identify(specimen, targets: Targets, start: Material = MORTAR, *, small=None, tol: float = 0.03,
-             strain_rate: float = 20.0, device: str = "cpu") -> Report:
+             strain_rate: float = 20.0, device: str = "cpu", record_every: int = 100,
+             tension_rate: float | None = None) -> Report:
     """Identifies the local parameters (on ``small`` first when given, then confirmed on
-    ``specimen``: E rescaled exactly there, and the full identification rerun from the small
-    specimen's values if any target is still off by more than ``tol``)."""
+    ``specimen``, and the identification rerun there from the small specimen's values, E first
+    corrected by the measured ratio, if any target is still off by more than ``tol``).
+    ``record_every``: steps between curve points (a strain target needs them dense);
+    ``tension_rate``: strain rate of the tension tests (default ``strain_rate``)."""
     first = Tester(small if small is not None else specimen, "small" if small is not None else "full", strain_rate,
-                   device=device)
+                   device=device, record_every=record_every, tension_rate=tension_rate)
     mat, residuals = identify_on(first, targets, start, tol)
     runs = list(first.runs)
     confirmed = {}
     if small is not None:
-        full = Tester(specimen, "full", strain_rate, device=device)
+        full = Tester(specimen, "full", strain_rate, device=device, record_every=record_every,
+                      tension_rate=tension_rate)
         confirmed = confirm(full, targets, mat)
         if any(abs(v) > tol for v in confirmed.values()):
-            mat, _ = identify_on(full, targets, replace(mat, young=mat.young / (1.0 + confirmed["young"])), tol)
+            again = replace(mat, young=mat.young / (1.0 + confirmed["young"])) if "young" in confirmed else mat
+            mat, _ = identify_on(full, targets, again, tol)
             confirmed = confirm(full, targets, mat)
         runs += full.runs
     return Report(mat, residuals, runs, confirmed)
