@@ -5,7 +5,7 @@ Three steps, each one command:
   python benchmarks/thesis.py build  --out DIR              # specimens (gmsh, scipy: CPU host)
   python benchmarks/thesis.py run    --out DIR [--size coarse|fine] [--only mortar,concrete]
                                      [--tests key|all] [--device cpu|cuda] [--workers N]
-  python benchmarks/thesis.py report --out DIR [--docs docs/THESIS.md] [--figures DIR]
+  python benchmarks/thesis.py report --out DIR [DIR ...] [--docs docs/THESIS.md] [--figures DIR]
 
 Specimens: the thesis' 2.5 cm cube. "coarse": radii 0.91 x the thesis' bounds (0.336-1.008
 mm), which gives about the thesis' 9,449 spheres with our packing (its own bounds give 7,117);
@@ -19,6 +19,7 @@ host that lacks it; each material is a sweep (``dem_warp.sweep``) with its own t
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 from dataclasses import asdict
@@ -45,13 +46,18 @@ TESTS = {
                  ("triaxial", 100e6), ("triaxial", 500e6), ("triaxial", 650e6)],
 }
 KEY_TESTS = {"tension", "compression"}
+# the concrete with identified mortar parameters (``run --identified FILE``, the JSON that
+# ``dem-warp identify --out`` writes); its tension is loaded at 2 /s as in the identification
+TESTS["concrete_identified"] = TESTS["concrete"]
+IDENTIFIED_TENSION_RATE = 2.0
 
 
-def overrides_of(test: str, stress: float) -> dict:
+def overrides_of(test: str, stress: float, tension_rate: float = TENSION_RATE) -> dict:
     """Scene overrides of one test (dotted keys, SI)."""
     if test == "tension":
-        return {"protocol.kind": "uniaxial_tension", "protocol.strain_rate": TENSION_RATE,
-                "protocol.max_strain": 0.004, "protocol.peak_drop": 0.4}
+        return {"protocol.kind": "uniaxial_tension", "protocol.strain_rate": tension_rate,
+                "protocol.max_strain": 0.004, "protocol.peak_drop": 0.4,
+                "output.record_every": 50}    # the peak's strain to about 1e-5 at 5 /s
     if test == "compression":
         return {"protocol.kind": "uniaxial_compression", "protocol.strain_rate": COMPRESSION_RATE,
                 "protocol.max_strain": 0.015, "protocol.peak_drop": 0.6}
@@ -64,10 +70,12 @@ def overrides_of(test: str, stress: float) -> dict:
             "physics.compaction": stress >= COMPACTION_FROM}
 
 
-def base_scene(material: str, specimen_file: Path) -> dict:
+def base_scene(material: str, specimen_file: Path, identified: Path | None = None) -> dict:
     mats = {}
     if material == "rock":     # the one-phase packing with the rock's parameters
         mats = {"mortar": {k: v for k, v in asdict(ROCK).items() if k != "name"}}
+    if material == "concrete_identified":
+        mats = {"mortar": json.loads(identified.read_text())["material"]}
     return {"specimen": {"file": str(specimen_file.resolve())}, "materials": mats,
             "output": {"record_every": 500, "plots": False, "checkpoint_every": 0}}
 
@@ -77,7 +85,8 @@ def specimen_files(out: Path, size: str) -> dict:
 
 
 def tasks_of(material: str, which: str, select: str = "") -> list[dict]:
-    return [overrides_of(t, s) for t, s in TESTS[material]
+    rate = IDENTIFIED_TENSION_RATE if material == "concrete_identified" else TENSION_RATE
+    return [overrides_of(t, s, rate) for t, s in TESTS[material]
             if (which == "all" or t in KEY_TESTS) and select in label_of(t, s)]
 
 
@@ -109,20 +118,19 @@ def build(args) -> None:
 
 def run(args) -> None:
     files = specimen_files(args.out, args.size)
+    if args.identified is not None:
+        if not args.identified.exists():
+            sys.exit(f"{args.identified} does not exist (write it with 'dem-warp identify --out').")
+        args.only = ["concrete_identified"]
     for material in args.only:
-        spec = files["concrete" if material == "concrete" else "one_phase"]
+        spec = files["concrete" if material.startswith("concrete") else "one_phase"]
         if not spec.exists():
             sys.exit(f"{spec} does not exist: run 'thesis.py build --out {args.out}' first.")
-        base, tasks = base_scene(material, spec), tasks_of(material, args.tests, args.select)
+        base, tasks = base_scene(material, spec, args.identified), tasks_of(material, args.tests, args.select)
         if not tasks:
             continue
         where = args.out / args.size / material
-        try:
-            import distributed  # noqa: F401
-            have_dask = args.workers != 1
-        except ImportError:
-            have_dask = False
-        if have_dask:
+        if args.workers != 1 and importlib.util.find_spec("distributed") is not None:
             rows = run_sweep(base, tasks, where, workers=args.workers, device=args.device)
         else:
             rows = run_serial(base, tasks, where, device=args.device)
@@ -154,10 +162,14 @@ THESIS = {
     ("concrete", "triaxial 100 MPa"): ("-", "good"),
     ("concrete", "triaxial 500 MPa"): ("-", "further off"),
     ("concrete", "triaxial 650 MPa"): ("-", "further off"),
+    ("concrete_identified", "tension"): ("about 3.5 MPa at about 0.012 %", "-"),
+    ("concrete_identified", "compression"): ("40 MPa at 0.2 %", "-"),
 }
 EXPERIMENT = {("rock", "tension"): 23e6, ("mortar", "tension"): 9e6, ("mortar", "compression"): 60e6,
-              ("concrete", "tension"): 3.5e6, ("concrete", "compression"): 40e6}
-EXPERIMENT_STRAIN = {("concrete", "tension"): 1.2e-4, ("concrete", "compression"): 2e-3}
+              ("concrete", "tension"): 3.5e6, ("concrete", "compression"): 40e6,
+              ("concrete_identified", "tension"): 3.5e6, ("concrete_identified", "compression"): 40e6}
+EXPERIMENT_STRAIN = {("concrete", "tension"): 1.2e-4, ("concrete", "compression"): 2e-3,
+                     ("concrete_identified", "tension"): 1.2e-4, ("concrete_identified", "compression"): 2e-3}
 
 
 def test_of(res: dict) -> tuple[str, float]:
@@ -172,28 +184,48 @@ def test_of(res: dict) -> tuple[str, float]:
     return ("tension" if kind == "uniaxial_tension" else "compression"), 0.0
 
 
-def collect(*roots: Path) -> dict:
-    """(size, material, label) -> result dict, for every finished task under the roots (a later
-    root wins)."""
+def collect(root: Path) -> dict:
+    """(size, material, label) -> result dict, for every finished task under ``root``."""
     from dem_warp.results import read_result
     found = {}
-    for root in roots:
-        for size in SIZES:
-            for material in TESTS:
-                for f in sorted((root / size / material).glob("*/result.h5")):
-                    res = read_result(f)
-                    found[(size, material, label_of(*test_of(res)))] = res
+    for size in SIZES:
+        for material in TESTS:
+            for f in sorted((root / size / material).glob("*/result.h5")):
+                res = read_result(f)
+                found[(size, material, label_of(*test_of(res)))] = res
     return found
+
+
+def device_agreement(a: dict, b: dict) -> tuple[float, float]:
+    """Relative peak difference and largest curve difference (over the peak) of two runs of one
+    test on two devices; the curves are compared at the strains of the shorter one."""
+    na, nb = numbers(a), numbers(b)
+    ca, cb = a["curve"], b["curve"]
+    xa, xb = np.abs(ca["axial_strain"]), np.abs(cb["axial_strain"])
+    ya, yb = np.abs(ca["axial_stress"]), np.abs(cb["axial_stress"])
+    n = min(len(xa), len(xb))
+    gap = float(np.max(np.abs(ya[:n] - yb[:n]))) if np.allclose(xa[:n], xb[:n], rtol=1e-3, atol=1e-9) else np.nan
+    return na["peak"] / nb["peak"] - 1.0, gap / max(na["peak"], nb["peak"])
+
+
+def loading_strain(c: dict) -> np.ndarray:
+    """Axial strain of the loading phase from its start (the last point of the phase before)."""
+    load = c["phase"] == c["phase"].max()
+    first = int(np.argmax(load))
+    origin = c["axial_strain"][first - 1] if first > 0 else c["axial_strain"][first]
+    return np.abs(c["axial_strain"][load] - origin)
 
 
 def numbers(res: dict) -> dict:
     c, s, a = res["curve"], res["summary"], res["attrs"]
     load = c["phase"] == c["phase"].max()
     q = np.abs(c["axial_stress"] - c["lateral_stress"])[load]
+    ea = loading_strain(c)
     out = {"peak": float(np.max(q)) if len(q) else np.nan,
-           "strain_at_peak": float(abs(c["axial_strain"][load][int(np.argmax(q))])) if len(q) else np.nan,
-           "n": int(a["n_spheres"]), "device": str(a["device"]), "wall": float(a["wall_time_s"]),
-           "steps": int(a["steps"]), "stop": str(s.get("stop_reason", ""))}
+           "strain_at_peak": float(ea[int(np.argmax(q))]) if len(q) else np.nan,
+           "n": int(a["n_spheres"]), "device": str(a.get("device_name", a["device"])).replace("NVIDIA ", ""),
+           "wall": float(a["wall_time_s"]),
+           "steps": int(a["steps"]), "stop": str((s.get("stops") or [""])[-1])}
     if a["protocol"] == "hydrostatic":
         out["peak"] = float(np.max(c["axial_stress"]))
         out["volumetric_strain"] = float(np.max(c["volumetric_strain"]))
@@ -201,7 +233,10 @@ def numbers(res: dict) -> dict:
 
 
 def report(args) -> None:
-    found = collect(*args.out)
+    per_root = [collect(r) for r in args.out]
+    found = {}
+    for f in per_root:            # a later root wins
+        found.update(f)
     if not found:
         sys.exit(f"no results under {args.out}")
     args.figures.mkdir(parents=True, exist_ok=True)
@@ -210,7 +245,6 @@ def report(args) -> None:
             "dem-warp fine | difference to the experiment |", "|---|---|---|---|---|---|---|"]
     for (material, label), (exp, sim) in THESIS.items():
         cells = []
-        best = None
         for size in SIZES:
             r = found.get((size, material, label))
             if r is None:
@@ -218,24 +252,42 @@ def report(args) -> None:
                 continue
             v = numbers(r)
             word = "p_max" if label.startswith("hydro") else "peak"
-            txt = f"{word} {v['peak'] / 1e6:.1f} MPa at {v['strain_at_peak'] * 100:.3f} %"
+            txt = f"{word} {v['peak'] / 1e6:.3g} MPa at {v['strain_at_peak'] * 100:.3g} %"
             if label.startswith("hydro"):
                 txt = f"{v['peak'] / 1e6:.0f} MPa, eps_v {v['volumetric_strain'] * 100:.2f} %"
             elif label.startswith("triaxial"):
                 txt = f"q {v['peak'] / 1e6:.1f} MPa at {v['strain_at_peak'] * 100:.2f} %" + \
                       (" (no peak before the strain limit)" if "strain" in v["stop"] else "")
             cells.append(f"{txt} ({v['n']} spheres, {v['device']})")
-            best = v
-        diff = "-"
-        if (material, label) in EXPERIMENT and best is not None:
-            diff = f"{100 * (best['peak'] / EXPERIMENT[(material, label)] - 1):+.0f} %"
-            if (material, label) in EXPERIMENT_STRAIN:
-                diff += f"; strain x{best['strain_at_peak'] / EXPERIMENT_STRAIN[(material, label)]:.1f}"
+        diffs = []
+        for size in SIZES if (material, label) in EXPERIMENT else ():
+            r = found.get((size, material, label))
+            if r is not None:
+                v = numbers(r)
+                d = f"{size} {100 * (v['peak'] / EXPERIMENT[(material, label)] - 1):+.0f} %"
+                if (material, label) in EXPERIMENT_STRAIN:
+                    d += f" (strain x{v['strain_at_peak'] / EXPERIMENT_STRAIN[(material, label)]:.1f})"
+                diffs.append(d)
+        diff = "; ".join(diffs) or "-"
         rows.append(f"| {material} | {label} | {exp} | {sim} | {cells[0]} | {cells[1]} | {diff} |")
+    if args.compare:
+        first, second = collect(args.compare[0]), collect(args.compare[1])
+        rows += ["", "| material | test | spheres | devices | peak difference | largest curve difference / peak |",
+                 "|---|---|---:|---|---:|---:|"]
+        for key in sorted(set(first) & set(second)):
+            a, b = first[key], second[key]
+            dp, dc = device_agreement(a, b)
+            rows.append(f"| {key[1]} | {key[2]} | {a['attrs']['n_spheres']} | {numbers(a)['device']} / "
+                        f"{numbers(b)['device']} | {dp:.1e} | {dc:.1e} |")
     table = "\n".join(rows)
     print(table)
-    if args.table:
-        args.table.write_text(table + "\n")
+    if args.docs:         # the table between the markers of the page
+        text = args.docs.read_text()
+        start, end = "<!-- thesis-table:start -->", "<!-- thesis-table:end -->"
+        if start not in text or end not in text:
+            sys.exit(f"{args.docs} lacks the markers {start} ... {end}")
+        head, rest = text.split(start, 1)
+        args.docs.write_text(head + start + "\n" + table + "\n" + end + rest.split(end, 1)[1])
     summary = {f"{k[0]}/{k[1]}/{k[2]}": numbers(v) for k, v in found.items()}
     (args.figures / "thesis_numbers.json").write_text(json.dumps(summary, indent=1))
 
@@ -247,13 +299,16 @@ def figures(found: dict, where: Path) -> None:
     style = {"coarse": "-", "fine": "--"}
     for material, tests in TESTS.items():
         labels = [label_of(t, s) for t, s in tests]
-        panels = ["tension", "compression"] + (["hydrostatic 650 MPa"] if material == "concrete" else []) + \
-                 (["triaxial"] if any(l.startswith("triaxial") for l in labels) else [])
+        done = [label for size, m, label in found if m == material]
+        panels = [p for p in ("tension", "compression", "hydrostatic 650 MPa", "triaxial", "triaxial volume")
+                  if any(label.startswith(p.replace(" volume", "")) for label in done)]
+        if not panels:
+            continue
         fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6), squeeze=False)
         for ax, panel in zip(axes[0], panels):
             for size in SIZES:
                 for label in labels:
-                    if not label.startswith(panel):
+                    if not label.startswith(panel.replace(" volume", "")):
                         continue
                     r = found.get((size, material, label))
                     if r is None:
@@ -267,17 +322,26 @@ def figures(found: dict, where: Path) -> None:
                         ax.set_ylabel("mean stress (MPa)")
                         continue
                     q = np.abs(c["axial_stress"] - c["lateral_stress"])[load]
-                    ea = np.abs(c["axial_strain"][load])
-                    name = label.replace("triaxial ", "") if panel == "triaxial" else f"{n} sph."
+                    ea = loading_strain(c)
+                    name = label.replace("triaxial ", "") if panel.startswith("triaxial") else f"{n} sph."
+                    if panel == "triaxial volume":   # compaction (> 0) then dilatancy
+                        ax.plot(100 * ea, 100 * (c["volumetric_strain"][load] - c["volumetric_strain"][load][0]),
+                                style[size], label=name if size == "coarse" else None)
+                        ax.set_xlabel("axial strain in the deviatoric phase (%)")
+                        ax.set_ylabel("volumetric strain change (%)")
+                        continue
                     line, = ax.plot(100 * ea, q / 1e6, style[size], label=name if size == "coarse" or
                                     panel != "triaxial" else None)
                     if panel == "compression":
                         ax.plot(-100 * c["lateral_strain"][load], q / 1e6, style[size], color=line.get_color(),
                                 alpha=0.5)
-                    ax.set_xlabel("axial strain (%)" + (" | lateral, light" if panel == "compression" else ""))
+                    ax.set_xlabel("axial strain in the deviatoric phase (%)" if panel == "triaxial" else
+                                  "axial strain (%)" + (" | lateral, light" if panel == "compression" else ""))
                     ax.set_ylabel("deviator q (MPa)" if panel == "triaxial" else "axial stress (MPa)")
             key = (material, panel)
-            if key in EXPERIMENT:
+            if key in EXPERIMENT_STRAIN:
+                ax.plot(100 * EXPERIMENT_STRAIN[key], EXPERIMENT[key] / 1e6, "k*", ms=9, label="experimental peak (thesis)")
+            elif key in EXPERIMENT:
                 ax.axhline(EXPERIMENT[key] / 1e6, color="k", lw=0.8, ls=":", label="experiment (thesis)")
             ax.set_title(f"{material}: {panel}")
             ax.grid(alpha=0.3)
@@ -296,14 +360,17 @@ def main(argv=None) -> None:
     r = sub.add_parser("run")
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--size", default="coarse", choices=list(SIZES))
-    r.add_argument("--only", type=lambda s: s.split(","), default=list(TESTS))
+    r.add_argument("--only", type=lambda s: s.split(","), default=["rock", "mortar", "concrete"])
+    r.add_argument("--identified", type=Path, help="identification JSON: run the concrete with its mortar")
     r.add_argument("--tests", default="all", choices=("key", "all"))
     r.add_argument("--select", default="", help="only the tests whose label holds this, e.g. '650 MPa'")
     r.add_argument("--device", default=None, help="cpu, cuda (default: each worker's own device)")
     r.add_argument("--workers", type=int, default=None, help="dask workers (1: serial, no dask)")
     p = sub.add_parser("report")
     p.add_argument("--out", type=Path, nargs="+", required=True, help="result roots (a later one wins)")
-    p.add_argument("--table", type=Path, default=None)
+    p.add_argument("--compare", type=Path, nargs=2, metavar=("ROOT_A", "ROOT_B"),
+                   help="also tabulate how the runs of two roots (two devices) agree")
+    p.add_argument("--docs", type=Path, default=None, help="page whose table (between markers) is replaced")
     p.add_argument("--figures", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
     {"build": build, "run": run, "report": report}[args.cmd](args)

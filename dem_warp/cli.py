@@ -107,7 +107,7 @@ def _run(args) -> int:
 
 def _identify(args) -> int:
     import json
-    from dem_warp.identify import Targets, identify
+    from dem_warp.identify import Targets, UnreachableTarget, identify
     from dem_warp.specimen import Specimen
     for path in (args.specimen, args.small):
         if path is not None and not path.exists():
@@ -121,18 +121,24 @@ def _identify(args) -> int:
     targets = Targets(args.young, args.poisson, args.tensile, args.compressive,
                       tuple(args.triaxial) if args.triaxial else None, args.tension_strain)
     small = Specimen.load(args.small) if args.small else None
-    report = identify(Specimen.load(args.specimen), targets, small=small, strain_rate=args.strain_rate,
-                      device=args.device)
+
+    def runs_of(runs):
+        return [{"test": r.test, "specimen": r.specimen, "material": r.material,
+                 "result": {k: float(v) for k, v in r.result.items()}, "seconds": r.seconds} for r in runs]
+    try:
+        report = identify(Specimen.load(args.specimen), targets, small=small, strain_rate=args.strain_rate,
+                          device=args.device)
+    except UnreachableTarget as err:      # the runs made so far are kept
+        if args.out:
+            args.out.write_text(json.dumps({"error": str(err), "runs": runs_of(err.runs)}, indent=1))
+        sys.exit(f"dem-warp identify: {err}" + (f" (runs so far in {args.out})" if args.out else ""))
     print(report.format())
     if args.out:
         m = report.material
         args.out.write_text(json.dumps({
             "material": {k: getattr(m, k) for k in ("young", "poisson", "cohesion", "tensile_strength", "softening",
                                                    "internal_friction_angle", "contact_friction_angle", "density")},
-            "residuals": report.residuals, "confirmed": report.confirmed,
-            "runs": [{"test": r.test, "specimen": r.specimen, "material": r.material,
-                      "result": {k: float(v) for k, v in r.result.items()}, "seconds": r.seconds}
-                     for r in report.runs]}, indent=1))
+            "residuals": report.residuals, "confirmed": report.confirmed, "runs": runs_of(report.runs)}, indent=1))
         print(f"report written to {args.out}")
     return 0
 
@@ -145,8 +151,11 @@ def _sweep(args) -> int:
     except SceneError as err:
         sys.exit(f"dem-warp sweep: {err}")
     out = args.out or Path(f"dem-warp-sweep-{args.sweep.stem}")
-    rows = run_sweep(base, tasks, out, base_dir=base_dir, scheduler=args.scheduler, workers=args.workers,
-                     device=args.device)
+    try:
+        rows = run_sweep(base, tasks, out, base_dir=base_dir, scheduler=args.scheduler, workers=args.workers,
+                         device=args.device)
+    except SceneError as err:
+        sys.exit(f"dem-warp sweep: {err}")
     for r in rows:
         peak = r.get("peak_axial_stress")
         shown = f"peak {peak / 1e6:8.2f} MPa" if isinstance(peak, float) and peak == peak else ""

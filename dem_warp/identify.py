@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 from scipy.optimize import brentq
@@ -39,6 +39,14 @@ class Targets:
     tension_peak_strain: float | None = None         # axial strain at the tension peak
 
 
+class UnreachableTarget(ValueError):
+    """A target no value of its parameter reaches; ``runs`` holds the runs made before."""
+
+    def __init__(self, message: str, runs: list):
+        super().__init__(message)
+        self.runs = list(runs)
+
+
 @dataclass
 class Run:
     test: str
@@ -54,6 +62,13 @@ class Report:
     residuals: dict
     runs: list = field(default_factory=list)
     confirmed: dict = field(default_factory=dict)
+    tol: float = 0.03
+
+    @property
+    def unreached(self) -> list[str]:
+        """Targets off by more than the tolerance on the specimen that counts (the full one)."""
+        final = self.confirmed or self.residuals
+        return [k for k, v in final.items() if abs(v) > self.tol]
 
     @property
     def seconds(self) -> float:
@@ -66,6 +81,9 @@ class Report:
         for name, res in (("small specimen", self.residuals), ("full specimen", self.confirmed)):
             if res:
                 lines.append(f"residuals on the {name}: " + ", ".join(f"{k} {100 * v:+.2f} %" for k, v in res.items()))
+        if self.unreached:
+            lines.append(f"NOT reached within {100 * self.tol:g} %: " + ", ".join(self.unreached) +
+                         " (the parameter barely moves that target, or the targets conflict)")
         lines.append(f"{len(self.runs)} runs, {self.seconds:.1f} s")
         return "\n".join(lines)
 
@@ -148,6 +166,72 @@ def _secant_log(f, x0: float, target: float, tol: float, max_iter: int = 8) -> t
     return xs[i], ys[i], abs(ys[i] / target - 1.0) <= tol
 
 
+def _strength_goals(targets: Targets) -> list[tuple[str, str, str]]:
+    """(parameter, test, measured key) of each strength-stage target, in the thesis' order."""
+    goals = []
+    if targets.tension_peak_strain:      # stiffer links, earlier peak
+        goals.append(("young", "tension", "inverse_strain"))
+    if targets.tensile_strength:
+        goals.append(("tensile_strength", "tension", "peak"))
+    if targets.compressive_strength:
+        goals.append(("cohesion", "compression", "peak"))
+    return goals
+
+
+def _goal_value(targets: Targets, key: str, test: str) -> float:
+    if key == "inverse_strain":
+        return 1.0 / targets.tension_peak_strain
+    return targets.tensile_strength if test == "tension" else targets.compressive_strength
+
+
+def _measure(tester: Tester, test: str, key: str, material: Material) -> float:
+    out = tester.run(test, material)
+    return 1.0 / out["strain_at_peak"] if key == "inverse_strain" else out["peak"]
+
+
+def _joint_newton(tester: Tester, mat: Material, targets: Targets, goals, tol: float, max_iter: int = 6) -> Material:
+    """Newton steps on the logarithms of the parameters for all targets at once.
+
+    T and C0 both move both peaks (T^0.66 C0^0.38 in tension, T^0.56 C0^0.46 in compression on
+    the test cube): alternating secants converge slowly on such a pair. The Jacobian is fitted
+    (least squares, log-log) to the runs already made with the other parameters unchanged, the
+    nearest ones first; every step is a pair of new runs that enlarges that set.
+    """
+    names = [g[0] for g in goals]
+    fixed = {f.name for f in fields(Material)} - set(names) - {"name"}
+
+    def samples(test, key):
+        xs, ys = [], []
+        for (t, m), out in tester._done.items():
+            if t == test and all(getattr(m, f) == getattr(mat, f) for f in fixed):
+                y = 1.0 / out["strain_at_peak"] if key == "inverse_strain" else out.get("peak")
+                if y and y > 0 and math.isfinite(y):
+                    xs.append([math.log(getattr(m, n)) for n in names])
+                    ys.append(math.log(y))
+        return np.asarray(xs), np.asarray(ys)
+
+    for _ in range(max_iter):
+        here = np.array([math.log(getattr(mat, n)) for n in names])
+        gap = np.array([math.log(_goal_value(targets, key, test)) - math.log(_measure(tester, test, key, mat))
+                        for _, test, key in goals])
+        if np.all(np.abs(np.expm1(gap)) <= tol):
+            break
+        jac = np.zeros((len(goals), len(names)))
+        for row, (_, test, key) in enumerate(goals):
+            xs, ys = samples(test, key)
+            near = np.argsort(np.linalg.norm(xs - here, axis=1))[:2 * len(names) + 2]
+            a = np.column_stack([np.ones(len(near)), xs[near] - here])
+            coef = np.linalg.lstsq(a, ys[near], rcond=1e-6)[0]     # min-norm where a direction is unexplored
+            jac[row] = coef[1:]
+        try:
+            step = np.linalg.solve(jac, gap)
+        except np.linalg.LinAlgError:
+            break
+        step = np.clip(step, -0.5, 0.5)        # at most a factor 1.65 per step
+        mat = mat.with_(**{n: float(math.exp(h + d)) for n, h, d in zip(names, here, step)})
+    return mat
+
+
 def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 0.03,
                 micro_macro: MicroMacro = MicroMacro()) -> tuple[Material, dict]:
     """One specimen: returns the identified material and the relative residual of each target."""
@@ -162,7 +246,11 @@ def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 
         lo, hi = 0.0, nu_max
         g_lo, g_hi = nu_gap(lo), nu_gap(hi)
         if g_lo * g_hi > 0:
-            nu = lo if abs(g_lo) < abs(g_hi) else hi      # target out of the reachable range: the nearest end
+            reach = sorted((g_lo + targets.poisson, g_hi + targets.poisson))
+            raise UnreachableTarget(
+                f"macro nu = {targets.poisson:g} is out of reach on this specimen: micro nu from 0 to 1/alpha = "
+                f"{nu_max:.4f} (K_s >= 0, MODEL.md §4) gives macro nu from {reach[0]:.4f} to {reach[1]:.4f}. "
+                "Choose a target in that range, or another micro-macro relation (alpha).", tester.runs)
         else:
             nu = brentq(nu_gap, lo, hi, xtol=1e-4, rtol=1e-3, maxiter=12)
         mat = mat.with_(poisson=float(nu))
@@ -174,31 +262,21 @@ def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 
         residuals["young"] = check["young"] / targets.young - 1.0
         if targets.poisson is not None:
             residuals["poisson"] = (check["poisson"] - targets.poisson) / targets.poisson
-    # strengths (and E from the strain at the tension peak), in turn until all hold
-    for _ in range(3):
-        if targets.tension_peak_strain:     # stiffer links, earlier peak: secant on 1 / strain
-            e, strain_inv, _ = _secant_log(lambda x: 1.0 / tester.run("tension", mat.with_(young=x))["strain_at_peak"],
-                                           mat.young, 1.0 / targets.tension_peak_strain, tol / 2)
-            mat = mat.with_(young=e)
-        if targets.tensile_strength:
-            t, peak, _ = _secant_log(lambda x: tester.run("tension", mat.with_(tensile_strength=x))["peak"],
-                                     mat.tensile_strength, targets.tensile_strength, tol / 2)
-            mat = mat.with_(tensile_strength=t)
-        if targets.compressive_strength:
-            c0, peak, _ = _secant_log(lambda x: tester.run("compression", mat.with_(cohesion=x))["peak"],
-                                      mat.cohesion, targets.compressive_strength, tol / 2)
-            mat = mat.with_(cohesion=c0)
-            residuals["compressive_strength"] = peak / targets.compressive_strength - 1.0
-        tension = tester.run("tension", mat) if (targets.tensile_strength or targets.tension_peak_strain) else {}
-        done = True      # every target held as tightly as each secant aimed (tol / 2)
-        if targets.tensile_strength:
-            residuals["tensile_strength"] = tension["peak"] / targets.tensile_strength - 1.0
-            done = abs(residuals["tensile_strength"]) <= tol / 2
-        if targets.tension_peak_strain:
-            residuals["tension_peak_strain"] = tension["strain_at_peak"] / targets.tension_peak_strain - 1.0
-            done = done and abs(residuals["tension_peak_strain"]) <= tol / 2
-        if done:
-            break
+    # strengths (and E from the strain at the tension peak): one pass of secants, each parameter
+    # on its own target, then joint Newton steps (the parameters move every target)
+    goals = _strength_goals(targets)
+    for name, test, key in goals:
+        value, _, _ = _secant_log(lambda x: _measure(tester, test, key, mat.with_(**{name: x})), getattr(mat, name),
+                                  _goal_value(targets, key, test), tol / 2)
+        mat = mat.with_(**{name: value})
+    if len(goals) > 1:
+        mat = _joint_newton(tester, mat, targets, goals, tol / 2)
+    for name, test, key in goals:
+        label = {"young": "tension_peak_strain", "tensile_strength": "tensile_strength",
+                 "cohesion": "compressive_strength"}[name]
+        residuals[label] = _measure(tester, test, key, mat) / _goal_value(targets, key, test) - 1.0
+        if key == "inverse_strain":
+            residuals[label] = 1.0 / (1.0 + residuals[label]) - 1.0      # reported on the strain itself
     if targets.triaxial:
         conf, peak_target = targets.triaxial
         c0, peak, _ = _secant_log(lambda x: tester.run(f"triaxial:{conf}", mat.with_(cohesion=x))["peak"],
@@ -251,4 +329,4 @@ def identify(specimen, targets: Targets, start: Material = MORTAR, *, small=None
             mat, _ = identify_on(full, targets, again, tol)
             confirmed = confirm(full, targets, mat)
         runs += full.runs
-    return Report(mat, residuals, runs, confirmed)
+    return Report(mat, residuals, runs, confirmed, tol)

@@ -160,6 +160,7 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
     m = job.model
     attrs = {"protocol": job.protocol.kind, "n_spheres": m.n_spheres, "n_links": m.links.count,
              "links_per_sphere": float(m.links_per_sphere), "dt": float(sim.dt), "device": str(m.device),
+             "device_name": wp.get_device(m.device).name,
              "precision": "float32 (float64 reference branch vectors, walls and sums)", "wall_time_s": wall,
              "steps": sim.state.step, "interaction_radius": float(m.interaction_radius), "shape": job.shape,
              "scene_hash": fingerprint, "specimen_spheres": len(specimen.radius)}

@@ -205,6 +205,9 @@ class Loading(Phase):
         return None
 
 
+QUASI_STATIC_GRACE = 2.0      # wave transits at the start of a loading phase not judged (start-up)
+
+
 @dataclass
 class RunnerState:
     """What a checkpoint must restore besides the simulator (all plain numbers)."""
@@ -216,6 +219,7 @@ class RunnerState:
     stops: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
     fast_points: int = 0
+    phase_start_time: float = 0.0
 
 
 class Runner:
@@ -239,6 +243,7 @@ class Runner:
         self.phases = protocol.phases()
         self.curve: dict[str, list] = {}
         self.rs = RunnerState()
+        self._transit = self.wave_transit()
 
     # helpers used by phases ------------------------------------------------------------------
     @property
@@ -290,13 +295,26 @@ class Runner:
             self.rs.warnings.append(message)
             warnings.warn(message, QuasiStaticWarning, stacklevel=3)
 
-    def check_quasi_static(self, phase, point: dict) -> None:
-        """Loading phases: kinetic over elastic energy above 0.05 three points in a row."""
+    def wave_transit(self) -> float:
+        """Time a P wave takes to cross the specimen's height, s (nominal E and rho: an
+        underestimate, the masses are heavier by the compactness)."""
+        z = self.sim.model.centers[:, 2]
+        c = max(math.sqrt(m.young / m.density) for m in self.sim.model.materials)
+        return float(z.max() - z.min()) / c
+
+    def check_quasi_static(self, phase, point: dict, ending: bool = False) -> None:
+        """Loading phases: kinetic over elastic energy above 0.05 for three points in a row,
+        after the first QUASI_STATIC_GRACE wave transits (at the start the kinetic energy of the
+        imposed velocity field dwarfs a still tiny elastic energy, whatever the rate); a loading
+        phase that ends inside that window is judged on its last point."""
         ratio = point.get("kinetic_ratio")
         if not isinstance(phase, Loading) or ratio is None:
             return
+        in_grace = point["time"] - self.rs.phase_start_time < QUASI_STATIC_GRACE * self._transit
+        if in_grace and not ending:
+            return
         self.rs.fast_points = self.rs.fast_points + 1 if ratio > 0.05 else 0
-        if self.rs.fast_points >= 3:
+        if self.rs.fast_points >= 3 or (in_grace and ratio > 0.05):
             self.warn(too_fast_message(ratio, point["axial_strain"], self.protocol.strain_rate, self.sim.damping))
 
     def run(self) -> dict:
@@ -310,6 +328,7 @@ class Runner:
                 sim.invalidate_graph()
                 self.rs.phase_started = True
                 self.rs.phase_start_strain = self.curve["axial_strain"][-1]
+                self.rs.phase_start_time = sim.state.time
                 self.rs.peak_load, self.rs.peak_index = 0.0, -1
                 if isinstance(phase, Loading) and p.strain_rate * sim.dt < 6e-7 * p.max_strain:
                     self.warn(float32_increment_message(p.strain_rate * sim.dt, p.max_strain))
@@ -318,8 +337,8 @@ class Runner:
                 break
             sim.run(min(self.record_every, p.max_steps - sim.state.step))
             point = self.record()
-            self.check_quasi_static(phase, point)
             reason = phase.stop(self, point)
+            self.check_quasi_static(phase, point, ending=reason is not None)
             if reason is not None:
                 self.rs.stops.append(reason)
                 self.rs.phase += 1

@@ -123,11 +123,17 @@ def worker_device() -> str:
 
 
 def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, scheduler: str | None = None,
-              workers: int | None = None, device: str | None = None, retries: int = 2) -> list[dict]:
+              workers: int | None = None, device: str | None = None, retries: int = 2,
+              task=None, connect_timeout: float = 10.0) -> list[dict]:
     """Runs every task on dask.distributed and writes the table; returns its rows.
 
     ``device`` None: each worker uses its own GPU (one worker per visible GPU) or the CPU.
+    A worker that dies takes only its running task with it: the scheduler reruns that task on
+    another worker (``distributed.scheduler.allowed-failures`` times), and a task whose
+    ``result.h5`` was written before is not run again. ``task``: the function run per task
+    (default :func:`run_task`, same arguments), e.g. to wrap it with a per-task set-up.
     """
+    task = task or run_task
     from distributed import Client, LocalCluster, as_completed
     import warp as wp
     scene_from_dict(base, Path(base_dir) if base_dir else None)       # the base must be valid itself
@@ -135,7 +141,12 @@ def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, schedule
     out_dir.mkdir(parents=True, exist_ok=True)
     cluster = None
     if scheduler:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=connect_timeout)
+        except (OSError, TimeoutError) as err:
+            raise SceneError(f"cannot reach the dask scheduler at {scheduler!r} within {connect_timeout:g} s ({err}); "
+                             "check the address (tcp://HOST:PORT) and that the scheduler runs. Nothing was run; "
+                             f"finished tasks in {out_dir} are kept.") from None
     else:
         gpus = wp.get_cuda_device_count()
         n = workers or (gpus if gpus and device in (None, "cuda", "auto") else max(1, (os.cpu_count() or 1)))
@@ -145,7 +156,7 @@ def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, schedule
         futures = {}
         for i, overrides in enumerate(tasks):
             name = task_name(i, overrides)
-            fut = client.submit(run_task, base, overrides, str(out_dir / name), str(base_dir) if base_dir else None,
+            fut = client.submit(task, base, overrides, str(out_dir / name), str(base_dir) if base_dir else None,
                                 device, key=f"{name}-{out_dir.resolve()}", retries=retries, pure=False)
             futures[fut] = i
         rows = [None] * len(tasks)

@@ -33,3 +33,57 @@ def test_identify_command_on_elastic_targets(tmp_path, capsys):
     assert all(r["test"] == "elastic" for r in report["runs"])
     with pytest.raises(SystemExit, match="does not exist"):
         main(["identify", "--specimen", str(tmp_path / "missing.h5"), "--young", "1e10", "--poisson", "0.1"])
+
+
+@pytest.mark.slow
+def test_identification_recovers_the_parameters_that_made_the_targets():
+    """Targets measured with known micro parameters; identified from another start, the same
+    parameters come back. T and C0 move both peaks (tension ~ T^0.66 C0^0.38, compression ~
+    T^0.56 C0^0.46 on this cube): the pair is ill-conditioned, so the targets are held to 0.5 %."""
+    from dem_warp.identify import Tester
+    spec = small_cube(seed=0)
+    truth = MORTAR.with_(young=25e9, poisson=0.15, tensile_strength=6e6, cohesion=8e6)
+    made = Tester(spec, "truth")
+    elastic = made.run("elastic", truth)
+    targets = Targets(young=elastic["young"], poisson=elastic["poisson"],
+                      tensile_strength=made.run("tension", truth)["peak"],
+                      compressive_strength=made.run("compression", truth)["peak"])
+    report = identify(spec, targets, MORTAR, tol=0.005)
+    m = report.material
+    assert all(abs(v) <= 0.005 for v in report.residuals.values()), report.format()
+    assert abs(m.young / truth.young - 1) <= 0.03, report.format()
+    assert abs(m.poisson / truth.poisson - 1) <= 0.05, report.format()
+    assert abs(m.tensile_strength / truth.tensile_strength - 1) <= 0.05, report.format()
+    assert abs(m.cohesion / truth.cohesion - 1) <= 0.08, report.format()
+
+
+@pytest.mark.slow
+def test_strain_at_the_tension_peak_sets_the_modulus_when_no_modulus_is_given():
+    """Concrete-style targets (MODEL.md §8): tension peak and its strain only; E and T come back."""
+    from dem_warp.identify import Tester
+    spec = small_cube(seed=0)
+    truth = MORTAR.with_(young=30e9, tensile_strength=5e6, softening=0.1)
+    made = Tester(spec, "truth", tension_rate=5.0, record_every=10)
+    tension = made.run("tension", truth)
+    targets = Targets(None, None, tensile_strength=tension["peak"], tension_peak_strain=tension["strain_at_peak"])
+    report = identify(spec, targets, MORTAR.with_(softening=0.1), tension_rate=5.0, record_every=10)
+    assert set(report.residuals) == {"tensile_strength", "tension_peak_strain"}
+    assert all(abs(v) <= 0.03 for v in report.residuals.values()), report.format()
+    m = report.material
+    assert abs(m.young / truth.young - 1) <= 0.06, report.format()
+    assert abs(m.tensile_strength / truth.tensile_strength - 1) <= 0.06, report.format()
+    assert m.poisson == MORTAR.poisson and m.cohesion == MORTAR.cohesion
+
+
+def test_a_poisson_ratio_out_of_the_laws_reach_is_refused_with_the_range(tmp_path, capsys):
+    import json
+    from dem_warp.cli import main
+    from dem_warp.identify import UnreachableTarget
+    spec = small_cube()
+    with pytest.raises(UnreachableTarget, match=r"macro nu = 0.3 is out of reach .* from 0.0\d+ to 0.1\d+") as err:
+        identify(spec, Targets(young=None, poisson=0.3), MORTAR)
+    assert len(err.value.runs) == 2                  # the two ends of the micro nu range were run
+    spec.save(tmp_path / "cube.h5")
+    with pytest.raises(SystemExit, match="out of reach"):
+        main(["identify", "--specimen", str(tmp_path / "cube.h5"), "--poisson", "0.3", "--out", str(tmp_path / "r.json")])
+    assert len(json.loads((tmp_path / "r.json").read_text())["runs"]) == 2    # what ran is kept

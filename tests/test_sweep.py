@@ -54,3 +54,45 @@ def test_sweep_on_two_workers_reports_failures_and_skips_finished_tasks(tmp_path
     import h5py
     with h5py.File(out / "sweep.h5") as f:
         assert f.attrs["format"] == "dem-warp-sweep" and len(f["task"]) == 3
+
+
+def crash_first_attempt(base, overrides, out_dir, base_dir, device):
+    """A task that kills its own worker process the first time it runs (a lost worker)."""
+    from pathlib import Path
+    from dem_warp.sweep import run_task
+    out = Path(out_dir)
+    starts = out.parent / "starts.log"
+    with open(starts, "a") as f:
+        f.write(out.name + "\n")
+    if overrides.get("protocol.strain_rate") == 40.0 and not (out.parent / "crashed").exists():
+        (out.parent / "crashed").touch()
+        os._exit(1)
+    return run_task(base, overrides, out_dir, base_dir, device)
+
+
+def test_a_lost_worker_costs_only_its_task_which_runs_again_elsewhere(tmp_path):
+    import sys
+    import tomllib
+    import cloudpickle
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])   # the workers cannot import tests/
+    base = tomllib.loads(BASE)
+    tasks = variants_of({"protocol.strain_rate": [20.0, 40.0, 60.0]})
+    out = tmp_path / "out"
+    rows = run_sweep(base, tasks, out, workers=2, device="cpu", task=crash_first_attempt)
+    assert [r["status"] for r in rows] == ["done"] * 3, rows
+    assert (out / "crashed").exists()
+    starts = (out / "starts.log").read_text().split()
+    killed = [name for name in starts if "strain_rate=40.0" in name]
+    assert len(killed) == 2                       # the lost task, then its rerun
+    assert len(starts) == 4                       # nobody else ran twice
+    assert all(np.isfinite(r["peak_axial_stress"]) for r in rows)
+
+
+def test_an_unreachable_scheduler_is_a_clear_error_and_nothing_is_lost(tmp_path):
+    import tomllib
+    out = tmp_path / "out"
+    (out / "task000_kept").mkdir(parents=True)
+    (out / "task000_kept" / "result.h5").write_bytes(b"finished earlier")
+    with pytest.raises(SceneError, match="cannot reach the dask scheduler at 'tcp://127.0.0.1:9'"):
+        run_sweep(tomllib.loads(BASE), [{}], out, scheduler="tcp://127.0.0.1:9", connect_timeout=2.0)
+    assert (out / "task000_kept" / "result.h5").read_bytes() == b"finished earlier"
