@@ -3,6 +3,9 @@
 Stresses come from the forces on the platens or walls over the current area. Axial strain
 comes from the platens; lateral (radial) strain from least-squares fits of the displacements of
 gauge spheres at mid-height, away from the faces and from the centre (thesis §3.1.7, fig. 19).
+An axial gauge (the middle half of the height, away from the lateral faces) measures the axial
+strain inside the specimen too: between walls the faces are softer than the bulk (one contact
+per face sphere, fewer links), so the platen strain is larger than the gauge's.
 Everything reported is compression positive; extension of a gauge is therefore negative strain.
 """
 from __future__ import annotations
@@ -12,13 +15,14 @@ import warp as wp
 
 from dem_warp.loading import Walls
 from kernels.diagnostics import BLOCK
-from kernels.measurement import (GAUGE_RADIAL, GAUGE_SUMS, GAUGE_X, GAUGE_Y, broken_by_law, contact_energy,
-                                 gauge_sums, link_energies, sum_float64)
+from kernels.measurement import (GAUGE_AXIAL, GAUGE_RADIAL, GAUGE_SUMS, GAUGE_X, GAUGE_Y, broken_by_law,
+                                 contact_energy, gauge_sums, link_energies, sum_float64)
 
 
 def gauge_mask(model, shape: str = "box", inner: float = 0.25, band: float = 0.5, edge: float | None = None):
     """Gauge spheres: within the middle ``band`` of the height, and laterally between ``inner``
-    of the half-width from the axis and ``edge`` (default 2 R_max) from the faces."""
+    of the half-width from the axis and ``edge`` (default 2 R_max) from the faces; the axial
+    gauge: the same band of height, at least ``edge`` from every lateral face."""
     x = model.centers - model.origin
     r = model.radii
     lo = (x - r[:, None]).min(axis=0)
@@ -34,17 +38,21 @@ def gauge_mask(model, shape: str = "box", inner: float = 0.25, band: float = 0.5
         rr = np.hypot(rel[:, 0], rel[:, 1])
         sel = mid_height & (rr >= inner * radius) & (rr <= radius - edge)
         mask[sel] |= int(GAUGE_RADIAL)
+        mask[mid_height & (rr <= radius - edge)] |= int(GAUGE_AXIAL)
     else:
         for axis, bit in ((0, GAUGE_X), (1, GAUGE_Y)):
             other = 1 - axis
             sel = (mid_height & (np.abs(rel[:, axis]) >= inner * half[axis])
                    & (np.abs(rel[:, axis]) <= half[axis] - edge) & (np.abs(rel[:, other]) <= half[other] - edge))
             mask[sel] |= int(bit)
+        inside = mid_height & (np.abs(rel[:, 0]) <= half[0] - edge) & (np.abs(rel[:, 1]) <= half[1] - edge)
+        mask[inside] |= int(GAUGE_AXIAL)
     return mask
 
 
 class Gauge:
-    """Least-squares lateral strains of gauge spheres, from one small reduction on the device."""
+    """Least-squares lateral and axial strains of gauge spheres, from one small reduction on the
+    device."""
 
     def __init__(self, model, shape: str = "box", **kw):
         self.model = model
@@ -54,6 +62,7 @@ class Gauge:
             need = [("radial", int(GAUGE_RADIAL))]
         else:
             need = [("x", int(GAUGE_X)), ("y", int(GAUGE_Y))]
+        need.append(("axial", int(GAUGE_AXIAL)))
         for name, bit in need:
             if np.count_nonzero(mask & bit) < 4:
                 raise ValueError(f"the {name} strain gauge has {np.count_nonzero(mask & bit)} spheres: the specimen "
@@ -63,7 +72,8 @@ class Gauge:
         self._out = wp.zeros(GAUGE_SUMS, dtype=wp.float64, device=model.device)
 
     def extensions(self, u: wp.array) -> dict[int, float]:
-        """Fitted extension (positive when the gauge lengthens) per axis: {0: e_x, 1: e_y} or {3: e_r}."""
+        """Fitted extension (positive when the gauge lengthens) per axis: {0: e_x, 1: e_y} or
+        {3: e_r}, and {2: e_z} (axial) in both."""
         self._out.zero_()
         n = self.model.n_spheres
         wp.launch(gauge_sums, (n + BLOCK - 1) // BLOCK, inputs=[self.mask, self.model.x0, u, self._out],
@@ -72,12 +82,13 @@ class Gauge:
 
         def fit(cnt, sx, su, sxu, sxx):
             return (sxu - sx * su / cnt) / (sxx - sx * sx / cnt)
+        axial = {2: float(fit(*s[17:22]))}
         if self.shape == "cylinder":
             n_r = s[10]
             cov = s[11] - (s[13] * s[15] + s[14] * s[16]) / n_r
             var = s[12] - (s[13] ** 2 + s[14] ** 2) / n_r
-            return {3: float(cov / var)}
-        return {0: float(fit(*s[0:5])), 1: float(fit(*s[5:10]))}
+            return {3: float(cov / var), **axial}
+        return {0: float(fit(*s[0:5])), 1: float(fit(*s[5:10])), **axial}
 
 
 class Damage:
@@ -183,7 +194,8 @@ class Measurement:
             area_factor = (1.0 + ext[0]) * (1.0 + ext[1])
             axial_area = self.extent0[0] * self.extent0[1]
         if isinstance(frame, Walls):
-            frame.follow_specimen(ext)      # pulls the walls from the device, then moves the free ones
+            # pulls the walls from the device, then moves the free lateral ones onto the faces
+            frame.follow_specimen({k: v for k, v in ext.items() if k != 2})
             h = frame.host
             current, initial = frame.span(2)
             point["axial_strain"] = -(current - initial) / initial
@@ -205,6 +217,7 @@ class Measurement:
             point["axial_stress"] = frame.reaction(sim) / (axial_area * area_factor)
             point["lateral_stress"] = 0.0
         point.update(lateral)
+        point["gauge_axial_strain"] = -ext[2]
         if self.shape == "cylinder":
             point["volumetric_strain"] = point["axial_strain"] + 2.0 * point["lateral_strain"]
         else:

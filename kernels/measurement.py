@@ -12,7 +12,8 @@ from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffnes
 GAUGE_X = wp.constant(1)
 GAUGE_Y = wp.constant(2)
 GAUGE_RADIAL = wp.constant(4)
-GAUGE_SUMS = 17
+GAUGE_AXIAL = wp.constant(8)
+GAUGE_SUMS = 22
 
 
 @wp.kernel
@@ -21,11 +22,12 @@ def gauge_sums(mask: wp.array(dtype=wp.int32), x0: wp.array(dtype=wp.vec3), u: w
     """Sums for least-squares strains u_k = t + e x_k over gauge spheres (launch ceil(N / BLOCK)).
 
     out[0:5] x gauge: n, sum x, sum u_x, sum x u_x, sum x^2; out[5:10] the same for y;
-    out[10:17] radial: n, sum h.u_h, sum |h|^2, sum h_x, sum h_y, sum u_x, sum u_y.
+    out[10:17] radial: n, sum h.u_h, sum |h|^2, sum h_x, sum h_y, sum u_x, sum u_y;
+    out[17:22] axial (z): n, sum z, sum u_z, sum z u_z, sum z^2.
     """
     t = wp.tid()
     n = mask.shape[0]
-    s = wp.vector(wp.float64(0.0), length=17)
+    s = wp.vector(wp.float64(0.0), length=22)
     for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
         m = mask[i]
         if m == 0:
@@ -53,7 +55,13 @@ def gauge_sums(mask: wp.array(dtype=wp.int32), x0: wp.array(dtype=wp.vec3), u: w
             s[14] += x[1]
             s[15] += d[0]
             s[16] += d[1]
-    for k in range(17):
+        if (m & GAUGE_AXIAL) != 0:
+            s[17] += one
+            s[18] += x[2]
+            s[19] += d[2]
+            s[20] += x[2] * d[2]
+            s[21] += x[2] * x[2]
+    for k in range(22):
         if s[k] != wp.float64(0.0):
             wp.atomic_add(out, k, s[k])
 

@@ -50,6 +50,9 @@ def test_uniaxial_modulus_of_simple_cubic_lattice_by_hand():
     slope = np.polyfit(curve["axial_strain"][load], curve["axial_stress"][load], 1)[0]
     assert slope == pytest.approx(expected, rel=0.01)
     assert np.max(np.abs(curve["lateral_strain"][load])) < 1e-3 * np.max(curve["axial_strain"])
+    # the mirror wall contacts make the faces as stiff as the bulk: the gauge inside agrees
+    gauge = np.polyfit(curve["gauge_axial_strain"][load], curve["axial_stress"][load], 1)[0]
+    assert gauge == pytest.approx(expected, rel=0.01)
 
 
 def test_servo_holds_the_confinement_within_one_percent(cube):
@@ -84,13 +87,14 @@ def affine(model, strain):
     return (x - 0.5 * ((x - model.radii[:, None]).min(0) + (x + model.radii[:, None]).max(0))) @ np.asarray(strain).T
 
 
-def test_lateral_gauges_return_an_imposed_affine_strain(cube):
+def test_lateral_and_axial_gauges_return_an_imposed_affine_strain(cube):
     model = concrete_model(cube)
     gauge = Gauge(model, "box")
     u = affine(model, np.diag([2e-4, -3e-5, 7e-4])) + np.array([1e-5, -2e-6, 3e-6])   # plus a rigid shift
     ext = gauge.extensions(wp.array(u.astype(np.float32), dtype=wp.vec3, device="cpu"))
     assert ext[0] == pytest.approx(2e-4, rel=1e-4)
     assert ext[1] == pytest.approx(-3e-5, rel=1e-3)
+    assert ext[2] == pytest.approx(7e-4, rel=1e-4)        # the axial gauge
 
 
 def test_radial_gauge_of_a_cylinder_returns_the_imposed_strain():
@@ -105,6 +109,7 @@ def test_radial_gauge_of_a_cylinder_returns_the_imposed_strain():
     u = affine(model, np.diag([eps_r, eps_r, 3e-4]))
     ext = gauge.extensions(wp.array(u.astype(np.float32), dtype=wp.vec3, device="cpu"))
     assert ext[3] == pytest.approx(eps_r, rel=1e-4)
+    assert ext[2] == pytest.approx(3e-4, rel=1e-4)
 
 
 def test_triaxial_extension_and_proportional_paths_run(cube):
