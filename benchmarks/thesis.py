@@ -76,7 +76,7 @@ def base_scene(material: str, specimen_file: Path, identified: Path | None = Non
         mats = {"mortar": {k: v for k, v in asdict(ROCK).items() if k != "name"}}
     if material == "concrete_identified":
         mats = {"mortar": json.loads(identified.read_text())["material"]}
-    return {"specimen": {"file": str(specimen_file.resolve())}, "materials": mats,
+    return {"specimen": {"file": specimen_file.name}, "materials": mats,      # relative to the run folder
             "output": {"record_every": 500, "plots": False, "checkpoint_every": 0}}
 
 
@@ -131,9 +131,9 @@ def run(args) -> None:
             continue
         where = args.out / args.size / material
         if args.workers != 1 and importlib.util.find_spec("distributed") is not None:
-            rows = run_sweep(base, tasks, where, workers=args.workers, device=args.device)
+            rows = run_sweep(base, tasks, where, base_dir=args.out, workers=args.workers, device=args.device)
         else:
-            rows = run_serial(base, tasks, where, device=args.device)
+            rows = run_serial(base, tasks, where, base_dir=args.out, device=args.device)
         for r in rows:
             peak = r.get("peak_axial_stress", float("nan"))
             print(f"{args.size:<7} {material:<9} {r['task'][:60]:<60} {r['status']:<15} "

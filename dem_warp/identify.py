@@ -5,9 +5,10 @@ finding), then the micro E (secant steps on the elastic test; for one material t
 linear in E and the first step is exact), then T on the tension peak, then C0 on the
 compression peak, then optionally C0 on a triaxial peak. Where no elastic modulus is known but
 the strain at the tension peak is (concrete, MODEL.md §8), the micro E is found from that strain
-instead, in turn with T. Strengths are found by secant iterations on the logarithm of the parameter; T and C0 are
-iterated in turn until both targets hold (C0 moves the tension peak a little through the
-Mohr-Coulomb cap). zeta is kept (no macroscopic target fixes it here). Each step can run on a
+instead. Each strength-stage parameter first gets secant steps on the logarithm of its own
+target; then Newton steps move all of them at once, with a Jacobian fitted to the runs made so
+far, because T and C0 both move both peaks (C0 the tension peak through the Mohr-Coulomb cap).
+zeta is kept (no macroscopic target fixes it here). Each step can run on a
 small specimen first and then be confirmed, with one more correction, on the full one.
 """
 from __future__ import annotations
