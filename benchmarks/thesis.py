@@ -197,14 +197,13 @@ def collect(root: Path) -> dict:
 
 
 def device_agreement(a: dict, b: dict) -> tuple[float, float]:
-    """Relative peak difference and largest curve difference (over the peak) of two runs of one
-    test on two devices; the curves are compared at the strains of the shorter one."""
+    """Relative peak difference and largest difference of the axial stress (over the peak) of two
+    runs of one test on two devices, compared at the steps both recorded."""
     na, nb = numbers(a), numbers(b)
     ca, cb = a["curve"], b["curve"]
-    xa, xb = np.abs(ca["axial_strain"]), np.abs(cb["axial_strain"])
-    ya, yb = np.abs(ca["axial_stress"]), np.abs(cb["axial_stress"])
-    n = min(len(xa), len(xb))
-    gap = float(np.max(np.abs(ya[:n] - yb[:n]))) if np.allclose(xa[:n], xb[:n], rtol=1e-3, atol=1e-9) else np.nan
+    common, ia, ib = np.intersect1d(ca["step"], cb["step"], return_indices=True)
+    ya, yb = np.abs(ca["axial_stress"][ia]), np.abs(cb["axial_stress"][ib])
+    gap = float(np.max(np.abs(ya - yb))) if len(common) else np.nan
     return na["peak"] / nb["peak"] - 1.0, gap / max(na["peak"], nb["peak"])
 
 
