@@ -16,6 +16,21 @@ GAUGE_AXIAL = wp.constant(8)
 GAUGE_SUMS = 22
 
 
+GaugeSums = wp.types.vector(22, wp.float64)
+
+
+@wp.func
+def add_line_fit(s: GaugeSums, k: int, x: wp.float64, u: wp.float64):
+    """Adds one point to the sums n, sum x, sum u, sum x u, sum x^2 at s[k:k+5]."""
+    out = s
+    out[k] += wp.float64(1.0)
+    out[k + 1] += x
+    out[k + 2] += u
+    out[k + 3] += x * u
+    out[k + 4] += x * x
+    return out
+
+
 @wp.kernel
 def gauge_sums(mask: wp.array(dtype=wp.int32), x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3),
                out: wp.array(dtype=wp.float64)):
@@ -27,7 +42,7 @@ def gauge_sums(mask: wp.array(dtype=wp.int32), x0: wp.array(dtype=wp.vec3), u: w
     """
     t = wp.tid()
     n = mask.shape[0]
-    s = wp.vector(wp.float64(0.0), length=22)
+    s = GaugeSums()
     for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
         m = mask[i]
         if m == 0:
@@ -36,17 +51,9 @@ def gauge_sums(mask: wp.array(dtype=wp.int32), x0: wp.array(dtype=wp.vec3), u: w
         d = wp.vec3d(wp.float64(u[i][0]), wp.float64(u[i][1]), wp.float64(u[i][2]))
         one = wp.float64(1.0)
         if (m & GAUGE_X) != 0:
-            s[0] += one
-            s[1] += x[0]
-            s[2] += d[0]
-            s[3] += x[0] * d[0]
-            s[4] += x[0] * x[0]
+            s = add_line_fit(s, 0, x[0], d[0])
         if (m & GAUGE_Y) != 0:
-            s[5] += one
-            s[6] += x[1]
-            s[7] += d[1]
-            s[8] += x[1] * d[1]
-            s[9] += x[1] * x[1]
+            s = add_line_fit(s, 5, x[1], d[1])
         if (m & GAUGE_RADIAL) != 0:
             s[10] += one
             s[11] += x[0] * d[0] + x[1] * d[1]
@@ -56,11 +63,7 @@ def gauge_sums(mask: wp.array(dtype=wp.int32), x0: wp.array(dtype=wp.vec3), u: w
             s[15] += d[0]
             s[16] += d[1]
         if (m & GAUGE_AXIAL) != 0:
-            s[17] += one
-            s[18] += x[2]
-            s[19] += d[2]
-            s[20] += x[2] * d[2]
-            s[21] += x[2] * x[2]
+            s = add_line_fit(s, 17, x[2], d[2])
     for k in range(22):
         if s[k] != wp.float64(0.0):
             wp.atomic_add(out, k, s[k])
