@@ -164,6 +164,8 @@ THESIS = {
     ("concrete", "triaxial 650 MPa"): ("-", "further off"),
     ("concrete_identified", "tension"): ("about 3.5 MPa at about 0.012 %", "-"),
     ("concrete_identified", "compression"): ("40 MPa at 0.2 %", "-"),
+    ("concrete_identified", "triaxial 50 MPa"): ("-", "-"),
+    ("concrete_identified", "triaxial 100 MPa"): ("-", "-"),
 }
 EXPERIMENT = {("rock", "tension"): 23e6, ("mortar", "tension"): 9e6, ("mortar", "compression"): 60e6,
               ("concrete", "tension"): 3.5e6, ("concrete", "compression"): 40e6,
