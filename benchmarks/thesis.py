@@ -30,8 +30,8 @@ import numpy as np
 from dem_warp.materials import ROCK
 from dem_warp.sweep import run_serial, run_sweep
 
-SIZES = {"coarse": 0.91, "fine": 0.51}
-VOXEL = {"coarse": 1e-4, "fine": 5.2e-5}    # m: synthetic volume resolution (thesis scan: 52 um)
+SIZES = {"coarse": 0.91, "fine": 0.51, "large": 0.36}
+VOXEL = {"coarse": 1e-4, "fine": 5.2e-5, "large": 5.2e-5}    # m: synthetic volume resolution (thesis scan: 52 um)
 R_MIN, R_MAX = 0.369e-3, 1.108e-3
 TENSION_RATE, COMPRESSION_RATE, TRIAXIAL_RATE = 5.0, 5.0, 10.0
 RAMP_RATE = 5e11            # Pa/s: confinement and hydrostatic ramps
@@ -70,14 +70,14 @@ def overrides_of(test: str, stress: float, tension_rate: float = TENSION_RATE) -
             "physics.compaction": stress >= COMPACTION_FROM}
 
 
-def base_scene(material: str, specimen_file: Path, identified: Path | None = None) -> dict:
+def base_scene(material: str, specimen_file: Path, identified: Path | None = None, checkpoint_every: int = 0) -> dict:
     mats = {}
     if material == "rock":     # the one-phase packing with the rock's parameters
         mats = {"mortar": {k: v for k, v in asdict(ROCK).items() if k != "name"}}
     if material == "concrete_identified":
         mats = {"mortar": json.loads(identified.read_text())["material"]}
     return {"specimen": {"file": specimen_file.name}, "materials": mats,      # relative to the run folder
-            "output": {"record_every": 500, "plots": False, "checkpoint_every": 0}}
+            "output": {"record_every": 500, "plots": False, "checkpoint_every": checkpoint_every}}
 
 
 def specimen_files(out: Path, size: str) -> dict:
@@ -126,7 +126,7 @@ def run(args) -> None:
         spec = files["concrete" if material.startswith("concrete") else "one_phase"]
         if not spec.exists():
             sys.exit(f"{spec} does not exist: run 'thesis.py build --out {args.out}' first.")
-        base, tasks = base_scene(material, spec, args.identified), tasks_of(material, args.tests, args.select)
+        base, tasks = base_scene(material, spec, args.identified, args.checkpoint_every), tasks_of(material, args.tests, args.select)
         if not tasks:
             continue
         where = args.out / args.size / material
@@ -357,7 +357,7 @@ def main(argv=None) -> None:
     sub = ap.add_subparsers(dest="cmd", required=True)
     b = sub.add_parser("build")
     b.add_argument("--out", type=Path, required=True)
-    b.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
+    b.add_argument("--sizes", nargs="+", default=["coarse", "fine"], choices=list(SIZES))
     r = sub.add_parser("run")
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--size", default="coarse", choices=list(SIZES))
@@ -367,6 +367,8 @@ def main(argv=None) -> None:
     r.add_argument("--select", default="", help="only the tests whose label holds this, e.g. '650 MPa'")
     r.add_argument("--device", default=None, help="cpu, cuda (default: each worker's own device)")
     r.add_argument("--workers", type=int, default=None, help="dask workers (1: serial, no dask)")
+    r.add_argument("--checkpoint-every", type=int, default=0,
+                   help="curve points between checkpoints: a run killed midway continues when run again")
     p = sub.add_parser("report")
     p.add_argument("--out", type=Path, nargs="+", required=True, help="result roots (a later one wins)")
     p.add_argument("--compare", type=Path, nargs=2, metavar=("ROOT_A", "ROOT_B"),
