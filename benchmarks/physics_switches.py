@@ -4,8 +4,8 @@
 
 Two scenes on a Jerier cube of mortar (thesis Table 4): uniaxial tension between glued platens
 (link-dominated) and triaxial compression at 20 MPa (walls, servo). Each runs with the physics
-it needs and with one switch changed (compaction, energy tracking, contacts, rotations) at the
-same fixed dt. The table gives the time per step of the loading and the largest difference of
+it needs and with one switch changed (compaction, energy tracking, contacts, rotations,
+precision) at the same fixed dt. The table gives the time per step of the loading and the largest difference of
 the axial-stress curve over the largest stress (0 = bit for bit).
 """
 from __future__ import annotations
@@ -39,11 +39,13 @@ VARIANTS = {
     "+ energy tracking": {"track_work": True},
     "- contacts": {"contacts": False},
     "- rotations": {"rotations": False},
+    "float64": {"precision": "float64"},
 }
 
 
 def run(spec, protocol, switches, dt):
-    model = concrete_model(spec)
+    switches = dict(switches)
+    model = concrete_model(spec, precision=switches.pop("precision", "float32"))
     sim = dw.Simulator(model, damping=0.4, time_step=dt, **switches)
     frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
     sim.add_load(frame)

@@ -33,8 +33,9 @@ from dem_warp.protocols import Protocol, Runner  # noqa: E402
 from dem_warp.specimen import concrete_model  # noqa: E402
 
 
-def run(spec, protocol, p=0.5, damping=0.4, mortar=MORTAR, compaction=None, record_every=100):
-    model = concrete_model(spec, mortar=mortar)
+def run(spec, protocol, p=0.5, damping=0.4, mortar=MORTAR, compaction=None, record_every=100,
+        precision="float32"):
+    model = concrete_model(spec, mortar=mortar, precision=precision)
     sim = dw.Simulator(model, damping=damping, compaction=compaction)
     frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
     sim.add_load(frame)

@@ -48,6 +48,9 @@ def check_run_parameters(safety_factor: float, damping: float, time_step: float 
         raise ValueError(f"contact interaction radius lambda_c = {contact_radius} must be >= 1.")
 
 
+RELATIVE_RESOLUTION = {"float32": 6e-8, "float64": 1.1e-16}   # half an ulp, relative
+
+
 class QuasiStaticWarning(UserWarning):
     """A protocol's loading is too fast, or too fine, for the quasi-static curve it reports."""
 
@@ -59,8 +62,11 @@ def too_fast_message(ratio: float, strain: float, strain_rate: float, damping: f
             f"{max(ratio / 0.01, 2.0):.0f}x), or raise damping; peaks of a dynamic test are not the quasi-static ones")
 
 
-def float32_increment_message(strain_per_step: float, max_strain: float) -> str:
-    return (f"strain increment per step {strain_per_step:.2e} is below 6e-7 x the strain limit {max_strain:g}: "
-            "float32 displacements near the end of the test keep less than one significant digit of each "
-            "increment (relative resolution 6e-8). Remedy: raise strain_rate or lower max_strain (a float64 "
-            "state is not available)")
+def increment_resolution_message(strain_per_step: float, max_strain: float, precision: str = "float32") -> str:
+    """The strain increment per step is below 10 ulp of the largest displacement (MODEL.md §1)."""
+    eps = RELATIVE_RESOLUTION[precision]
+    remedy = ("raise strain_rate, lower max_strain, or run in float64 (solver.precision = 'float64')"
+              if precision == "float32" else "raise strain_rate or lower max_strain")
+    return (f"strain increment per step {strain_per_step:.2e} is below {10 * eps:.0e} x the strain limit "
+            f"{max_strain:g}: {precision} displacements near the end of the test keep less than one significant "
+            f"digit of each increment (relative resolution {eps:.0e}). Remedy: {remedy}")

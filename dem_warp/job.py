@@ -73,7 +73,7 @@ class Job:
         self.device = device
         mortar, rock = materials_of(scene)
         mo = scene["model"]
-        kw = {"links_per_sphere": mo["links_per_sphere"]}
+        kw = {"links_per_sphere": mo["links_per_sphere"], "precision": scene["solver"]["precision"]}
         if mo["interaction_radius"] > 0:
             kw["interaction_radius"] = mo["interaction_radius"]
         self.model = concrete_model(specimen, mortar, rock, mo["interface_factor"], scene["specimen"]["keep_pores"],
@@ -161,7 +161,7 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
     attrs = {"protocol": job.protocol.kind, "n_spheres": m.n_spheres, "n_links": m.links.count,
              "links_per_sphere": float(m.links_per_sphere), "dt": float(sim.dt), "device": str(m.device),
              "device_name": wp.get_device(m.device).name,
-             "precision": "float32 (float64 reference branch vectors, walls and sums)", "wall_time_s": wall,
+             "precision": f"{scene['solver']['precision']} (float64 reference branch vectors, walls and sums)", "wall_time_s": wall,
              "steps": sim.state.step, "interaction_radius": float(m.interaction_radius), "shape": job.shape,
              "scene_hash": fingerprint, "specimen_spheres": len(specimen.radius)}
     curve = {k: np.asarray(v) for k, v in runner.curve.items()}

@@ -12,9 +12,10 @@ import warp as wp
 
 from dem_warp.simulator import Simulator
 from kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z
-from kernels.diagnostics import group_force
+from kernels.diagnostics import diagnostic_kernels
+from kernels.precision import numpy_of
 from kernels.walls import (RADIAL, SHAPE_BOX, SHAPE_CYLINDER, WALL_OFF, WALL_PRESSURE, WALL_STRESS, WALL_VELOCITY,
-                           WallSet, membrane_forces, update_walls, wall_contacts, wall_energy)
+                           WallSet, wall_kernels)
 
 MODES = {"off": int(WALL_OFF), "strain": int(WALL_VELOCITY), "stress": int(WALL_STRESS),
          "pressure": int(WALL_PRESSURE)}
@@ -74,7 +75,8 @@ class Walls:
         for k in FIELDS_I32:
             setattr(self.W, k, wp.array(self.host[k], dtype=wp.int32, device=dev))
         self.W.shape = int(SHAPE_BOX if shape == "box" else SHAPE_CYLINDER)
-        self.wall_k = wp.array(mirror_stiffness(model).astype(np.float32), dtype=float, device=dev)
+        self.K = wall_kernels(model.real)
+        self.wall_k = wp.array(mirror_stiffness(model).astype(numpy_of(model.real)), dtype=model.real, device=dev)
         self.membrane = None
         if shape == "cylinder":
             layer = membrane_layer if membrane_layer is not None else model.r_max
@@ -82,7 +84,7 @@ class Walls:
             ids = np.flatnonzero(rr >= self.radius0 - layer).astype(np.int32)
             weight = r[ids] ** 2 / np.sum(r[ids] ** 2)
             self.membrane = (wp.array(ids, dtype=wp.int32, device=dev),
-                             wp.array(weight.astype(np.float32), dtype=float, device=dev))
+                             wp.array(weight.astype(numpy_of(model.real)), dtype=model.real, device=dev))
             self.membrane_ids = ids
 
     # configuration (host) --------------------------------------------------------------------
@@ -166,18 +168,18 @@ class Walls:
     # the step -------------------------------------------------------------------------------
     def force_commands(self, sim: Simulator) -> list:
         m, s = sim.model, sim.state
-        cmds = [wp.launch(wall_contacts, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, s.force],
+        cmds = [wp.launch(self.K.wall_contacts, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, s.force],
                           device=m.device, record_cmd=True).launch]
         if self.membrane is not None:
             ids, weight = self.membrane
-            cmds.append(wp.launch(membrane_forces, len(self.membrane_ids),
+            cmds.append(wp.launch(self.K.membrane_forces, len(self.membrane_ids),
                                   inputs=[self.W, self.n - 1, ids, weight, m.x0, s.u, s.v, s.dt,
                                           1 if sim.track_work else 0, s.force, s.driver_work],
                                   device=m.device, record_cmd=True).launch)
         return cmds
 
     def update_commands(self, sim: Simulator) -> list:
-        return [wp.launch(update_walls, 1, inputs=[self.W, sim.state.dt], device=sim.model.device,
+        return [wp.launch(self.K.update_walls, 1, inputs=[self.W, sim.state.dt], device=sim.model.device,
                           record_cmd=True).launch]
 
     def add_stiffness(self, sim: Simulator, k_t: wp.array) -> None:
@@ -198,7 +200,7 @@ class Walls:
     def elastic_energy(self, sim: Simulator) -> float:
         m, s = sim.model, sim.state
         out = wp.zeros(1, dtype=wp.float64, device=m.device)
-        wp.launch(wall_energy, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, out], device=m.device)
+        wp.launch(self.K.wall_energy, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, out], device=m.device)
         return float(out.numpy()[0])
 
     def arrays(self) -> dict:
@@ -252,7 +254,8 @@ class GluedPlatens:
     def reaction(self, sim: Simulator) -> float:
         """Axial force the specimen exerts on the top platen, N, compression positive."""
         self._sum.zero_()
-        wp.launch(group_force, len(self.top), inputs=[self.top_ids, sim.state.force, self._sum], device=self.model.device)
+        wp.launch(diagnostic_kernels(self.model.real).group_force, len(self.top),
+                  inputs=[self.top_ids, sim.state.force, self._sum], device=self.model.device)
         return float(self._sum.numpy()[2])
 
     def height(self, sim: Simulator) -> float:

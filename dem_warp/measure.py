@@ -16,7 +16,7 @@ import warp as wp
 from dem_warp.loading import Walls
 from kernels.diagnostics import BLOCK
 from kernels.measurement import (GAUGE_AXIAL, GAUGE_RADIAL, GAUGE_SUMS, GAUGE_X, GAUGE_Y, broken_by_law,
-                                 contact_energy, gauge_sums, link_energies, sum_float64)
+                                 measurement_kernels, sum_float64)
 
 
 def gauge_mask(model, shape: str = "box", inner: float = 0.25, band: float = 0.5, edge: float | None = None):
@@ -76,7 +76,7 @@ class Gauge:
         {3: e_r}, and {2: e_z} (axial) in both."""
         self._out.zero_()
         n = self.model.n_spheres
-        wp.launch(gauge_sums, (n + BLOCK - 1) // BLOCK, inputs=[self.mask, self.model.x0, u, self._out],
+        wp.launch(measurement_kernels(self.model.real).gauge_sums, (n + BLOCK - 1) // BLOCK, inputs=[self.mask, self.model.x0, u, self._out],
                   device=self.model.device)
         s = self._out.numpy()
 
@@ -135,7 +135,7 @@ def energy_terms(sim, loads) -> dict[str, float]:
     L = m.links
     comp = sim.compaction is not None
     if L.count:
-        wp.launch(link_energies, L.count,
+        wp.launch(measurement_kernels(m.real).link_energies, L.count,
                   inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws, s.link_state, s.link_shear,
                           s.link_f_n, s.link_u_max, s.link_slip, int(comp), sim._compaction_law, s.u, out], device=dev)
     e_links, d_soft, d_slider = (float(x) for x in out.numpy())
@@ -143,7 +143,7 @@ def energy_terms(sim, loads) -> dict[str, float]:
     if sim.contacts:
         tmp = wp.zeros(1, dtype=wp.float64, device=dev)
         mm = m.micro_macro
-        wp.launch(contact_energy, m.n_spheres,
+        wp.launch(measurement_kernels(m.real).contact_energy, m.n_spheres,
                   inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.x0, s.u, m.radius,
                           m.phase, m.n_phases, m.pair_law, m.laws, sim.contact_radius, mm.alpha, mm.beta, mm.gamma,
                           tmp], device=dev)

@@ -1,9 +1,11 @@
 """The static model: spheres, links and the law table in structure-of-arrays form (MODEL.md §2-§5).
 
-Precision: sphere reference positions are kept in float64 on the host (``Model.centers``) and in
-float32 relative to ``Model.origin`` on the device; the time-varying displacement lives in
+Precision (MODEL.md §1): sphere reference positions are kept in float64 on the host
+(``Model.centers``) and, relative to ``Model.origin``, in the run's precision on the device
+(``precision``: float32 by default, or float64); the time-varying displacement lives in
 ``State.u``. Each link stores its reference branch vector d0 = G_b - G_a, computed in float64,
-so a link's stretch never subtracts two large positions (see kernels.geometry).
+so a link's stretch never subtracts two large positions (see kernels.geometry). Every device
+array of floats of the model, the state and the kernels takes the run's precision.
 """
 from __future__ import annotations
 
@@ -14,8 +16,9 @@ import warp as wp
 
 from dem_warp.linking import find_links
 from dem_warp.materials import MORTAR, Material, MicroMacro, interface_law, law_table, validate_material
-from kernels.diagnostics import link_pair_stiffness
-from kernels.laws import InteractionLaw
+from kernels.diagnostics import diagnostic_kernels
+from kernels.laws import interaction_law
+from kernels.precision import numpy_of, real_of, vec3_of
 
 
 def morton_order(centers: np.ndarray, bits: int = 10) -> np.ndarray:
@@ -56,27 +59,32 @@ def _check_inputs(centers: np.ndarray, radii: np.ndarray, phase: np.ndarray, n_m
                          f"got range [{phase.min()}, {phase.max()}].")
 
 
-def device_bytes_per_sphere(links_per_sphere: float = 12.0, contact_capacity: int = 16) -> float:
+def device_bytes_per_sphere(links_per_sphere: float = 12.0, contact_capacity: int = 16,
+                            precision: str = "float32") -> float:
     """Device memory of one sphere in a run, B: Model, State, contact rows (two sets), the
-    hash grid and the links (links_per_sphere / 2 per sphere, both ends in the adjacency)."""
-    sphere = 44 + 4                                 # x0, radius, masses, inertias, phase, flags, offsets
-    state = 60 + 24 + 4 + 16 * contact_capacity     # u v w force torque, u_build u_chunk, rows
-    search = 12 + 8 + 4 + 16 * contact_capacity     # positions, grid, rebuild rows
-    link = 40 + 24 + 8                               # static, history, adjacency
+    hash grid and the links (links_per_sphere / 2 per sphere, both ends in the adjacency).
+    A float64 run doubles every float array (the hash grid keeps float32 positions)."""
+    f = 2 if precision == "float64" else 1
+    sphere = 24 * f + 20 + 4                        # x0, radius, masses, inertias; phase, flags, offsets
+    state = (60 + 24) * f + 4 + (4 + 12 * f) * contact_capacity     # u v w force torque, u_build u_chunk, rows
+    search = 12 + 8 + 4 + (4 + 12 * f) * contact_capacity            # positions, grid, rebuild rows
+    link = (28 + 24) * f + 12 + 8                    # static, history (floats; ids, state), adjacency
     return sphere + state + search + link * links_per_sphere / 2.0
 
 
-def check_device_memory(n: int, device, links_per_sphere: float = 12.0, contact_capacity: int = 16) -> None:
+def check_device_memory(n: int, device, links_per_sphere: float = 12.0, contact_capacity: int = 16,
+                        precision: str = "float32") -> None:
     """Refuses, before any allocation, a specimen that cannot fit in the GPU's free memory."""
     dev = device if hasattr(device, "is_cuda") else wp.get_device(device)
     if not dev.is_cuda:
         return
-    need = 1.25 * n * device_bytes_per_sphere(links_per_sphere, contact_capacity)   # + link search buffers
+    per_sphere = device_bytes_per_sphere(links_per_sphere, contact_capacity, precision)
+    need = 1.25 * n * per_sphere   # + link search buffers
     free = float(getattr(dev, "free_memory", dev.total_memory))
     if need > free:
         raise MemoryError(
-            f"{n:,} spheres need about {need / 2**30:.1f} GiB on {dev.alias} ({need / n:.0f} B per sphere with "
-            f"{links_per_sphere:g} links per sphere and {contact_capacity} contact slots, plus 25 % for the link "
+            f"{n:,} spheres need about {need / 2**30:.1f} GiB on {dev.alias} ({per_sphere:.0f} B per sphere in "
+            f"{precision} with {links_per_sphere:g} links per sphere and {contact_capacity} contact slots, plus 25 % for the link "
             f"search); {free / 2**30:.1f} GiB are free of {dev.total_memory / 2**30:.1f} GiB. Use fewer spheres, "
             f"a smaller contact_capacity, or a larger GPU.")
 
@@ -108,8 +116,12 @@ class Model:
     """
 
     def __init__(self, *, centers, radii, phase, materials, micro_macro, link_set, compactness,
-                 strength_factor, order, device, aggregate=None):
+                 strength_factor, order, device, aggregate=None, precision: str = "float32"):
         self.device = wp.get_device(device)
+        self.precision = precision
+        self.real = real = real_of(precision)
+        self.vec3 = vec3 = vec3_of(real)
+        fp = numpy_of(real)
         self.materials = list(materials)
         self.micro_macro = micro_macro
         self.order = order
@@ -144,16 +156,17 @@ class Model:
         mass = rho / compactness * volume
         inertia = 0.4 * mass * radii ** 2
         self.mass_host = mass
-        self.x0 = wp.array((centers - self.origin).astype(np.float32), dtype=wp.vec3, device=dev)
-        self.radius = wp.array(radii.astype(np.float32), dtype=float, device=dev)
-        self.mass = wp.array(mass.astype(np.float32), dtype=float, device=dev)
-        self.inertia = wp.array(inertia.astype(np.float32), dtype=float, device=dev)
-        self.inv_mass = wp.array((1.0 / mass).astype(np.float32), dtype=float, device=dev)
-        self.inv_inertia = wp.array((1.0 / inertia).astype(np.float32), dtype=float, device=dev)
+        self.x0 = wp.array((centers - self.origin).astype(fp), dtype=vec3, device=dev)
+        self.radius = wp.array(radii.astype(fp), dtype=real, device=dev)
+        self.mass = wp.array(mass.astype(fp), dtype=real, device=dev)
+        self.inertia = wp.array(inertia.astype(fp), dtype=real, device=dev)
+        self.inv_mass = wp.array((1.0 / mass).astype(fp), dtype=real, device=dev)
+        self.inv_inertia = wp.array((1.0 / inertia).astype(fp), dtype=real, device=dev)
         self.phase = wp.array(phase.astype(np.int32), dtype=wp.int32, device=dev)
         self.flags = wp.zeros(n, dtype=wp.int32, device=dev)
         self.n_phases = len(self.materials)
         self.pair_law = wp.array(np.array(pair, dtype=np.int32).ravel(), dtype=wp.int32, device=dev)
+        InteractionLaw = interaction_law(real)
         laws = []
         for r in rows:
             s = InteractionLaw()
@@ -169,10 +182,10 @@ class Model:
         L = len(la)
         self.links = Links(
             a=wp.array(la, dtype=wp.int32, device=dev), b=wp.array(lb, dtype=wp.int32, device=dev),
-            d0=wp.array(d0.astype(np.float32).reshape(-1, 3), dtype=wp.vec3, device=dev),
-            d_eq=wp.array(d_eq.astype(np.float32), dtype=float, device=dev),
-            k_n=wp.zeros(L, dtype=float, device=dev), k_s=wp.zeros(L, dtype=float, device=dev),
-            s_int=wp.zeros(L, dtype=float, device=dev), law=wp.array(law, dtype=wp.int32, device=dev),
+            d0=wp.array(d0.astype(fp).reshape(-1, 3), dtype=vec3, device=dev),
+            d_eq=wp.array(d_eq.astype(fp), dtype=real, device=dev),
+            k_n=wp.zeros(L, dtype=real, device=dev), k_s=wp.zeros(L, dtype=real, device=dev),
+            s_int=wp.zeros(L, dtype=real, device=dev), law=wp.array(law, dtype=wp.int32, device=dev),
             first=wp.array(np.searchsorted(la, np.arange(n + 1)).astype(np.int32), dtype=wp.int32, device=dev))
         self.assign_link_stiffness()
         # adjacency (CSR, both ends) so the contact search skips linked pairs
@@ -191,7 +204,7 @@ class Model:
             return
         mm = self.micro_macro
         L = self.links
-        wp.launch(link_pair_stiffness, L.count,
+        wp.launch(diagnostic_kernels(self.real).link_pair_stiffness, L.count,
                   inputs=[L.a, L.b, L.d_eq, L.law, self.laws, self.radius, mm.alpha, mm.beta, mm.gamma,
                           L.k_n, L.k_s, L.s_int], device=self.device)
 
@@ -200,13 +213,15 @@ class Model:
                      links_per_sphere: float = 12.0, tolerance: float = 0.1,
                      interaction_radius: float | None = None, compactness: float | None = None,
                      micro_macro: MicroMacro = MicroMacro(), strength_factor: float = 3.0,
-                     sort: bool = True, aggregate=None, device: str | None = "cpu") -> "Model":
+                     sort: bool = True, aggregate=None, device: str | None = "cpu",
+                     precision: str = "float32") -> "Model":
         """Model of spheres (centres in m, radii in m) with links made at t = 0 (MODEL.md §3).
 
         ``interaction_radius`` fixes lambda; otherwise lambda is searched so that the mean
         number of links per sphere is ``links_per_sphere`` within ``tolerance``.
         ``compactness`` c corrects masses (thesis eq. 3.12); by default it is the solid
-        fraction of the spheres' bounding box.
+        fraction of the spheres' bounding box. ``precision`` ('float32' or 'float64') is the type
+        of every float array on the device (MODEL.md §1).
         """
         centers = np.ascontiguousarray(centers, dtype=np.float64)
         radii = np.ascontiguousarray(radii, dtype=np.float64)
@@ -222,7 +237,8 @@ class Model:
             compactness = float(np.sum(4.0 / 3.0 * np.pi * radii ** 3) / np.prod(extent))
         if not (0.0 < compactness <= 1.0):
             raise ValueError(f"compactness c = {compactness} must be in (0, 1].")
-        check_device_memory(len(radii), device, links_per_sphere)
+        real_of(precision)    # a bad name fails before any work
+        check_device_memory(len(radii), device, links_per_sphere, precision=precision)
         order = morton_order(centers) if sort else np.arange(len(radii))
         centers, radii, phase = centers[order], radii[order], phase[order]
         if aggregate is not None:
@@ -237,7 +253,7 @@ class Model:
         link_set = find_links(centers, radii, x, r, dev, links_per_sphere, tolerance, interaction_radius)
         return cls(centers=centers, radii=radii, phase=phase, materials=materials, micro_macro=micro_macro,
                    link_set=link_set, compactness=compactness, strength_factor=strength_factor, order=order,
-                   device=dev, aggregate=aggregate)
+                   device=dev, aggregate=aggregate, precision=precision)
 
     # host-side views -------------------------------------------------------------------------
     def link_pairs(self) -> tuple[np.ndarray, np.ndarray]:
@@ -247,4 +263,4 @@ class Model:
         return {"n_spheres": self.n_spheres, "n_links": self.links.count,
                 "links_per_sphere": self.links_per_sphere, "interaction_radius": self.interaction_radius,
                 "compactness": self.compactness, "r_min": self.r_min, "r_max": self.r_max,
-                "device": str(self.device)}
+                "device": str(self.device), "precision": self.precision}

@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from dem_warp.guard import QuasiStaticWarning, float32_increment_message, too_fast_message
+from dem_warp.guard import RELATIVE_RESOLUTION, QuasiStaticWarning, increment_resolution_message, too_fast_message
 
 from dem_warp.loading import GluedPlatens, Walls
 from dem_warp.measure import Measurement, energy_terms
@@ -330,8 +330,10 @@ class Runner:
                 self.rs.phase_start_strain = self.curve["axial_strain"][-1]
                 self.rs.phase_start_time = sim.state.time
                 self.rs.peak_load, self.rs.peak_index = 0.0, -1
-                if isinstance(phase, Loading) and p.strain_rate * sim.dt < 6e-7 * p.max_strain:
-                    self.warn(float32_increment_message(p.strain_rate * sim.dt, p.max_strain))
+                precision = sim.model.precision
+                if isinstance(phase, Loading) and \
+                        p.strain_rate * sim.dt < 10 * RELATIVE_RESOLUTION[precision] * p.max_strain:
+                    self.warn(increment_resolution_message(p.strain_rate * sim.dt, p.max_strain, precision))
             if sim.state.step >= p.max_steps:
                 self.rs.stops.append(f"step limit {p.max_steps} reached")
                 break

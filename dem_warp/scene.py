@@ -74,6 +74,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "contact_capacity": (16, "-", "contact slots per sphere"),
         "skin": (0.2, "-", "Verlet skin, fraction of R_min"),
         "link_kernel": ("per_sphere", "-", "'per_sphere' or 'per_link'"),
+        "precision": ("float32", "-", "'float32' or 'float64': every float on the device (MODEL.md §1)"),
     },
     "protocol": {
         "kind": (_P.kind, "-", "one of " + ", ".join(KINDS)),
@@ -159,6 +160,8 @@ def _check_ranges(s: dict) -> None:
     for key in ("confinement", "pressure", "seating_stress"):
         if 0 < pr[key] < 1e3:
             raise SceneError(f"[protocol] {key} = {pr[key]} Pa is below 1 kPa: stresses are in Pa (50 MPa is 50e6).")
+    if s["solver"]["precision"] not in ("float32", "float64"):
+        raise SceneError(f"[solver] precision = {s['solver']['precision']!r} must be 'float32' or 'float64'.")
     if s["solver"]["time_step"] < 0:
         raise SceneError(f"[solver] time_step = {s['solver']['time_step']} s must be >= 0 (0: the p rule).")
     if s["model"]["interaction_radius"] < 0:

@@ -16,17 +16,18 @@ import warp as wp
 from dem_warp.guard import ContactCapacityError, check_run_parameters, diagnose
 from dem_warp.linking import grid_dims
 from dem_warp.state import State
-from kernels import contacts as C
-from kernels import diagnostics as D
-from kernels.compaction import CompactionLaw
+from kernels.compaction import compaction_law
 from kernels.constants import STATUS_CONTACT_OVERFLOW, STATUS_NONFINITE
+from kernels.contacts import contact_kernel, search_kernels
+from kernels.diagnostics import BLOCK, diagnostic_kernels
 from kernels.integrate import leapfrog_kernel
-from kernels.links import LinkArrays, link_kernels
+from kernels.links import link_arrays, link_kernels
+from kernels.precision import numpy_of
 
 
 def blocks(n: int) -> int:
     """Threads of a blocked reduction kernel (kernels.diagnostics.BLOCK spheres each)."""
-    return (n + D.BLOCK - 1) // D.BLOCK
+    return (n + BLOCK - 1) // BLOCK
 
 
 class Simulator:
@@ -52,6 +53,7 @@ class Simulator:
       track_work      sum the energy dissipated by sliding and damping and the protocol's work
                       (energy balance); off by default since it adds memory traffic to every step
 
+    The precision of every float (float32 or float64) is the model's (``model.precision``).
     Physics that is off is compiled out of the kernels (``wp.static``). Loads (walls, membranes)
     are objects in ``loads`` with ``force_commands(sim)`` and ``update_commands(sim)``, each a
     list of recorded launches run every step after the interaction forces and after the update.
@@ -67,6 +69,9 @@ class Simulator:
             raise ValueError(f"link_kernel = {link_kernel!r} must be 'per_link' or 'per_sphere'.")
         self.link_kernel = link_kernel
         self.model = model
+        self.real = model.real
+        self._np_real = numpy_of(model.real)
+        self.D = diagnostic_kernels(model.real)
         self.compaction = compaction
         self.track_work = bool(track_work)
         self.state = state if state is not None else State(model, contact_capacity, compaction=compaction is not None,
@@ -74,7 +79,7 @@ class Simulator:
         if (compaction is not None and not self.state.compaction) or (self.track_work and not self.state.track_work):
             raise ValueError("the State was made without the arrays this run needs: make it with "
                              "State(model, compaction=..., track_work=...) matching the Simulator.")
-        self._compaction_law = CompactionLaw()
+        self._compaction_law = compaction_law(model.real)()
         if compaction is not None:
             compaction.check()
             c = self._compaction_law
@@ -96,14 +101,15 @@ class Simulator:
         self._graph = None
         self._graph_steps = 0
         self._commands = None
-        self._motion = wp.zeros(2, dtype=float, device=self.device)
+        self._motion = wp.zeros(2, dtype=model.real, device=self.device)
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_energy = None
         self._growth_strikes = 0
         self._need_rebuild = contacts
         dims = grid_dims(model.n_spheres)
         self._grid = wp.HashGrid(dims, dims, dims, device=self.device) if contacts else None
-        self._x = wp.zeros(model.n_spheres, dtype=wp.vec3, device=self.device) if contacts else None
+        # float32 positions for the hash grid (its only type), rebuilt with the contact rows
+        self._x = wp.zeros(model.n_spheres, dtype=wp.vec3f, device=self.device) if contacts else None
         self.rebuilds = 0
         s = self.state
         # second set of contact rows for rebuilds, allocated once
@@ -117,15 +123,16 @@ class Simulator:
             raise ValueError("no link or touching contact gives any stiffness, so the critical time step is "
                              "undefined: give time_step explicitly.")
         self.dt = float(time_step) if time_step is not None else safety_factor * self.dt_critical
-        self.state.dt.assign(np.array([self.dt], dtype=np.float32))
+        self.state.dt.assign(np.array([self.dt], dtype=self._np_real))
 
     # time step ---------------------------------------------------------------------------------
     def critical_time_step(self) -> float:
         """min over spheres and directions of sqrt(m / K_eq) from the links and touching contacts."""
         m, s = self.model, self.state
         n = m.n_spheres
-        k_t = wp.zeros(n, dtype=wp.vec3, device=self.device)
-        k_r = wp.zeros(n, dtype=wp.vec3, device=self.device)
+        D = self.D
+        k_t = wp.zeros(n, dtype=m.vec3, device=self.device)
+        k_r = wp.zeros(n, dtype=m.vec3, device=self.device)
         L = m.links
         if L.count:
             factor = 1.0 if self.compaction is None else self.compaction.tangent_factor
@@ -139,7 +146,7 @@ class Simulator:
                               k_t, k_r], device=self.device)
         for load in self.loads:
             load.add_stiffness(self, k_t)
-        out = wp.array([1.0e30], dtype=float, device=self.device)
+        out = wp.array([1.0e30], dtype=m.real, device=self.device)
         wp.launch(D.critical_time_step, n, inputs=[m.mass, m.inertia, k_t, k_r, out], device=self.device)
         value = float(out.numpy()[0])
         return value if value < 1.0e29 else float("inf")
@@ -148,12 +155,13 @@ class Simulator:
     def _rebuild_contacts(self) -> None:
         m, s = self.model, self.state
         n = m.n_spheres
-        wp.launch(C.current_positions, n, inputs=[m.x0, s.u, self._x], device=self.device)
+        current_positions, build_contact_rows = search_kernels(m.real)
+        wp.launch(current_positions, n, inputs=[m.x0, s.u, self._x], device=self.device)
         reach = self.contact_radius * 2.0 * m.r_max + self.skin
         self._grid.build(self._x, reach)
         cap = s.contact_capacity
         new_other, new_shear, new_count = self._new_rows
-        wp.launch(C.build_contact_rows, n,
+        wp.launch(build_contact_rows, n,
                   inputs=[self._grid.id, self._x, m.radius, m.r_max, self.contact_radius, self.skin, m.adj_offsets,
                           m.adj_other, cap, s.contact_other, s.contact_shear, s.contact_count, new_other, new_shear,
                           new_count, s.status], device=self.device)
@@ -180,7 +188,7 @@ class Simulator:
         if self.rotations:
             cmds.append(s.torque.zero_)
         cmds += self._force_commands()
-        cmds.append(wp.launch(leapfrog_kernel(self.track_work), m.n_spheres,
+        cmds.append(wp.launch(leapfrog_kernel(self.track_work, m.real), m.n_spheres,
                               inputs=[m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, self.damping, s.dt,
                                       1 if self.rotations else 0, s.u, s.v, s.w, s.status, s.damping_work,
                                       s.driver_work],
@@ -197,7 +205,7 @@ class Simulator:
         cmds = []
         if L.count:
             per_sphere = self.link_kernel == "per_sphere"
-            per_link_kernel, per_sphere_kernel = link_kernels(self.compaction is not None, self.track_work)
+            per_link_kernel, per_sphere_kernel = link_kernels(self.compaction is not None, self.track_work, m.real)
             cmds.append(wp.launch(
                 per_sphere_kernel if per_sphere else per_link_kernel, m.n_spheres if per_sphere else L.count,
                 inputs=[self._link_arrays(), m.laws, self._compaction_law, m.radius, s.u, s.v, s.w, s.dt, rot,
@@ -206,7 +214,7 @@ class Simulator:
         if self.contacts:
             mm = m.micro_macro
             cmds.append(wp.launch(
-                C.contact_kernel(self.track_work), m.n_spheres,
+                contact_kernel(self.track_work, m.real), m.n_spheres,
                 inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.x0, s.u, s.v,
                         s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
                         mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque, s.friction_work],
@@ -215,9 +223,9 @@ class Simulator:
             cmds += load.force_commands(self)
         return cmds
 
-    def _link_arrays(self) -> LinkArrays:
+    def _link_arrays(self):
         s, L = self.state, self.model.links
-        arrays = LinkArrays()
+        arrays = link_arrays(self.model.real)()
         arrays.a, arrays.b, arrays.first, arrays.d0, arrays.d_eq = L.a, L.b, L.first, L.d0, L.d_eq
         arrays.k_n, arrays.k_s, arrays.s_int, arrays.law = L.k_n, L.k_s, L.s_int, L.law
         arrays.state, arrays.shear, arrays.u_max, arrays.f_n = s.link_state, s.link_shear, s.link_u_max, s.link_f_n
@@ -249,9 +257,9 @@ class Simulator:
     def link_strains(self) -> np.ndarray:
         """(D_ab - D_eq) / D_eq of every link, positive in extension."""
         m, s = self.model, self.state
-        out = wp.zeros(m.links.count, dtype=float, device=self.device)
+        out = wp.zeros(m.links.count, dtype=m.real, device=self.device)
         L = m.links
-        wp.launch(D.link_strain, L.count, inputs=[L.a, L.b, L.d0, L.d_eq, s.u, out], device=self.device)
+        wp.launch(self.D.link_strain, L.count, inputs=[L.a, L.b, L.d0, L.d_eq, s.u, out], device=self.device)
         return out.numpy()
 
     def _launch(self, steps: int) -> None:
@@ -283,7 +291,7 @@ class Simulator:
         """Kinetic energy, J; ``free_only`` leaves out the degrees of freedom a protocol drives."""
         m, s = self.model, self.state
         self._energy.zero_()
-        wp.launch(D.kinetic_energy, blocks(m.n_spheres),
+        wp.launch(self.D.kinetic_energy, blocks(m.n_spheres),
                   inputs=[m.mass, m.inertia, s.v, s.w, m.flags, int(free_only), self._energy], device=self.device)
         return float(self._energy.numpy()[0])
 
@@ -293,7 +301,7 @@ class Simulator:
         if not L.count:
             return self.kinetic_energy()
         self._energy.zero_()
-        wp.launch(D.link_elastic_energy, L.count,
+        wp.launch(self.D.link_elastic_energy, L.count,
                   inputs=[L.a, L.b, L.d0, L.d_eq, L.k_s, s.link_state, s.link_shear, s.link_f_n, s.u, self._energy],
                   device=self.device)
         return float(self._energy.numpy()[0]) + self.kinetic_energy()
@@ -321,7 +329,7 @@ class Simulator:
         self._last_energy = energy
         if self.contacts:
             self._motion.zero_()
-            wp.launch(D.max_displacements, blocks(m.n_spheres), inputs=[s.u, s.u_build, s.u_chunk, self._motion],
+            wp.launch(self.D.max_displacements, blocks(m.n_spheres), inputs=[s.u, s.u_build, s.u_chunk, self._motion],
                       device=self.device)
             since_build, this_chunk = (float(x) for x in self._motion.numpy())
             # rebuild while even a chunk 1.5x faster than this one keeps every pair within the skin
@@ -364,4 +372,4 @@ class Simulator:
 
     def set_time_step(self, dt: float) -> None:
         self.dt = float(dt)
-        self.state.dt.assign(np.array([self.dt], dtype=np.float32))
+        self.state.dt.assign(np.array([self.dt], dtype=self._np_real))

@@ -19,6 +19,7 @@ class State:
     Links: ``link_state`` (kernels.constants), ``link_shear`` F_s (N, on b), ``link_u_max``
     the softening memory (largest stretch reached, m) and ``link_f_n`` (N, tension positive).
     Contacts: ``contact_capacity`` slots per sphere with partner, shear force and count.
+    Floats are in the model's precision (``model.real``); the energy sums are float64.
     With ``compaction``, ``link_slip`` is the slip of each link's slider (m); with
     ``track_work``, per-sphere float64 sums of the energy dissipated by sliding, removed by
     damping and done by the protocol on driven degrees of freedom.
@@ -28,34 +29,35 @@ class State:
         if not (isinstance(contact_capacity, int) and contact_capacity >= 1):
             raise ValueError(f"contact_capacity = {contact_capacity} must be an integer >= 1.")
         dev = model.device
+        real, vec3 = model.real, model.vec3
         n = model.n_spheres
         L = model.links.count
         self.device = dev
-        self.u = wp.zeros(n, dtype=wp.vec3, device=dev)
-        self.v = wp.zeros(n, dtype=wp.vec3, device=dev)
-        self.w = wp.zeros(n, dtype=wp.vec3, device=dev)
-        self.force = wp.zeros(n, dtype=wp.vec3, device=dev)
-        self.torque = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.u = wp.zeros(n, dtype=vec3, device=dev)
+        self.v = wp.zeros(n, dtype=vec3, device=dev)
+        self.w = wp.zeros(n, dtype=vec3, device=dev)
+        self.force = wp.zeros(n, dtype=vec3, device=dev)
+        self.torque = wp.zeros(n, dtype=vec3, device=dev)
         self.link_state = wp.zeros(L, dtype=wp.int32, device=dev)
-        self.link_shear = wp.zeros(L, dtype=wp.vec3, device=dev)
-        self.link_u_max = wp.zeros(L, dtype=float, device=dev)
-        self.link_f_n = wp.zeros(L, dtype=float, device=dev)
+        self.link_shear = wp.zeros(L, dtype=vec3, device=dev)
+        self.link_u_max = wp.zeros(L, dtype=real, device=dev)
+        self.link_f_n = wp.zeros(L, dtype=real, device=dev)
         # physics a scene may switch off: a one-element placeholder when off (never read)
         self.compaction = compaction
         self.track_work = track_work
-        self.link_slip = wp.zeros(L if compaction else 1, dtype=float, device=dev)
+        self.link_slip = wp.zeros(L if compaction else 1, dtype=real, device=dev)
         work_n = n if track_work else 1
         self.friction_work = wp.zeros(work_n, dtype=wp.float64, device=dev)   # J dissipated by sliding, per sphere
         self.damping_work = wp.zeros(work_n, dtype=wp.float64, device=dev)    # J removed by local damping
         self.driver_work = wp.zeros(work_n, dtype=wp.float64, device=dev)     # J done by the protocol on driven dofs
         self.contact_capacity = contact_capacity
         self.contact_other = wp.zeros(n * contact_capacity, dtype=wp.int32, device=dev)
-        self.contact_shear = wp.zeros(n * contact_capacity, dtype=wp.vec3, device=dev)
+        self.contact_shear = wp.zeros(n * contact_capacity, dtype=vec3, device=dev)
         self.contact_count = wp.zeros(n, dtype=wp.int32, device=dev)
-        self.u_build = wp.zeros(n, dtype=wp.vec3, device=dev)   # u at the last contact rebuild
-        self.u_chunk = wp.zeros(n, dtype=wp.vec3, device=dev)   # u at the start of the chunk
+        self.u_build = wp.zeros(n, dtype=vec3, device=dev)   # u at the last contact rebuild
+        self.u_chunk = wp.zeros(n, dtype=vec3, device=dev)   # u at the start of the chunk
         self.status = wp.zeros(STATUS_SIZE, dtype=float, device=dev)
-        self.dt = wp.zeros(1, dtype=float, device=dev)
+        self.dt = wp.zeros(1, dtype=real, device=dev)
         self.step = 0
         self.time = 0.0
 

@@ -14,22 +14,32 @@ a nonlinear spring. With eps = -u_n / D_eq the link's compressive strain:
 
 The shear force is further capped at S_int C1. The five constants are not in the thesis; the
 defaults are documented with the scene keys (README) and identified on a hydrostatic test.
+The functions are generic: they run in the precision of their arguments (kernels.precision).
 """
+import functools
+from typing import Any
+
 import warp as wp
 
 
-@wp.struct
-class CompactionLaw:
-    eps_max: float     # compressive link strain where the slider starts to slip
-    eps_jeu: float     # compressive link strain where the nonlinear spring engages
-    a: float           # stiffening amplitude (slope a + c at the end of compaction)
-    b: float           # curvature of the stiffening
-    c: float           # slope at the start of compaction, in units of K_n
-    shear_cap: float   # C1, Pa: |F_s| <= S_int C1
+@functools.cache
+def compaction_law(real=wp.float32):
+    """The five constants and C1 as a Warp struct of scalars of type ``real``."""
+
+    @wp.struct
+    class CompactionLaw:
+        eps_max: real     # compressive link strain where the slider starts to slip
+        eps_jeu: real     # compressive link strain where the nonlinear spring engages
+        a: real           # stiffening amplitude (slope a + c at the end of compaction)
+        b: real           # curvature of the stiffening
+        c: real           # slope at the start of compaction, in units of K_n
+        shear_cap: real   # C1, Pa: |F_s| <= S_int C1
+
+    return CompactionLaw
 
 
 @wp.func
-def compaction_slider(u_n: float, slip: float, d_eq: float, law: CompactionLaw):
+def compaction_slider(u_n: wp.Float, slip: wp.Float, d_eq: wp.Float, law: Any):
     """Stretch of the series spring and the new slip: u_n + s, held at >= -eps_max D_eq."""
     u_spring = u_n + slip
     limit = -law.eps_max * d_eq
@@ -39,15 +49,9 @@ def compaction_slider(u_n: float, slip: float, d_eq: float, law: CompactionLaw):
 
 
 @wp.func
-def compaction_spring_force(u_n: float, d_eq: float, k_n: float, law: CompactionLaw):
+def compaction_spring_force(u_n: wp.Float, d_eq: wp.Float, k_n: wp.Float, law: Any):
     """Compressive force of the parallel spring (>= 0, N) at stretch u_n."""
     x = -u_n / d_eq - law.eps_jeu
-    if x <= 0.0:
-        return 0.0
-    return k_n * d_eq * (law.a * (x - (1.0 - wp.exp(-law.b * x)) / law.b) + law.c * x)
-
-
-@wp.func
-def compaction_tangent_factor(law: CompactionLaw):
-    """Largest tangent stiffness over K_n (series spring plus a + c): bounds the time step."""
-    return 1.0 + law.a + law.c
+    if x <= type(x)(0.0):
+        return type(x)(0.0)
+    return k_n * d_eq * (law.a * (x - (type(x)(1.0) - wp.exp(-law.b * x)) / law.b) + law.c * x)

@@ -10,8 +10,9 @@ import warp as wp
 
 from kernels.constants import STATUS_CONTACT_OVERFLOW
 from kernels.geometry import contact_arms, relative_velocity, step_geometry
-from kernels.laws import InteractionLaw
+from kernels.laws import interaction_law
 from kernels.normal_law import contact_normal_force
+from kernels.precision import name_of, vec3_of
 from kernels.shear_law import cap_shear, contact_shear_limit, rotate_shear, shear_increment, slip_work
 from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
 
@@ -24,62 +25,72 @@ def is_linked(adj_offsets: wp.array(dtype=wp.int32), adj_other: wp.array(dtype=w
     return 0
 
 
-@wp.kernel
-def current_positions(x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3)):
-    i = wp.tid()
-    x[i] = x0[i] + u[i]
+@functools.cache
+def search_kernels(real=wp.float32):
+    """The contact search for state arrays of precision ``real``: current positions as float32
+    (the type of wp.HashGrid; the skin covers their round-off) and the rebuild of the rows."""
+    vec3 = vec3_of(real)
+    module = f"kernels.contact_search.{name_of(real)}"
 
+    @wp.kernel(module=module)
+    def current_positions(x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), x: wp.array(dtype=wp.vec3f)):
+        i = wp.tid()
+        x[i] = wp.vec3f(x0[i] + u[i])
 
-@wp.kernel
-def build_contact_rows(
-    grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: wp.array(dtype=float), r_max: float,
-    contact_radius: float, skin: float,
-    adj_offsets: wp.array(dtype=wp.int32), adj_other: wp.array(dtype=wp.int32), capacity: int,
-    old_other: wp.array(dtype=wp.int32), old_shear: wp.array(dtype=wp.vec3), old_count: wp.array(dtype=wp.int32),
-    new_other: wp.array(dtype=wp.int32), new_shear: wp.array(dtype=wp.vec3), new_count: wp.array(dtype=wp.int32),
-    status: wp.array(dtype=float),
-):
-    """Row a: unlinked b > a with D_ab <= lambda_c (R_a + R_b) + skin."""
-    a = wp.tid()
-    xa = x[a]
-    ra = radius[a]
-    query = wp.hash_grid_query(grid, xa, contact_radius * (ra + r_max) + skin)
-    b = int(0)
-    count = int(0)
-    base = a * capacity
-    while wp.hash_grid_query_next(query, b):
-        if b > a:
-            if wp.length(x[b] - xa) <= contact_radius * (ra + radius[b]) + skin:
-                if is_linked(adj_offsets, adj_other, a, b) == 0:
-                    if count < capacity:
-                        shear = wp.vec3(0.0)
-                        for k in range(old_count[a]):
-                            if old_other[base + k] == b:
-                                shear = old_shear[base + k]
-                        new_other[base + count] = b
-                        new_shear[base + count] = shear
-                    count += 1
-    if count > capacity:
-        wp.atomic_max(status, STATUS_CONTACT_OVERFLOW, float(count))
-        count = capacity
-    new_count[a] = count
+    @wp.kernel(module=module)
+    def build_contact_rows(
+        grid: wp.uint64, x: wp.array(dtype=wp.vec3f), radius: wp.array(dtype=real), r_max: float,
+        contact_radius: float, skin: float,
+        adj_offsets: wp.array(dtype=wp.int32), adj_other: wp.array(dtype=wp.int32), capacity: int,
+        old_other: wp.array(dtype=wp.int32), old_shear: wp.array(dtype=vec3), old_count: wp.array(dtype=wp.int32),
+        new_other: wp.array(dtype=wp.int32), new_shear: wp.array(dtype=vec3), new_count: wp.array(dtype=wp.int32),
+        status: wp.array(dtype=float),
+    ):
+        """Row a: unlinked b > a with D_ab <= lambda_c (R_a + R_b) + skin."""
+        a = wp.tid()
+        xa = x[a]
+        ra = float(radius[a])
+        query = wp.hash_grid_query(grid, xa, contact_radius * (ra + r_max) + skin)
+        b = int(0)
+        count = int(0)
+        base = a * capacity
+        while wp.hash_grid_query_next(query, b):
+            if b > a:
+                if wp.length(x[b] - xa) <= contact_radius * (ra + float(radius[b])) + skin:
+                    if is_linked(adj_offsets, adj_other, a, b) == 0:
+                        if count < capacity:
+                            shear = vec3()
+                            for k in range(old_count[a]):
+                                if old_other[base + k] == b:
+                                    shear = old_shear[base + k]
+                            new_other[base + count] = b
+                            new_shear[base + count] = shear
+                        count += 1
+        if count > capacity:
+            wp.atomic_max(status, STATUS_CONTACT_OVERFLOW, float(count))
+            count = capacity
+        new_count[a] = count
+
+    return current_positions, build_contact_rows
 
 
 @functools.cache
-def contact_kernel(track_work: bool = False):
-    """The contact force kernel; ``track_work`` (compile-time) adds the friction dissipation of
-    each sphere a's row to ``friction_work[a]``."""
+def contact_kernel(track_work: bool = False, real=wp.float32):
+    """The contact force kernel in precision ``real``; ``track_work`` (compile-time) adds the
+    friction dissipation of each sphere a's row to ``friction_work[a]``."""
+    vec3 = vec3_of(real)
+    InteractionLaw = interaction_law(real)
 
     @wp.kernel(module="unique")
     def contact_forces(
         capacity: int, contact_other: wp.array(dtype=wp.int32), contact_count: wp.array(dtype=wp.int32),
-        contact_shear: wp.array(dtype=wp.vec3),
-        x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
-        radius: wp.array(dtype=float), phase: wp.array(dtype=wp.int32), n_phases: int,
+        contact_shear: wp.array(dtype=vec3),
+        x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
+        radius: wp.array(dtype=real), phase: wp.array(dtype=wp.int32), n_phases: int,
         pair_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
-        contact_radius: float, alpha: float, beta: float, gamma: float,
-        dt_value: wp.array(dtype=float), rotations: int,
-        force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3), friction_work: wp.array(dtype=wp.float64),
+        contact_radius: real, alpha: real, beta: real, gamma: real,
+        dt_value: wp.array(dtype=real), rotations: int,
+        force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3), friction_work: wp.array(dtype=wp.float64),
     ):
         """Frictional contacts: f_n = K_n (D - lambda_c (R_a + R_b)) <= 0, |F_s| <= -tan(phi_c) f_n.
 
@@ -95,12 +106,12 @@ def contact_kernel(track_work: bool = False):
         xa = x0[a]
         ua = u[a]
         va = v[a]
-        wa = wp.vec3(0.0)
+        wa = vec3()
         if rotations != 0:
             wa = w[a]
-        fa_total = wp.vec3(0.0)
-        ta_total = wp.vec3(0.0)
-        dissipated = float(0.0)
+        fa_total = vec3()
+        ta_total = vec3()
+        dissipated = real(0.0)
         for k in range(count):
             s = a * capacity + k
             b = contact_other[s]
@@ -109,14 +120,14 @@ def contact_kernel(track_work: bool = False):
             d_c = contact_radius * (ra + rb)
             dist = wp.length(d)
             if dist >= d_c:
-                contact_shear[s] = wp.vec3(0.0)
+                contact_shear[s] = vec3()
                 continue
             law = laws[pair_law[phase[a] * n_phases + phase[b]]]
             k_n = normal_stiffness(law.young, law.poisson, interaction_area(ra, rb), d_c, alpha, beta, gamma)
             f_n = contact_normal_force(dist - d_c, k_n)
             n, arm_a, arm_b = contact_arms(d, ra, rb)
             vb = v[b]
-            wb = wp.vec3(0.0)
+            wb = vec3()
             if rotations != 0:
                 wb = w[b]
             n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, ra, rb)

@@ -1,9 +1,17 @@
-"""Energies, the critical time step (MODEL.md §5) and small reductions."""
+"""Energies, the critical time step (MODEL.md §5) and small reductions.
+
+The kernels are made per precision by :func:`diagnostic_kernels` (kernels.precision).
+"""
+import functools
+from types import SimpleNamespace
+from typing import Any
+
 import warp as wp
 
 from kernels.constants import BROKEN, DRIVEN_ROT, DRIVEN_X
 from kernels.geometry import contact_arms, stretch
-from kernels.laws import InteractionLaw
+from kernels.laws import interaction_law
+from kernels.precision import name_of, vec3_of
 from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
 
 
@@ -12,179 +20,181 @@ from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffnes
 BLOCK = wp.constant(256)
 
 
-@wp.kernel
-def kinetic_energy(mass: wp.array(dtype=float), inertia: wp.array(dtype=float), v: wp.array(dtype=wp.vec3),
-                   w: wp.array(dtype=wp.vec3), flags: wp.array(dtype=wp.int32), free_only: int,
-                   out: wp.array(dtype=wp.float64)):
-    """Kinetic energy (launch over ceil(N / BLOCK) threads); with free_only, degrees of freedom
-    driven by a protocol are left out."""
-    t = wp.tid()
-    n = mass.shape[0]
-    total = wp.float64(0.0)
-    for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
-        mask = flags[i] * free_only
-        e = float(0.0)
-        for k in range(3):
-            if (mask & (DRIVEN_X << k)) == 0:
-                e += 0.5 * mass[i] * v[i][k] * v[i][k]
-        if (mask & DRIVEN_ROT) == 0:
-            e += 0.5 * inertia[i] * wp.dot(w[i], w[i])
-        total += wp.float64(e)
-    wp.atomic_add(out, 0, total)
-
-
-@wp.kernel
-def momentum(mass: wp.array(dtype=float), inertia: wp.array(dtype=float), x0: wp.array(dtype=wp.vec3),
-             u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
-             out: wp.array(dtype=wp.float64, ndim=2)):
-    """Linear momentum (row 0) and angular momentum about the origin (row 1), float64 sums."""
-    i = wp.tid()
-    p = mass[i] * v[i]
-    x = x0[i] + u[i]
-    h = wp.cross(x, p) + inertia[i] * w[i]
-    for k in range(3):
-        wp.atomic_add(out, 0, k, wp.float64(p[k]))
-        wp.atomic_add(out, 1, k, wp.float64(h[k]))
-
-
 @wp.func
-def shear_energy(shear: wp.vec3, k_s: float):
+def shear_energy(shear: Any, k_s: wp.Float):
     """1/2 |F_s|^2 / K_s, J (0 without shear stiffness)."""
-    if k_s > 0.0:
-        return 0.5 * wp.dot(shear, shear) / k_s
-    return 0.0
-
-
-@wp.kernel
-def link_elastic_energy(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
-                        link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
-                        link_k_s: wp.array(dtype=float), link_state: wp.array(dtype=wp.int32),
-                        link_shear: wp.array(dtype=wp.vec3), link_f_n: wp.array(dtype=float),
-                        u: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.float64)):
-    """Recoverable energy 1/2 f_n u_n + 1/2 |F_s|^2 / K_s (secant branches are linear)."""
-    l = wp.tid()
-    if link_state[l] == BROKEN:
-        return
-    du = u[link_b[l]] - u[link_a[l]]
-    u_n = stretch(link_d0[l], link_d_eq[l], du, link_d0[l] + du)
-    e = 0.5 * link_f_n[l] * u_n + shear_energy(link_shear[l], link_k_s[l])
-    wp.atomic_add(out, 0, wp.float64(e))
+    if k_s > type(k_s)(0.0):
+        return type(k_s)(0.5) * wp.dot(shear, shear) / k_s
+    return type(k_s)(0.0)
 
 
 @wp.func
-def add_pair_stiffness(k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3), i: int,
-                       n: wp.vec3, arm: wp.vec3, k_n: float, k_s: float):
+def add_pair_stiffness(k_t: Any, k_r: Any, i: int, n: Any, arm: Any, k_n: wp.Float, k_s: wp.Float):
     """Equivalent stiffness of a pair projected on the three axes, for translation and rotation."""
     nn = wp.cw_mul(n, n)
-    ones = wp.vec3(1.0)
+    ones = type(n)(type(k_n)(1.0))
     wp.atomic_add(k_t, i, k_n * nn + k_s * (ones - nn))
     wp.atomic_add(k_r, i, k_s * wp.dot(arm, arm) * (ones - nn))
 
 
-@wp.kernel
-def link_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
-                   link_d0: wp.array(dtype=wp.vec3), link_k_n: wp.array(dtype=float),
-                   link_k_s: wp.array(dtype=float), link_state: wp.array(dtype=wp.int32),
-                   radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), normal_factor: float,
-                   k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3)):
-    """Equivalent stiffness of the unbroken links; K_n is scaled by normal_factor (the largest
-    tangent stiffness of the normal law over K_n, e.g. with compaction)."""
-    l = wp.tid()
-    if link_state[l] == BROKEN:
-        return
-    ia = link_a[l]
-    ib = link_b[l]
-    d = link_d0[l] + u[ib] - u[ia]
-    n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
-    k_n = normal_factor * link_k_n[l]
-    add_pair_stiffness(k_t, k_r, ia, n, arm_a, k_n, link_k_s[l])
-    add_pair_stiffness(k_t, k_r, ib, n, arm_b, k_n, link_k_s[l])
+@functools.cache
+def diagnostic_kernels(real=wp.float32):
+    """The diagnostic kernels for state arrays of precision ``real``, as a namespace."""
+    vec3 = vec3_of(real)
+    InteractionLaw = interaction_law(real)
+    module = f"kernels.diagnostics.{name_of(real)}"     # one module (one compile) per precision
 
+    @wp.kernel(module=module)
+    def kinetic_energy(mass: wp.array(dtype=real), inertia: wp.array(dtype=real), v: wp.array(dtype=vec3),
+                       w: wp.array(dtype=vec3), flags: wp.array(dtype=wp.int32), free_only: int,
+                       out: wp.array(dtype=wp.float64)):
+        """Kinetic energy (launch over ceil(N / BLOCK) threads); with free_only, degrees of freedom
+        driven by a protocol are left out."""
+        t = wp.tid()
+        n = mass.shape[0]
+        total = wp.float64(0.0)
+        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
+            mask = flags[i] * free_only
+            e = real(0.0)
+            for k in range(3):
+                if (mask & (DRIVEN_X << k)) == 0:
+                    e += real(0.5) * mass[i] * v[i][k] * v[i][k]
+            if (mask & DRIVEN_ROT) == 0:
+                e += real(0.5) * inertia[i] * wp.dot(w[i], w[i])
+            total += wp.float64(e)
+        wp.atomic_add(out, 0, total)
 
-@wp.kernel
-def contact_stiffness(capacity: int, contact_other: wp.array(dtype=wp.int32),
-                      contact_count: wp.array(dtype=wp.int32), x0: wp.array(dtype=wp.vec3),
-                      u: wp.array(dtype=wp.vec3), radius: wp.array(dtype=float),
-                      phase: wp.array(dtype=wp.int32), n_phases: int, pair_law: wp.array(dtype=wp.int32),
-                      laws: wp.array(dtype=InteractionLaw), contact_radius: float,
-                      alpha: float, beta: float, gamma: float,
-                      k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3)):
-    """Stiffness of the contacts that touch now (same law as kernels.contacts)."""
-    a = wp.tid()
-    for k in range(contact_count[a]):
-        b = contact_other[a * capacity + k]
-        d = (x0[b] - x0[a]) + (u[b] - u[a])
-        d_c = contact_radius * (radius[a] + radius[b])
-        if wp.length(d) < d_c:
-            law = laws[pair_law[phase[a] * n_phases + phase[b]]]
-            k_n = normal_stiffness(law.young, law.poisson, interaction_area(radius[a], radius[b]), d_c,
-                                   alpha, beta, gamma)
-            k_s = shear_stiffness(k_n, law.poisson, alpha)
-            n, arm_a, arm_b = contact_arms(d, radius[a], radius[b])
-            add_pair_stiffness(k_t, k_r, a, n, arm_a, k_n, k_s)
-            add_pair_stiffness(k_t, k_r, b, n, arm_b, k_n, k_s)
+    @wp.kernel(module=module)
+    def momentum(mass: wp.array(dtype=real), inertia: wp.array(dtype=real), x0: wp.array(dtype=vec3),
+                 u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
+                 out: wp.array(dtype=wp.float64, ndim=2)):
+        """Linear momentum (row 0) and angular momentum about the origin (row 1), float64 sums."""
+        i = wp.tid()
+        p = mass[i] * v[i]
+        x = x0[i] + u[i]
+        h = wp.cross(x, p) + inertia[i] * w[i]
+        for k in range(3):
+            wp.atomic_add(out, 0, k, wp.float64(p[k]))
+            wp.atomic_add(out, 1, k, wp.float64(h[k]))
 
+    @wp.kernel(module=module)
+    def link_elastic_energy(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+                            link_d0: wp.array(dtype=vec3), link_d_eq: wp.array(dtype=real),
+                            link_k_s: wp.array(dtype=real), link_state: wp.array(dtype=wp.int32),
+                            link_shear: wp.array(dtype=vec3), link_f_n: wp.array(dtype=real),
+                            u: wp.array(dtype=vec3), out: wp.array(dtype=wp.float64)):
+        """Recoverable energy 1/2 f_n u_n + 1/2 |F_s|^2 / K_s (secant branches are linear)."""
+        l = wp.tid()
+        if link_state[l] == BROKEN:
+            return
+        du = u[link_b[l]] - u[link_a[l]]
+        u_n = stretch(link_d0[l], link_d_eq[l], du, link_d0[l] + du)
+        e = real(0.5) * link_f_n[l] * u_n + shear_energy(link_shear[l], link_k_s[l])
+        wp.atomic_add(out, 0, wp.float64(e))
 
-@wp.kernel
-def critical_time_step(mass: wp.array(dtype=float), inertia: wp.array(dtype=float),
-                       k_t: wp.array(dtype=wp.vec3), k_r: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
-    """min over spheres and six directions of sqrt(m / K_eq) (thesis eq. 3.11 with p = 1)."""
-    i = wp.tid()
-    dt = float(1.0e30)
-    for k in range(3):
-        if k_t[i][k] > 0.0:
-            dt = wp.min(dt, wp.sqrt(mass[i] / k_t[i][k]))
-        if k_r[i][k] > 0.0:
-            dt = wp.min(dt, wp.sqrt(inertia[i] / k_r[i][k]))
-    wp.atomic_min(out, 0, dt)
+    @wp.kernel(module=module)
+    def link_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+                       link_d0: wp.array(dtype=vec3), link_k_n: wp.array(dtype=real),
+                       link_k_s: wp.array(dtype=real), link_state: wp.array(dtype=wp.int32),
+                       radius: wp.array(dtype=real), u: wp.array(dtype=vec3), normal_factor: real,
+                       k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3)):
+        """Equivalent stiffness of the unbroken links; K_n is scaled by normal_factor (the largest
+        tangent stiffness of the normal law over K_n, e.g. with compaction)."""
+        l = wp.tid()
+        if link_state[l] == BROKEN:
+            return
+        ia = link_a[l]
+        ib = link_b[l]
+        d = link_d0[l] + u[ib] - u[ia]
+        n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
+        k_n = normal_factor * link_k_n[l]
+        add_pair_stiffness(k_t, k_r, ia, n, arm_a, k_n, link_k_s[l])
+        add_pair_stiffness(k_t, k_r, ib, n, arm_b, k_n, link_k_s[l])
 
+    @wp.kernel(module=module)
+    def contact_stiffness(capacity: int, contact_other: wp.array(dtype=wp.int32),
+                          contact_count: wp.array(dtype=wp.int32), x0: wp.array(dtype=vec3),
+                          u: wp.array(dtype=vec3), radius: wp.array(dtype=real),
+                          phase: wp.array(dtype=wp.int32), n_phases: int, pair_law: wp.array(dtype=wp.int32),
+                          laws: wp.array(dtype=InteractionLaw), contact_radius: real,
+                          alpha: real, beta: real, gamma: real,
+                          k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3)):
+        """Stiffness of the contacts that touch now (same law as kernels.contacts)."""
+        a = wp.tid()
+        for k in range(contact_count[a]):
+            b = contact_other[a * capacity + k]
+            d = (x0[b] - x0[a]) + (u[b] - u[a])
+            d_c = contact_radius * (radius[a] + radius[b])
+            if wp.length(d) < d_c:
+                law = laws[pair_law[phase[a] * n_phases + phase[b]]]
+                k_n = normal_stiffness(law.young, law.poisson, interaction_area(radius[a], radius[b]), d_c,
+                                       alpha, beta, gamma)
+                k_s = shear_stiffness(k_n, law.poisson, alpha)
+                n, arm_a, arm_b = contact_arms(d, radius[a], radius[b])
+                add_pair_stiffness(k_t, k_r, a, n, arm_a, k_n, k_s)
+                add_pair_stiffness(k_t, k_r, b, n, arm_b, k_n, k_s)
 
-@wp.kernel
-def link_pair_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
-                        link_d_eq: wp.array(dtype=float), link_law: wp.array(dtype=wp.int32),
-                        laws: wp.array(dtype=InteractionLaw), radius: wp.array(dtype=float),
-                        alpha: float, beta: float, gamma: float,
-                        k_n: wp.array(dtype=float), k_s: wp.array(dtype=float), s_int: wp.array(dtype=float)):
-    """K_n, K_s and S_int of every link from its law's E and nu (MODEL.md §4)."""
-    l = wp.tid()
-    law = laws[link_law[l]]
-    area = interaction_area(radius[link_a[l]], radius[link_b[l]])
-    kn = normal_stiffness(law.young, law.poisson, area, link_d_eq[l], alpha, beta, gamma)
-    s_int[l] = area
-    k_n[l] = kn
-    k_s[l] = shear_stiffness(kn, law.poisson, alpha)
+    @wp.kernel(module=module)
+    def critical_time_step(mass: wp.array(dtype=real), inertia: wp.array(dtype=real),
+                           k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3), out: wp.array(dtype=real)):
+        """min over spheres and six directions of sqrt(m / K_eq) (thesis eq. 3.11 with p = 1)."""
+        i = wp.tid()
+        dt = real(1.0e30)
+        for k in range(3):
+            if k_t[i][k] > real(0.0):
+                dt = wp.min(dt, wp.sqrt(mass[i] / k_t[i][k]))
+            if k_r[i][k] > real(0.0):
+                dt = wp.min(dt, wp.sqrt(inertia[i] / k_r[i][k]))
+        wp.atomic_min(out, 0, dt)
 
+    @wp.kernel(module=module)
+    def link_pair_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+                            link_d_eq: wp.array(dtype=real), link_law: wp.array(dtype=wp.int32),
+                            laws: wp.array(dtype=InteractionLaw), radius: wp.array(dtype=real),
+                            alpha: real, beta: real, gamma: real,
+                            k_n: wp.array(dtype=real), k_s: wp.array(dtype=real), s_int: wp.array(dtype=real)):
+        """K_n, K_s and S_int of every link from its law's E and nu (MODEL.md §4)."""
+        l = wp.tid()
+        law = laws[link_law[l]]
+        area = interaction_area(radius[link_a[l]], radius[link_b[l]])
+        kn = normal_stiffness(law.young, law.poisson, area, link_d_eq[l], alpha, beta, gamma)
+        s_int[l] = area
+        k_n[l] = kn
+        k_s[l] = shear_stiffness(kn, law.poisson, alpha)
 
-@wp.kernel
-def max_displacements(u: wp.array(dtype=wp.vec3), u_build: wp.array(dtype=wp.vec3),
-                      u_chunk: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
-    """out[0] = max |u - u_build| (Verlet skin test), out[1] = max |u - u_chunk| (one chunk's
-    motion); launch over ceil(N / BLOCK) threads."""
-    t = wp.tid()
-    n = u.shape[0]
-    since_build = float(0.0)
-    this_chunk = float(0.0)
-    for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
-        since_build = wp.max(since_build, wp.length(u[i] - u_build[i]))
-        this_chunk = wp.max(this_chunk, wp.length(u[i] - u_chunk[i]))
-    wp.atomic_max(out, 0, since_build)
-    wp.atomic_max(out, 1, this_chunk)
+    @wp.kernel(module=module)
+    def max_displacements(u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
+                          u_chunk: wp.array(dtype=vec3), out: wp.array(dtype=real)):
+        """out[0] = max |u - u_build| (Verlet skin test), out[1] = max |u - u_chunk| (one chunk's
+        motion); launch over ceil(N / BLOCK) threads."""
+        t = wp.tid()
+        n = u.shape[0]
+        since_build = real(0.0)
+        this_chunk = real(0.0)
+        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
+            since_build = wp.max(since_build, wp.length(u[i] - u_build[i]))
+            this_chunk = wp.max(this_chunk, wp.length(u[i] - u_chunk[i]))
+        wp.atomic_max(out, 0, since_build)
+        wp.atomic_max(out, 1, this_chunk)
 
+    @wp.kernel(module=module)
+    def group_force(group: wp.array(dtype=wp.int32), force: wp.array(dtype=vec3), out: wp.array(dtype=wp.float64)):
+        """Sum of the forces on a group of spheres (float64): the reaction on a driven group."""
+        k = wp.tid()
+        f = force[group[k]]
+        for c in range(3):
+            wp.atomic_add(out, c, wp.float64(f[c]))
 
-@wp.kernel
-def group_force(group: wp.array(dtype=wp.int32), force: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.float64)):
-    """Sum of the forces on a group of spheres (float64): the reaction on a driven group."""
-    k = wp.tid()
-    f = force[group[k]]
-    for c in range(3):
-        wp.atomic_add(out, c, wp.float64(f[c]))
+    @wp.kernel(module=module)
+    def link_strain(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+                    link_d0: wp.array(dtype=vec3), link_d_eq: wp.array(dtype=real),
+                    u: wp.array(dtype=vec3), out: wp.array(dtype=real)):
+        """(D_ab - D_eq) / D_eq of every link, positive in extension."""
+        l = wp.tid()
+        du = u[link_b[l]] - u[link_a[l]]
+        out[l] = stretch(link_d0[l], link_d_eq[l], du, link_d0[l] + du) / link_d_eq[l]
 
-
-@wp.kernel
-def link_strain(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
-                link_d0: wp.array(dtype=wp.vec3), link_d_eq: wp.array(dtype=float),
-                u: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
-    """(D_ab - D_eq) / D_eq of every link, positive in extension."""
-    l = wp.tid()
-    du = u[link_b[l]] - u[link_a[l]]
-    out[l] = stretch(link_d0[l], link_d_eq[l], du, link_d0[l] + du) / link_d_eq[l]
+    return SimpleNamespace(kinetic_energy=kinetic_energy, momentum=momentum, link_elastic_energy=link_elastic_energy,
+                           link_stiffness=link_stiffness, contact_stiffness=contact_stiffness,
+                           critical_time_step=critical_time_step, link_pair_stiffness=link_pair_stiffness,
+                           max_displacements=max_displacements, group_force=group_force, link_strain=link_strain)

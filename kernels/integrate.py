@@ -7,70 +7,74 @@ the spheres from t - dt to t. Cundall's local non-viscous damping removes dampin
 component against the sign of the velocity (predicted at t).
 """
 import functools
+from typing import Any
 
 import warp as wp
 
 from kernels.constants import DRIVEN_ROT, DRIVEN_X, STATUS_NONFINITE
+from kernels.precision import vec3_of
 
 
 @wp.func
-def sign_or_zero(x: float):
-    if x > 0.0:
-        return 1.0
-    if x < 0.0:
-        return -1.0
-    return 0.0
+def sign_or_zero(x: wp.Float):
+    if x > type(x)(0.0):
+        return type(x)(1.0)
+    if x < type(x)(0.0):
+        return type(x)(-1.0)
+    return type(x)(0.0)
 
 
 @wp.func
-def damped_kick(v: wp.vec3, f: wp.vec3, inv_m: float, damping: float, dt: float, driven_mask: int):
+def damped_kick(v: Any, f: Any, inv_m: wp.Float, damping: wp.Float, dt: wp.Float, driven_mask: int):
     """v + dt (F - damping |F| sign(v)) / m for every component not driven (bits 0-2)."""
     out = v
     for k in range(3):
         if (driven_mask & (DRIVEN_X << k)) == 0:
             fk = f[k]
-            predicted = v[k] + 0.5 * dt * fk * inv_m
+            predicted = v[k] + type(dt)(0.5) * dt * fk * inv_m
             fk = fk - damping * wp.abs(fk) * sign_or_zero(predicted)
             out[k] = v[k] + dt * fk * inv_m
     return out
 
 
 @functools.cache
-def leapfrog_kernel(track_work: bool = False):
-    """The leapfrog update; ``track_work`` (compile-time) also sums per sphere the energy the
-    local damping removes and the work the protocol does on driven degrees of freedom."""
+def leapfrog_kernel(track_work: bool = False, real=wp.float32):
+    """The leapfrog update in precision ``real``; ``track_work`` (compile-time) also sums per
+    sphere the energy the local damping removes and the work the protocol does on driven
+    degrees of freedom."""
+    vec3 = vec3_of(real)
 
     @wp.func
-    def damped_kick_work(v: wp.vec3, f: wp.vec3, inv_m: float, damping: float, dt: float, driven_mask: int):
+    def damped_kick_work(v: vec3, f: vec3, inv_m: real, damping: real, dt: real, driven_mask: int):
         """Like damped_kick; also returns (damping dissipation, work of the driver) of the step."""
         out = v
-        dissipated = float(0.0)
-        driver = float(0.0)
+        dissipated = real(0.0)
+        driver = real(0.0)
         for k in range(3):
             fk = f[k]
             if (driven_mask & (DRIVEN_X << k)) == 0:
-                predicted = v[k] + 0.5 * dt * fk * inv_m
+                predicted = v[k] + real(0.5) * dt * fk * inv_m
                 damp = damping * wp.abs(fk) * sign_or_zero(predicted)
                 out[k] = v[k] + dt * (fk - damp) * inv_m
-                dissipated += damp * 0.5 * (v[k] + out[k]) * dt
+                dissipated += damp * real(0.5) * (v[k] + out[k]) * dt
             else:
                 driver -= fk * v[k] * dt   # the driver holds the velocity against the specimen's force
         return out, dissipated, driver
 
     @wp.kernel(module="unique")
     def leapfrog(
-        flags: wp.array(dtype=wp.int32), inv_mass: wp.array(dtype=float), inv_inertia: wp.array(dtype=float),
-        force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3), damping: float,
-        dt_value: wp.array(dtype=float), rotations: int,
-        u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
+        flags: wp.array(dtype=wp.int32), inv_mass: wp.array(dtype=real), inv_inertia: wp.array(dtype=real),
+        force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3), damping: real,
+        dt_value: wp.array(dtype=real), rotations: int,
+        u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
         status: wp.array(dtype=float), damping_work: wp.array(dtype=wp.float64),
         driver_work: wp.array(dtype=wp.float64),
     ):
         i = wp.tid()
         dt = dt_value[0]
         mask = flags[i]
-        lost = float(0.0)
-        driven = float(0.0)
+        lost = real(0.0)
+        driven = real(0.0)
         vi = v[i]
         if wp.static(track_work):
             vi, lost, driven = damped_kick_work(v[i], force[i], inv_mass[i], damping, dt, mask)

@@ -3,14 +3,17 @@ import functools
 
 import warp as wp
 
-from kernels.compaction import CompactionLaw, compaction_slider, compaction_spring_force
+from kernels.compaction import compaction_law, compaction_slider, compaction_spring_force
 from kernels.constants import BROKEN, CONTACT, SOFTENING, STATUS_PAIR_ERROR
 from kernels.geometry import contact_arms, relative_velocity, step_geometry, stretch
-from kernels.laws import InteractionLaw
+from kernels.laws import interaction_law
 from kernels.normal_law import cohesive_normal_force, contact_normal_force
+from kernels.precision import vec3_of
 from kernels.shear_law import (cap_shear, cohesive_shear_limit, contact_shear_limit, rotate_shear,
                                shear_increment, slip_work)
 
+
+# the pair search at t = 0 runs on float32 positions (wp.HashGrid's type) in either precision
 
 @wp.kernel
 def count_candidate_pairs(grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: wp.array(dtype=float),
@@ -53,47 +56,58 @@ def write_candidate_pairs(grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: w
                 k += 1
 
 
-@wp.struct
-class LinkArrays:
-    """The link arrays a kernel needs: static ones of the Model, history of the State."""
-    a: wp.array(dtype=wp.int32)
-    b: wp.array(dtype=wp.int32)
-    first: wp.array(dtype=wp.int32)     # links of sphere a are first[a] .. first[a+1]-1
-    d0: wp.array(dtype=wp.vec3)
-    d_eq: wp.array(dtype=float)
-    k_n: wp.array(dtype=float)
-    k_s: wp.array(dtype=float)
-    s_int: wp.array(dtype=float)
-    law: wp.array(dtype=wp.int32)
-    state: wp.array(dtype=wp.int32)
-    shear: wp.array(dtype=wp.vec3)
-    u_max: wp.array(dtype=float)
-    f_n: wp.array(dtype=float)
-    slip: wp.array(dtype=float)          # compaction slider slip, m (read only with compaction on)
+@functools.cache
+def link_arrays(real=wp.float32):
+    """The struct of link arrays a kernel needs (static ones of the Model, history of the State)."""
+    vec3 = vec3_of(real)
+
+    @wp.struct
+    class LinkArrays:
+        a: wp.array(dtype=wp.int32)
+        b: wp.array(dtype=wp.int32)
+        first: wp.array(dtype=wp.int32)     # links of sphere a are first[a] .. first[a+1]-1
+        d0: wp.array(dtype=vec3)
+        d_eq: wp.array(dtype=real)
+        k_n: wp.array(dtype=real)
+        k_s: wp.array(dtype=real)
+        s_int: wp.array(dtype=real)
+        law: wp.array(dtype=wp.int32)
+        state: wp.array(dtype=wp.int32)
+        shear: wp.array(dtype=vec3)
+        u_max: wp.array(dtype=real)
+        f_n: wp.array(dtype=real)
+        slip: wp.array(dtype=real)          # compaction slider slip, m (read only with compaction on)
+
+    return LinkArrays
 
 
 @functools.cache
-def link_kernels(compaction: bool = False, track_work: bool = False):
-    """The two link kernels (per link, per sphere) for one set of physics switches.
+def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.float32):
+    """The two link kernels (per link, per sphere) for one set of physics switches, in precision
+    ``real`` (kernels.precision).
 
     The switches are compile-time (``wp.static``): a scene without compaction or energy
     tracking runs code that has neither, so it pays nothing for them.
     """
+    vec3 = vec3_of(real)
+    LinkArrays = link_arrays(real)
+    InteractionLaw = interaction_law(real)
+    CompactionLaw = compaction_law(real)
 
     @wp.func
     def link_force(l: int, ia: int, ib: int, L: LinkArrays, laws: wp.array(dtype=InteractionLaw),
-                   compaction_law: CompactionLaw, radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3),
-                   v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3), dt: float, rotations: int):
+                   compaction_law: CompactionLaw, radius: wp.array(dtype=real), u: wp.array(dtype=vec3),
+                   v: wp.array(dtype=vec3), w: wp.array(dtype=vec3), dt: real, rotations: int):
         """Law of link l (MODEL.md §4); updates its history and returns (force on a, torque on a,
         torque on b, energy dissipated by sliding). The force on b is the opposite of a's."""
-        zero = wp.vec3(0.0)
+        zero = vec3()
         state = L.state[l]
         du = u[ib] - u[ia]
         d = L.d0[l] + du
         d_eq = L.d_eq[l]
         if state == BROKEN:
             if wp.length(d) > d_eq:
-                return zero, zero, zero, 0.0
+                return zero, zero, zero, real(0.0)
             state = CONTACT  # the broken pair touches again: revived as a contact from the old D_eq
             L.shear[l] = zero
         u_n = stretch(L.d0[l], d_eq, du, d)
@@ -116,8 +130,8 @@ def link_kernels(compaction: bool = False, track_work: bool = False):
         law = laws[L.law[l]]
         shear = rotate_shear(L.shear[l], n_old, n, wa, wb, dt)
         shear = shear_increment(shear, L.k_s[l], dt, relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
-        f_n = float(0.0)
-        limit = float(0.0)
+        f_n = real(0.0)
+        limit = real(0.0)
         s_int = L.s_int[l]
         if state == CONTACT:
             f_n = contact_normal_force(u_spring, k_n)
@@ -140,7 +154,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False):
             if state != BROKEN:
                 f_n -= compaction_spring_force(u_n, d_eq, k_n, compaction_law)
                 limit = wp.min(limit, s_int * compaction_law.shear_cap)
-        work = float(0.0)
+        work = real(0.0)
         if state != BROKEN:
             if wp.static(track_work):
                 work = slip_work(shear, limit, L.k_s[l])
@@ -153,9 +167,9 @@ def link_kernels(compaction: bool = False, track_work: bool = False):
 
     @wp.kernel(module="unique")
     def link_forces(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), compaction_law: CompactionLaw,
-                    radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                    w: wp.array(dtype=wp.vec3), dt_value: wp.array(dtype=float), rotations: int,
-                    force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
+                    radius: wp.array(dtype=real), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3),
+                    w: wp.array(dtype=vec3), dt_value: wp.array(dtype=real), rotations: int,
+                    force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3),
                     friction_work: wp.array(dtype=wp.float64)):
         """One thread per link: adds +f_n n - F_s to a and -f_n n + F_s to b (MODEL.md §1, §4)."""
         l = wp.tid()
@@ -172,10 +186,10 @@ def link_kernels(compaction: bool = False, track_work: bool = False):
 
     @wp.kernel(module="unique")
     def link_forces_by_sphere(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), compaction_law: CompactionLaw,
-                              radius: wp.array(dtype=float), u: wp.array(dtype=wp.vec3),
-                              v: wp.array(dtype=wp.vec3), w: wp.array(dtype=wp.vec3),
-                              dt_value: wp.array(dtype=float), rotations: int,
-                              force: wp.array(dtype=wp.vec3), torque: wp.array(dtype=wp.vec3),
+                              radius: wp.array(dtype=real), u: wp.array(dtype=vec3),
+                              v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
+                              dt_value: wp.array(dtype=real), rotations: int,
+                              force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3),
                               friction_work: wp.array(dtype=wp.float64)):
         """One thread per sphere a over its links (a, b > a), which are contiguous since links are
         sorted by a: a's force is summed in registers, only b's goes through atomics."""
@@ -185,9 +199,9 @@ def link_kernels(compaction: bool = False, track_work: bool = False):
         if start == end:
             return
         dt = dt_value[0]
-        f_sum = wp.vec3(0.0)
-        t_sum = wp.vec3(0.0)
-        dissipated = float(0.0)
+        f_sum = vec3()
+        t_sum = vec3()
+        dissipated = real(0.0)
         for l in range(start, end):
             ib = L.b[l]
             fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt, rotations)

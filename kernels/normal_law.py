@@ -8,35 +8,37 @@ u_r = (1 + zeta) u_e the rupture stretch (D_max - D_eq), the envelope is
 
 The softening memory is the largest stretch reached, u_max. Below it the link unloads and
 reloads on the secant f_n = f_env(u_max) / u_max * u_n, back to the origin with no residual
-strain. Compression (u_n <= 0) is elastic with K_n.
+strain. Compression (u_n <= 0) is elastic with K_n. The functions are generic: they run in the
+precision of their arguments (kernels.precision).
 """
 import warp as wp
 
 
 @wp.func
-def softening_envelope(u_n: float, k_n: float, u_e: float, softening: float):
+def softening_envelope(u_n: wp.Float, k_n: wp.Float, u_e: wp.Float, softening: wp.Float):
     """Tension envelope: elastic up to u_e, then linear softening to zero at (1 + zeta) u_e."""
     if u_n <= u_e:
         return k_n * u_n
-    return k_n / softening * ((1.0 + softening) * u_e - u_n)
+    return k_n / softening * ((type(u_n)(1.0) + softening) * u_e - u_n)
 
 
 @wp.func
-def cohesive_normal_force(u_n: float, k_n: float, s_int: float, tensile_strength: float,
-                          softening: float, u_max: float):
+def cohesive_normal_force(u_n: wp.Float, k_n: wp.Float, s_int: wp.Float, tensile_strength: wp.Float,
+                          softening: wp.Float, u_max: wp.Float):
     """Returns (f_n, new u_max, broken) for stretch u_n; broken is 1 at D_ab >= D_max.
 
     softening <= 0 is the brittle limit (zeta -> 0): rupture as soon as f_n would exceed S_int T.
     """
+    zero = type(u_n)(0.0)
     u_e = s_int * tensile_strength / k_n
-    if u_n <= 0.0:
+    if u_n <= zero:
         return k_n * u_n, u_max, 0
-    if softening <= 0.0:
+    if softening <= zero:
         if u_n > u_e:
-            return 0.0, u_max, 1
+            return zero, u_max, 1
         return k_n * u_n, wp.max(u_max, u_n), 0
-    if u_n >= (1.0 + softening) * u_e:
-        return 0.0, u_max, 1
+    if u_n >= (type(u_n)(1.0) + softening) * u_e:
+        return zero, u_max, 1
     if u_n >= u_max:
         return softening_envelope(u_n, k_n, u_e, softening), u_n, 0
     # below the memory: secant through the origin (equals K_n while u_max <= u_e)
@@ -44,8 +46,8 @@ def cohesive_normal_force(u_n: float, k_n: float, s_int: float, tensile_strength
 
 
 @wp.func
-def contact_normal_force(u_n: float, k_n: float):
+def contact_normal_force(u_n: wp.Float, k_n: wp.Float):
     """Frictional contact: no tension, f_n = K_n u_n for u_n < 0 (MODEL.md §4)."""
-    if u_n >= 0.0:
-        return 0.0
+    if u_n >= type(u_n)(0.0):
+        return type(u_n)(0.0)
     return k_n * u_n

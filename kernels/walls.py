@@ -8,8 +8,16 @@ pressure on a fixed set of lateral spheres, shared in proportion to R^2.
 
 Everything a step needs stays on the device: the wall positions, the servo and the stress
 ramps advance in ``update_walls`` (one thread), so a chunk runs with no host synchronisation.
+Wall quantities are float64 in either precision; the kernels that touch sphere arrays are made
+per precision by :func:`wall_kernels` (kernels.precision).
 """
+import functools
+from types import SimpleNamespace
+from typing import Any
+
 import warp as wp
+
+from kernels.precision import name_of, vec3_of
 
 WALL_OFF = wp.constant(0)        # not touching spheres; the host keeps its position on the specimen's face
 WALL_VELOCITY = wp.constant(1)   # strain-controlled: moves at a given velocity
@@ -74,7 +82,7 @@ def current_area(W: WallSet, w: int):
 
 
 @wp.func
-def wall_gap(W: WallSet, w: int, x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), i: int, r: wp.float64):
+def wall_gap(W: WallSet, w: int, x0: Any, u: Any, i: int, r: wp.float64):
     """Gap between sphere i and wall w, m, in float64 (negative: overlap); +1 for walls that are off."""
     mode = W.mode[w]
     if mode != WALL_VELOCITY and mode != WALL_STRESS:
@@ -84,105 +92,111 @@ def wall_gap(W: WallSet, w: int, x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=
     return wp.float64(float(W.side[w])) * (x - (W.pos0[w] + W.disp[w])) - r
 
 
-@wp.kernel
-def wall_contacts(W: WallSet, x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3),
-                  radius: wp.array(dtype=float), wall_k: wp.array(dtype=float), force: wp.array(dtype=wp.vec3)):
-    """Frictionless sphere-wall contacts, f = K_w overlap; the gap is formed in float64."""
-    i = wp.tid()
-    r = wp.float64(radius[i])
-    f = wp.vec3(0.0)
-    touched = int(0)
-    for w in range(W.axis.shape[0]):
-        gap = wall_gap(W, w, x0, u, i, r)
-        if gap < wp.float64(0.0):
-            kw = wall_k[i]
-            fn = -wp.float64(kw) * gap
-            k = W.axis[w]
-            f[k] = f[k] + float(W.side[w]) * float(fn)
-            wp.atomic_add(W.force, w, fn)
-            wp.atomic_add(W.stiffness, w, wp.float64(kw))
-            touched = 1
-    if touched != 0:
+@functools.cache
+def wall_kernels(real=wp.float32):
+    """The sphere-wall, membrane and wall-update kernels for a run of precision ``real``, as a namespace."""
+    vec3 = vec3_of(real)
+    module = f"kernels.walls.{name_of(real)}"
+
+    @wp.kernel(module=module)
+    def wall_contacts(W: WallSet, x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
+                      radius: wp.array(dtype=real), wall_k: wp.array(dtype=real), force: wp.array(dtype=vec3)):
+        """Frictionless sphere-wall contacts, f = K_w overlap; the gap is formed in float64."""
+        i = wp.tid()
+        r = wp.float64(radius[i])
+        f = vec3()
+        touched = int(0)
+        for w in range(W.axis.shape[0]):
+            gap = wall_gap(W, w, x0, u, i, r)
+            if gap < wp.float64(0.0):
+                kw = wall_k[i]
+                fn = -wp.float64(kw) * gap
+                k = W.axis[w]
+                f[k] = f[k] + real(W.side[w]) * real(fn)
+                wp.atomic_add(W.force, w, fn)
+                wp.atomic_add(W.stiffness, w, wp.float64(kw))
+                touched = 1
+        if touched != 0:
+            force[i] = force[i] + f
+
+    @wp.kernel(module=module)
+    def membrane_forces(W: WallSet, membrane: int, ids: wp.array(dtype=wp.int32), weight: wp.array(dtype=real),
+                        x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3),
+                        dt_value: wp.array(dtype=real), track_work: int, force: wp.array(dtype=vec3),
+                        driver_work: wp.array(dtype=wp.float64)):
+        """Pressure of the membrane on its spheres, radially inwards, total = p x lateral area."""
+        k = wp.tid()
+        i = ids[k]
+        x = x0[i] + u[i]
+        h = vec3(x[0], x[1], real(0.0))
+        rr = wp.length(h)
+        if rr == real(0.0):
+            return
+        total = real(W.target_now[membrane] * W.area[membrane])
+        f = -(total * weight[k] / rr) * h
         force[i] = force[i] + f
+        if track_work != 0:
+            driver_work[i] = driver_work[i] + wp.float64(wp.dot(f, v[i]) * dt_value[0])
 
+    @wp.kernel(module=module)
+    def wall_energy(W: WallSet, x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
+                    radius: wp.array(dtype=real), wall_k: wp.array(dtype=real), out: wp.array(dtype=wp.float64)):
+        """Elastic energy of the sphere-wall contacts, 1/2 K_w overlap^2 (J)."""
+        i = wp.tid()
+        r = wp.float64(radius[i])
+        e = wp.float64(0.0)
+        for w in range(W.axis.shape[0]):
+            gap = wall_gap(W, w, x0, u, i, r)
+            if gap < wp.float64(0.0):
+                e += wp.float64(0.5) * wp.float64(wall_k[i]) * gap * gap
+        if e > wp.float64(0.0):
+            wp.atomic_add(out, 0, e)
 
-@wp.kernel
-def membrane_forces(W: WallSet, membrane: int, ids: wp.array(dtype=wp.int32), weight: wp.array(dtype=float),
-                    x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                    dt_value: wp.array(dtype=float), track_work: int, force: wp.array(dtype=wp.vec3),
-                    driver_work: wp.array(dtype=wp.float64)):
-    """Pressure of the membrane on its spheres, radially inwards, total = p x lateral area."""
-    k = wp.tid()
-    i = ids[k]
-    x = x0[i] + u[i]
-    h = wp.vec3(x[0], x[1], 0.0)
-    rr = wp.length(h)
-    if rr == 0.0:
-        return
-    total = float(W.target_now[membrane] * W.area[membrane])
-    f = -(total * weight[k] / rr) * h
-    force[i] = force[i] + f
-    if track_work != 0:
-        driver_work[i] = driver_work[i] + wp.float64(wp.dot(f, v[i]) * dt_value[0])
+    @wp.kernel(module=module)
+    def update_walls(W: WallSet, dt_value: wp.array(dtype=real)):
+        """One thread: stresses, ramps, servo, then the walls move for the next step.
 
+        Servo (WALL_STRESS): per step the wall moves inwards by gain x (target - stress) x area / sum K_w,
+        a fraction ``gain`` of the move that would cancel the error if only the wall contacts
+        deformed, capped at max_speed dt. A wall that touches nothing approaches at max_speed.
+        """
+        dt = wp.float64(dt_value[0])
+        n = W.axis.shape[0]
+        for w in range(n):
+            area = current_area(W, w)
+            W.area[w] = area
+            W.reaction[w] = W.force[w]
+            if W.mode[w] == WALL_PRESSURE:
+                W.stress[w] = W.target_now[w]
+            elif area > wp.float64(0.0):
+                W.stress[w] = W.force[w] / area
+        for w in range(n):
+            rate = W.target_rate[w]
+            if rate != wp.float64(0.0):
+                t = W.target[w] + rate * dt
+                if (rate > wp.float64(0.0) and t > W.target_final[w]) or (rate < wp.float64(0.0) and t < W.target_final[w]):
+                    t = W.target_final[w]
+                W.target[w] = t
+            target = W.target[w]
+            src = W.source[w]
+            if src >= 0:
+                target = target + W.ratio[w] * W.stress[src]
+            W.target_now[w] = target
+            mode = W.mode[w]
+            side = wp.float64(float(W.side[w]))
+            if mode == WALL_STRESS:
+                cap = W.max_speed[w]
+                inward = cap
+                k = W.stiffness[w]
+                if k > wp.float64(0.0):
+                    inward = W.gain[w] * (target - W.stress[w]) * W.area[w] / (k * dt)
+                    inward = wp.max(-cap, wp.min(cap, inward))
+                W.vel[w] = side * inward
+            if mode == WALL_VELOCITY or mode == WALL_STRESS:
+                W.work[w] = W.work[w] + W.force[w] * side * W.vel[w] * dt
+                W.disp[w] = W.disp[w] + W.vel[w] * dt
+            W.force[w] = wp.float64(0.0)
+            W.stiffness[w] = wp.float64(0.0)
 
-@wp.kernel
-def update_walls(W: WallSet, dt_value: wp.array(dtype=float)):
-    """One thread: stresses, ramps, servo, then the walls move for the next step.
-
-    Servo (WALL_STRESS): per step the wall moves inwards by gain x (target - stress) x area / sum K_w,
-    a fraction ``gain`` of the move that would cancel the error if only the wall contacts
-    deformed, capped at max_speed dt. A wall that touches nothing approaches at max_speed.
-    """
-    dt = wp.float64(dt_value[0])
-    n = W.axis.shape[0]
-    for w in range(n):
-        area = current_area(W, w)
-        W.area[w] = area
-        W.reaction[w] = W.force[w]
-        if W.mode[w] == WALL_PRESSURE:
-            W.stress[w] = W.target_now[w]
-        elif area > wp.float64(0.0):
-            W.stress[w] = W.force[w] / area
-    for w in range(n):
-        rate = W.target_rate[w]
-        if rate != wp.float64(0.0):
-            t = W.target[w] + rate * dt
-            if (rate > wp.float64(0.0) and t > W.target_final[w]) or (rate < wp.float64(0.0) and t < W.target_final[w]):
-                t = W.target_final[w]
-            W.target[w] = t
-        target = W.target[w]
-        src = W.source[w]
-        if src >= 0:
-            target = target + W.ratio[w] * W.stress[src]
-        W.target_now[w] = target
-        mode = W.mode[w]
-        side = wp.float64(float(W.side[w]))
-        if mode == WALL_STRESS:
-            cap = W.max_speed[w]
-            inward = cap
-            k = W.stiffness[w]
-            if k > wp.float64(0.0):
-                inward = W.gain[w] * (target - W.stress[w]) * W.area[w] / (k * dt)
-                inward = wp.max(-cap, wp.min(cap, inward))
-            W.vel[w] = side * inward
-        if mode == WALL_VELOCITY or mode == WALL_STRESS:
-            W.work[w] = W.work[w] + W.force[w] * side * W.vel[w] * dt
-            W.disp[w] = W.disp[w] + W.vel[w] * dt
-        W.force[w] = wp.float64(0.0)
-        W.stiffness[w] = wp.float64(0.0)
-
-
-@wp.kernel
-def wall_energy(W: WallSet, x0: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3),
-                radius: wp.array(dtype=float), wall_k: wp.array(dtype=float), out: wp.array(dtype=wp.float64)):
-    """Elastic energy of the sphere-wall contacts, 1/2 K_w overlap^2 (J)."""
-    i = wp.tid()
-    r = wp.float64(radius[i])
-    e = wp.float64(0.0)
-    for w in range(W.axis.shape[0]):
-        gap = wall_gap(W, w, x0, u, i, r)
-        if gap < wp.float64(0.0):
-            e += wp.float64(0.5) * wp.float64(wall_k[i]) * gap * gap
-    if e > wp.float64(0.0):
-        wp.atomic_add(out, 0, e)
+    return SimpleNamespace(wall_contacts=wall_contacts, membrane_forces=membrane_forces, wall_energy=wall_energy,
+                           update_walls=update_walls)

@@ -6,7 +6,7 @@ import warp as wp
 import dem_warp as dw
 from conftest import R
 from dem_warp.packings import fcc_lattice
-from kernels.diagnostics import momentum
+from kernels.diagnostics import diagnostic_kernels
 
 
 def lattice_sim(cells=(3, 3, 3), seed=0, **kw):
@@ -25,7 +25,7 @@ def lattice_sim(cells=(3, 3, 3), seed=0, **kw):
 def momenta(sim):
     m, s = sim.model, sim.state
     out = wp.zeros((2, 3), dtype=wp.float64, device=sim.device)
-    wp.launch(momentum, m.n_spheres, inputs=[m.mass, m.inertia, m.x0, s.u, s.v, s.w, out], device=sim.device)
+    wp.launch(diagnostic_kernels(m.real).momentum, m.n_spheres, inputs=[m.mass, m.inertia, m.x0, s.u, s.v, s.w, out], device=sim.device)
     return out.numpy()
 
 

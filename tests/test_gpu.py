@@ -6,20 +6,21 @@ import dem_warp as dw
 from dem_warp.packings import random_packing
 
 
-def run(device):
+def run(device, precision="float32"):
     centers, radii = random_packing(3000, 0.025, polydispersity=0.5, seed=11)
-    model = dw.Model.from_spheres(centers, radii, device=device)
+    model = dw.Model.from_spheres(centers, radii, device=device, precision=precision)
     sim = dw.Simulator(model, damping=0.2)
     x = model.centers - model.centers.mean(axis=0)
-    sim.state.v.assign((x * 1e-5 / (100 * sim.dt)).astype(np.float32))   # elastic: 1e-5 strain
+    sim.state.v.assign(x * 1e-5 / (100 * sim.dt))   # elastic: 1e-5 strain
     sim.run(500)
     return model, sim
 
 
 @pytest.mark.gpu
-def test_cuda_matches_cpu():
-    m_cpu, cpu = run("cpu")
-    m_gpu, gpu = run("cuda")
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_cuda_matches_cpu(precision):
+    m_cpu, cpu = run("cpu", precision)
+    m_gpu, gpu = run("cuda", precision)
     assert m_gpu.links.count == m_cpu.links.count
     assert m_gpu.interaction_radius == m_cpu.interaction_radius
     np.testing.assert_array_equal(m_gpu.links.a.numpy(), m_cpu.links.a.numpy())

@@ -149,7 +149,7 @@ def cylinder():
 
 
 def test_membrane_pressure_totals_p_times_the_lateral_area(cylinder):
-    from kernels.walls import membrane_forces
+    from kernels.walls import wall_kernels
     model = concrete_model(cylinder)
     sim = dw.Simulator(model, damping=0.4)
     frame = Walls(model, "cylinder")
@@ -158,7 +158,7 @@ def test_membrane_pressure_totals_p_times_the_lateral_area(cylinder):
     sim.run(1)                                  # one update: current areas on the device
     force = wp.zeros(model.n_spheres, dtype=wp.vec3, device="cpu")
     ids, weight = frame.membrane
-    wp.launch(membrane_forces, len(frame.membrane_ids),
+    wp.launch(wall_kernels(model.real).membrane_forces, len(frame.membrane_ids),
               inputs=[frame.W, frame.n - 1, ids, weight, model.x0, sim.state.u, sim.state.v, sim.state.dt, 0, force,
                       sim.state.driver_work], device="cpu")
     f = force.numpy()[frame.membrane_ids].astype(np.float64)
@@ -202,7 +202,7 @@ def test_a_quasi_static_test_raises_no_warning(cube, recwarn):
 
 def test_strain_increments_below_float32_resolution_are_reported(cube):
     p = Protocol(strain_rate=1e-3, max_strain=0.01, max_steps=400, seating_stress=0.0)
-    with pytest.warns(dw.QuasiStaticWarning, match=r"less than one significant digit .* float64 state is not"):
+    with pytest.warns(dw.QuasiStaticWarning, match=r"less than one significant digit .*\(solver.precision = 'float64'\)"):
         run_protocol(concrete_model(cube), p)
 
 

@@ -1,0 +1,100 @@
+"""Precision as a scene switch (solver.precision, MODEL.md §1): float64 state against float32."""
+import numpy as np
+import pytest
+import warp as wp
+
+import dem_warp as dw
+from dem_warp.build import small_cube
+from dem_warp.loading import GluedPlatens, Walls
+from dem_warp.measure import Measurement
+from dem_warp.model import device_bytes_per_sphere
+from dem_warp.packings import random_packing
+from dem_warp.protocols import Protocol, Runner
+from dem_warp.scene import SceneError, scene_from_dict
+from dem_warp.specimen import concrete_model
+
+
+@pytest.fixture(scope="module")
+def cube():
+    return small_cube()
+
+
+def strains_under(model, u):
+    sim = dw.Simulator(model, contacts=False)
+    sim.state.u.assign(u.astype(np.float64 if model.precision == "float64" else np.float32))
+    return sim.link_strains().astype(np.float64)
+
+
+def test_float64_keeps_a_small_strain_on_top_of_a_large_displacement():
+    """u = 1 mm rigid translation + 1e-6 strain: float32 displacements carry about 1e-10 m of
+    round-off each, which is 10 % of a link's extension of 1e-9 m; float64 keeps it to 1e-6."""
+    centers, radii = random_packing(600, 0.025, polydispersity=0.5, seed=4)
+    strain = 1e-6 * np.array([[1.0, 0.3, -0.2], [0.3, -0.5, 0.4], [-0.2, 0.4, 0.8]])
+    found = {}
+    for precision in ("float32", "float64"):
+        model = dw.Model.from_spheres(centers, radii, precision=precision)
+        u = np.array([1e-3, -0.7e-3, 0.4e-3]) + (model.centers - model.centers.mean(axis=0)) @ strain.T
+        a, b = model.link_pairs()
+        d0 = model.centers[b] - model.centers[a]
+        du = (u[b] - u[a])
+        ref = (np.linalg.norm(d0 + du, axis=1) - np.linalg.norm(d0, axis=1)) / np.linalg.norm(d0, axis=1)
+        found[precision] = np.linalg.norm(strains_under(model, u) - ref) / np.linalg.norm(ref)
+    assert found["float64"] < 1e-6
+    assert found["float32"] > 1e-2     # why the switch exists
+
+
+def test_float64_state_arrays_and_model_summary():
+    centers, radii = random_packing(200, 0.01, polydispersity=0.5, seed=1)
+    model = dw.Model.from_spheres(centers, radii, precision="float64")
+    sim = dw.Simulator(model, damping=0.2)
+    for name in ("u", "v", "w", "force", "link_shear", "contact_shear"):
+        assert getattr(sim.state, name).dtype == wp.vec3d, name
+    for name in ("link_f_n", "link_u_max", "dt"):
+        assert getattr(sim.state, name).dtype == wp.float64, name
+    assert model.x0.dtype == wp.vec3d and model.links.k_n.dtype == wp.float64
+    assert model.summary()["precision"] == "float64"
+    assert device_bytes_per_sphere(12.0, 16, "float64") > 1.6 * device_bytes_per_sphere(12.0, 16, "float32")
+
+
+def run_protocol(model, protocol, **kw):
+    sim = dw.Simulator(model, damping=0.4, **kw)
+    frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
+    sim.add_load(frame)
+    runner = Runner(sim, protocol, frame, Measurement(sim, frame), record_every=100)
+    summary = runner.run()
+    return {k: np.asarray(v) for k, v in runner.curve.items()}, summary
+
+
+@pytest.mark.parametrize("kind", ["uniaxial_tension", "uniaxial_compression"])
+def test_float32_and_float64_runs_give_the_same_curve(cube, kind):
+    """Same scene, same dt: the curves agree to float32 round-off (relative 1e-4 of the peak, on
+    the loading phase, compared at the same axial strains: a seating phase may end one point
+    earlier in one precision), and they are not identical (the float64 kernels did run)."""
+    p = Protocol(kind=kind, strain_rate=20.0, max_strain=1e-3 if kind == "uniaxial_tension" else 3e-3, peak_drop=0.0)
+    curves = {}
+    for precision in ("float32", "float64"):
+        curves[precision], _ = run_protocol(concrete_model(cube, precision=precision), p, time_step=1.5e-8)
+    load = {k: c["phase"] == c["phase"].max() for k, c in curves.items()}
+    e32, s32 = (curves["float32"][k][load["float32"]] for k in ("axial_strain", "axial_stress"))
+    e64, s64 = (curves["float64"][k][load["float64"]] for k in ("axial_strain", "axial_stress"))
+    e32, e64 = np.abs(e32), np.abs(e64)     # increasing in both tests
+    inside = (e64 >= e32.min()) & (e64 <= e32.max())
+    assert inside.sum() > 10
+    scale = np.abs(s64).max()
+    assert np.abs(np.interp(e64[inside], e32, s32) - s64[inside]).max() < 1e-4 * scale
+    assert not np.array_equal(s32[:10], s64[:10])
+
+
+def test_tiny_strain_increments_are_not_reported_in_float64(cube, recwarn):
+    """The float32 resolution warning (pinned in test_protocols) does not apply to float64."""
+    p = Protocol(strain_rate=1e-3, max_strain=0.01, max_steps=400, seating_stress=0.0)
+    run_protocol(concrete_model(cube, precision="float64"), p)
+    assert not [w for w in recwarn if "significant digit" in str(w.message)]
+
+
+def test_a_bad_precision_is_refused():
+    with pytest.raises(SceneError, match=r"precision = 'float16' must be 'float32' or 'float64'"):
+        scene_from_dict({"solver": {"precision": "float16"}})
+    centers, radii = random_packing(50, 0.01, seed=1)
+    with pytest.raises(ValueError, match="precision 'half' must be one of"):
+        dw.Model.from_spheres(centers, radii, precision="half")
