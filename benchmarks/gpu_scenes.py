@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import dem_warp as dw  # noqa: E402
 from dem_warp.loading import GluedPlatens  # noqa: E402
-from throughput import LINK_BYTES, SPHERE_BYTES, array_bytes, build, copy_bandwidth  # noqa: E402
+from throughput import array_bytes, build, copy_bandwidth, floor_bytes  # noqa: E402
 
 
 def free_memory(device) -> int:
@@ -35,7 +35,7 @@ def free_memory(device) -> int:
     return dev.free_memory if dev.is_cuda else 0
 
 
-def tiled(tile: str, n: int, device: str):
+def tiled(tile: str, n: int, device: str, precision: str = "float32"):
     """k^3 copies of a packed cube (a Jerier specimen file saved as .npz: center, radius, lo,
     hi), k the smallest giving >= n spheres: a dense packing of any size without packing it."""
     data = np.load(tile)
@@ -43,11 +43,11 @@ def tiled(tile: str, n: int, device: str):
     k = max(1, int(np.ceil((n / len(r)) ** (1.0 / 3.0) - 1e-9)))
     shifts = np.stack(np.meshgrid(*[np.arange(k)] * 3, indexing="ij"), -1).reshape(-1, 3) * (hi - lo)
     centers = (c[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
-    return dw.Model.from_spheres(centers, np.tile(r, len(shifts)), device=device)
+    return dw.Model.from_spheres(centers, np.tile(r, len(shifts)), device=device, precision=precision)
 
 
-def scene(n, device, kind, steps, tile=None):
-    model = tiled(tile, n, device) if tile else build(n, device)[0]
+def scene(n, device, kind, steps, tile=None, precision="float32"):
+    model = tiled(tile, n, device, precision) if tile else build(n, device, precision=precision)[0]
     free0 = free_memory(device)
     sim = dw.Simulator(model, damping=0.2)
     glued = GluedPlatens(model)
@@ -69,15 +69,17 @@ def scene(n, device, kind, steps, tile=None):
     states = np.bincount(sim.state.link_state.numpy(), minlength=4)
     contacts = int(sim.state.contact_count.numpy().sum())
     links = model.links.count
-    floor_bytes = SPHERE_BYTES + LINK_BYTES * links / model.n_spheres + 28.0 * contacts / model.n_spheres
-    return {"scene": kind, "n_spheres": model.n_spheres, "links_per_sphere": round(model.links_per_sphere, 2),
+    sphere_bytes, link_bytes = floor_bytes(precision)
+    contact_bytes = 28.0 if precision == "float32" else 52.0      # partner + shear read, shear written
+    floor = sphere_bytes + link_bytes * links / model.n_spheres + contact_bytes * contacts / model.n_spheres
+    return {"scene": kind, "precision": precision, "n_spheres": model.n_spheres, "links_per_sphere": round(model.links_per_sphere, 2),
             "contact_candidates_per_sphere": contacts / model.n_spheres,
             "broken_fraction": float(states[2:].sum() / max(links, 1)),
             "revived_contacts_per_sphere": float(states[3] / model.n_spheres), "steps": steps, "wall_s": wall,
             "ms_per_step": 1e3 * wall / steps, "particle_steps_per_s": model.n_spheres * steps / wall,
             "array_bytes_per_sphere": array_bytes(model, model.links, sim.state) / model.n_spheres,
             "device_bytes_per_sphere": used / model.n_spheres if used > 0 else float("nan"),
-            "floor_bytes_per_particle_step": floor_bytes, "rebuilds": sim.rebuilds}
+            "floor_bytes_per_particle_step": floor, "rebuilds": sim.rebuilds}
 
 
 def main():
@@ -86,26 +88,27 @@ def main():
     ap.add_argument("--sizes", type=int, nargs="+", default=[10000, 100000, 1000000])
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--tile", help="tile this packed cube (.npz) instead of random assemblies")
+    ap.add_argument("--precision", nargs="+", default=["float32"], choices=["float32", "float64"])
     ap.add_argument("--json")
     args = ap.parse_args()
     if not args.device.startswith("cuda") or wp.get_cuda_device_count() == 0:
         sys.exit(f"--device {args.device}: this benchmark needs a visible CUDA device.")
     bw = copy_bandwidth(args.device)
     print(f"{wp.get_device(args.device).name}, copy bandwidth {bw / 1e9:.0f} GB/s")
-    print(f"{'scene':12s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
+    print(f"{'scene':12s} {'prec':7s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
           f"{'dev B/sph':>9s} {'floor p-s/s':>11s} {'of floor':>8s}")
     rows = []
-    for n in args.sizes:
-        for kind in ("tension", "compression"):
-            r = scene(n, args.device, kind, args.steps, args.tile)
-            r["floor_particle_steps_per_s"] = bw / r["floor_bytes_per_particle_step"]
-            r["of_floor"] = r["particle_steps_per_s"] / r["floor_particle_steps_per_s"]
-            rows.append(r)
-            print(f"{kind:12s} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
-                  f"{r['revived_contacts_per_sphere']:7.2f} {r['broken_fraction']:7.3f} "
-                  f"{r['ms_per_step']:8.3f} {r['particle_steps_per_s']:10.3e} {r['array_bytes_per_sphere']:6.0f} "
-                  f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f}",
-                  flush=True)
+    for n, precision, kind in ((n, p, k) for n in args.sizes for p in args.precision
+                               for k in ("tension", "compression")):
+        r = scene(n, args.device, kind, args.steps, args.tile, precision)
+        r["floor_particle_steps_per_s"] = bw / r["floor_bytes_per_particle_step"]
+        r["of_floor"] = r["particle_steps_per_s"] / r["floor_particle_steps_per_s"]
+        rows.append(r)
+        print(f"{kind:12s} {precision:7s} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
+              f"{r['revived_contacts_per_sphere']:7.2f} {r['broken_fraction']:7.3f} "
+              f"{r['ms_per_step']:8.3f} {r['particle_steps_per_s']:10.3e} {r['array_bytes_per_sphere']:6.0f} "
+              f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f}",
+              flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps({"device": wp.get_device(args.device).name, "bandwidth": bw,
                                                "rows": rows}, indent=1))

@@ -32,6 +32,15 @@ SPHERE_BYTES = (4 + 4 + 4 + 4          # flags, inv_mass, inv_inertia, radius (r
                 + 4)                     # contact count read
 LINK_BYTES = (4 + 4 + 12 + 4 + 4 + 4 + 4 + 4   # a, b, d0, d_eq, k_n, k_s, s_int, law (read)
               + 2 * 4 + 2 * 12 + 2 * 4 + 4)    # state, shear, u_max (read+write), f_n (write)
+# of which integers (flags, count; a, b, law, state): a float64 run doubles the rest
+SPHERE_INT_BYTES, LINK_INT_BYTES = 8, 4 + 4 + 4 + 2 * 4
+
+
+def floor_bytes(precision: str = "float32") -> tuple[float, float]:
+    """(sphere, link) bytes one step must move at least, in a run of this precision."""
+    if precision == "float64":
+        return 2 * SPHERE_BYTES - SPHERE_INT_BYTES, 2 * LINK_BYTES - LINK_INT_BYTES
+    return SPHERE_BYTES, LINK_BYTES
 
 
 def array_bytes(*objs) -> int:
@@ -58,11 +67,11 @@ def copy_bandwidth(device) -> float:
     return 2 * 4 * n * reps / (time.perf_counter() - t)
 
 
-def build(n: int, device: str, seed: int = 0):
+def build(n: int, device: str, seed: int = 0, precision: str = "float32"):
     side = (n / 4.0) ** (1.0 / 3.0) * 2.0e-3 * np.sqrt(2.0)   # FCC sites 2 mm apart
     centers, radii = random_packing(n, side, polydispersity=0.5, seed=seed)
     t = time.perf_counter()
-    model = dw.Model.from_spheres(centers, radii, device=device)
+    model = dw.Model.from_spheres(centers, radii, device=device, precision=precision)
     wp.synchronize_device(device)
     return model, time.perf_counter() - t
 
@@ -75,7 +84,7 @@ def excite(sim, seed=1):
     v = np.zeros_like(x)
     v[:, 2] = rate * x[:, 2]
     v += rng.normal(size=x.shape) * rate * m.r_max * 0.1
-    sim.state.v.assign(v.astype(np.float32))
+    sim.state.v.assign(v)
 
 
 def measure(n: int, device: str, steps: int, link_kernel: str = "per_sphere") -> dict:
