@@ -1,14 +1,24 @@
 """Speed against accuracy: wall time against the error of the curve, and the Pareto front.
 
-    python benchmarks/pareto.py [--png pareto.png] [--json pareto.json]
+    python benchmarks/pareto.py --scene compression [--png pareto.png] [--json pareto.json]
+    python benchmarks/pareto.py --scene triaxial ...
 
-Mortar (thesis Table 4) in simple compression on the 392-sphere Jerier cube (6 mm), varying the
-strain rate, the time-step factor p and the damping. Reference: 2 /s, p = 0.25, damping 0.05 (the
-slowest, smallest-step run affordable on one CPU core; float32 only, since no float64 state
-exists). Errors: of the peak stress, and of the whole curve as the RMS difference of the axial
-stress, sampled at 50 axial strains from 0 to 1.2 x the reference's strain at peak, over the
-reference peak. Prints the table, marks the Pareto front (no other run is both faster and more
-accurate in the curve norm).
+Two scenes (issue "speed against accuracy"):
+
+- ``compression``: mortar (thesis Table 4) in simple compression on the 6 mm Jerier cube
+  (392 spheres; the finer cube of the same size, radii x 0.8, about 730 spheres);
+- ``triaxial``: concrete (synthetic mesostructure) in triaxial compression at 100 MPa on an
+  8 mm cube, radii of the thesis range x 0.6 (about 1,150 spheres) and x 0.5 (about 2,000).
+
+Varied: the loading rate, the time-step factor p and the damping on a grid (float32, the
+coarser specimen); at p = 0.5 and damping 0.4 (the defaults) also float64 and the finer
+specimen. Reference: the finer specimen in float64, the slowest rate / 2, p = 0.25 and light
+damping (0.02 for compression, 0.05 for triaxial); ``--damping-check`` adds the reference at
+twice that damping, to show how far the reference itself is from damping -> 0.
+Errors: of the peak (axial stress, or deviator q for triaxial), and of the whole curve as the
+RMS difference of that stress at 50 axial strains from 0 to 1.2 x the reference's strain at
+peak (to the end of the test for triaxial, which hardens), over the reference peak. A run is
+on the Pareto front when no other run is both faster and more accurate in the curve norm.
 """
 from __future__ import annotations
 
@@ -24,71 +34,143 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from stability_map import run  # noqa: E402
 
-from dem_warp.build import small_cube  # noqa: E402
+from dem_warp.build import build_specimen  # noqa: E402
 from dem_warp.protocols import Protocol  # noqa: E402
 
+R_MIN, R_MAX = 0.369e-3, 1.108e-3       # thesis radii, m
 
-def curve_error(c, ref, grid):
-    s = np.interp(grid, c["axial_strain"], c["axial_stress"])
-    r = np.interp(grid, ref["axial_strain"], ref["axial_stress"])
-    return float(np.sqrt(np.mean((s - r) ** 2)) / ref["axial_stress"].max())
+
+def compression_specimen(scale):
+    return build_specimen("box", 0.006, r_min=0.25e-3 * scale, r_max=0.75e-3 * scale, seed=0)[0]
+
+
+def triaxial_specimen(scale):
+    return build_specimen("box", 0.008, r_min=R_MIN * scale, r_max=R_MAX * scale, mesostructure="synthetic",
+                          voxel_size=5.2e-5, seed=0)[0]
+
+
+SCENES = {
+    "compression": {
+        "specimen": compression_specimen, "scales": (1.0, 0.8),
+        "protocol": lambda rate: Protocol(strain_rate=rate, max_strain=0.01, peak_drop=0.8),
+        "rates": [2.0, 5.0, 20.0, 80.0], "ps": [0.5, 1.0], "dampings": [0.05, 0.4], "reference_damping": 0.02,
+        "stress": "axial", "record": lambda rate: max(20, int(1000 / rate)),
+        "title": "mortar, simple compression, 6 mm cube"},
+    "triaxial": {
+        "specimen": triaxial_specimen, "scales": (0.6, 0.5),
+        "protocol": lambda rate: Protocol(kind="triaxial_compression", confinement=100e6, stress_rate=5e11,
+                                          strain_rate=rate, max_strain=0.02, peak_drop=0.9),
+        "rates": [10.0, 20.0, 40.0, 80.0], "ps": [0.5, 1.0], "dampings": [0.1, 0.4], "reference_damping": 0.05,
+        "stress": "deviator", "record": lambda rate: max(50, int(2000 / rate)),
+        "title": "concrete, triaxial compression at 100 MPa, 8 mm cube"},
+}
+
+
+def stress_of(c, which):
+    return c["axial_stress"] - c["lateral_stress"] if which == "deviator" else c["axial_stress"]
+
+
+def loading(c):
+    """The loading phase (the last one), strains from its start."""
+    load = c["phase"] == c["phase"].max()
+    return {k: v[load] for k, v in c.items()}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--rates", type=float, nargs="+", default=[2.0, 5.0, 20.0, 80.0])
-    ap.add_argument("--ps", type=float, nargs="+", default=[0.25, 0.5, 1.0])
-    ap.add_argument("--dampings", type=float, nargs="+", default=[0.05, 0.2, 0.4])
+    ap.add_argument("--scene", choices=list(SCENES), default="compression")
+    ap.add_argument("--rates", type=float, nargs="+")
+    ap.add_argument("--ps", type=float, nargs="+")
+    ap.add_argument("--dampings", type=float, nargs="+")
+    ap.add_argument("--damping-check", action="store_true", help="also the reference at twice its damping")
     ap.add_argument("--png")
     ap.add_argument("--json")
     args = ap.parse_args()
-    spec = small_cube()
+    cfg = SCENES[args.scene]
+    rates, ps, dampings = args.rates or cfg["rates"], args.ps or cfg["ps"], args.dampings or cfg["dampings"]
+    coarse_scale, fine_scale = cfg["scales"]
+    specimens = {s: cfg["specimen"](s) for s in cfg["scales"]}
+    n_spheres = {s: len(specimens[s].radius) for s in cfg["scales"]}
 
-    def one(rate, p, damping):
+    def one(rate, p, damping, scale=coarse_scale, precision="float32"):
         t = time.perf_counter()
-        outcome, c, _, sim = run(spec, Protocol(strain_rate=rate, max_strain=0.01, peak_drop=0.8), p, damping,
-                                 record_every=max(20, int(1000 / rate)))
-        return c, time.perf_counter() - t, sim.state.step, outcome
-    ref, t_ref, n_ref, _ = one(2.0, 0.25, 0.05)
-    i_peak = int(np.argmax(ref["axial_stress"]))
-    grid = np.linspace(0.0, 1.2 * ref["axial_strain"][i_peak], 50)
+        outcome, c, _, sim = run(specimens[scale], cfg["protocol"](rate), p, damping, record_every=cfg["record"](rate),
+                                 precision=precision)
+        c = loading(c)
+        return {"strain_rate": rate, "p": p, "damping": damping, "spheres": n_spheres[scale], "precision": precision,
+                "outcome": outcome, "wall_s": time.perf_counter() - t, "steps": sim.state.step,
+                "particle_steps": sim.state.step * n_spheres[scale]}, c
+
+    ref_rate = min(rates) / 2.0
+    ref_row, ref = one(ref_rate, 0.25, cfg["reference_damping"], fine_scale, "float64")
+    s_ref = stress_of(ref, cfg["stress"])
+    i_peak = int(np.argmax(s_ref))
+    end = ref["axial_strain"][-1] if cfg["stress"] == "deviator" else 1.2 * ref["axial_strain"][i_peak]
+    grid = np.linspace(0.0, end, 50)
+    peak_ref = float(s_ref.max())
+    print(f"{cfg['title']}; reference: {ref_row['spheres']} spheres, float64, {ref_rate:g} /s, p 0.25, damping "
+          f"{cfg['reference_damping']}: peak {peak_ref / 1e6:.2f} MPa at {ref['axial_strain'][i_peak]:.4e}, "
+          f"{ref_row['steps']} steps in {ref_row['wall_s']:.1f} s", flush=True)
+
+    def score(row, c):
+        s = stress_of(c, cfg["stress"])
+        row["peak_error"] = float(abs(s.max() / peak_ref - 1.0))
+        row["curve_error"] = float(np.sqrt(np.mean((np.interp(grid, c["axial_strain"], s) -
+                                                    np.interp(grid, ref["axial_strain"], s_ref)) ** 2)) / peak_ref)
+        row["peak_MPa"] = float(s.max() / 1e6)
+        return row
+
+    plan = [(r, p, d, coarse_scale, "float32") for r, p, d in itertools.product(rates, ps, dampings)]
+    plan += [(r, 0.5, 0.4, coarse_scale, "float64") for r in rates]
+    plan += [(r, 0.5, 0.4, fine_scale, "float32") for r in rates]
+    if args.damping_check:
+        plan.append((ref_rate, 0.25, 2 * cfg["reference_damping"], fine_scale, "float64"))
+    print(f"{'rate':>6s} {'p':>5s} {'damp':>5s} {'spheres':>7s} {'prec':>7s} {'wall s':>8s} {'steps':>8s} "
+          f"{'peak MPa':>9s} {'peak err':>9s} {'curve err':>9s}  outcome")
     rows = []
-    for rate, p, d in itertools.product(args.rates, args.ps, args.dampings):
-        c, wall, steps, outcome = (ref, t_ref, n_ref, "stable") if (rate, p, d) == (2.0, 0.25, 0.05) else one(rate, p, d)
-        rows.append({"strain_rate": rate, "p": p, "damping": d, "outcome": outcome, "wall_s": wall, "steps": steps,
-                     "peak_error": float(abs(c["axial_stress"].max() / ref["axial_stress"].max() - 1.0)),
-                     "curve_error": curve_error(c, ref, grid)})
-        r = rows[-1]
-        print(f"rate {rate:5.1f} /s p {p:4.2f} damping {d:4.2f}: {r['wall_s']:7.1f} s {steps:7d} steps, "
-              f"peak error {r['peak_error']:.2e}, curve error {r['curve_error']:.2e}", flush=True)
+    for rate, p, d, scale, precision in plan:
+        row, c = one(rate, p, d, scale, precision)
+        rows.append(score(row, c))
+        print(f"{rate:6.1f} {p:5.2f} {d:5.2f} {row['spheres']:7d} {precision:>7s} {row['wall_s']:8.1f} "
+              f"{row['steps']:8d} {row['peak_MPa']:9.2f} {row['peak_error']:9.2e} {row['curve_error']:9.2e}  "
+              f"{row['outcome']}", flush=True)
     ok = [r for r in rows if r["outcome"] == "stable"]
     for r in ok:
         r["pareto"] = not any(o["wall_s"] < r["wall_s"] and o["curve_error"] < r["curve_error"] for o in ok)
     print("Pareto front (wall time, curve error):")
     for r in sorted((r for r in ok if r["pareto"]), key=lambda r: r["wall_s"]):
         print(f"   {r['wall_s']:7.1f} s  {r['curve_error']:.2e}  (rate {r['strain_rate']:g}, p {r['p']:g}, "
-              f"damping {r['damping']:g})")
+              f"damping {r['damping']:g}, {r['spheres']} spheres, {r['precision']})")
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1))
+        Path(args.json).write_text(json.dumps({"scene": args.scene, "reference": ref_row, "reference_peak": peak_ref,
+                                               "rows": rows}, indent=1))
     if args.png:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(6.5, 4.5))
-        for r in ok:
-            ax.scatter(r["wall_s"], r["curve_error"], c="tab:red" if r["pareto"] else "tab:blue", s=25)
-        front = sorted((r for r in ok if r["pareto"]), key=lambda r: r["wall_s"])
-        ax.plot([r["wall_s"] for r in front], [r["curve_error"] for r in front], "r-")
-        for r in front:
-            ax.annotate(f"{r['strain_rate']:g}/s p{r['p']:g} d{r['damping']:g}", (r["wall_s"], r["curve_error"]),
-                        fontsize=7, textcoords="offset points", xytext=(4, 4))
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("wall time on one CPU core (s)")
-        ax.set_ylabel("RMS curve error / reference peak")
-        ax.set_title("mortar, simple compression, 392 spheres: Pareto front in red")
-        fig.tight_layout()
-        fig.savefig(args.png, dpi=120)
+        plot(ok, cfg["title"], ref_row, args.png)
+
+
+def plot(ok, title, ref_row, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    marker = {"float32": "o", "float64": "s"}
+    sizes = sorted({r["spheres"] for r in ok})
+    for r in ok:
+        ax.scatter(r["wall_s"], max(r["curve_error"], 1e-6), marker=marker[r["precision"]],
+                   c="tab:red" if r["pareto"] else "tab:blue", s=22 if r["spheres"] == sizes[0] else 55,
+                   edgecolors="k" if r["spheres"] != sizes[0] else "none")
+    front = sorted((r for r in ok if r["pareto"]), key=lambda r: r["wall_s"])
+    ax.plot([r["wall_s"] for r in front], [max(r["curve_error"], 1e-6) for r in front], "r-")
+    for r in front:
+        ax.annotate(f"{r['strain_rate']:g}/s p{r['p']:g} d{r['damping']:g}", (r["wall_s"], r["curve_error"]),
+                    fontsize=7, textcoords="offset points", xytext=(4, 4))
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time on one CPU core (s)")
+    ax.set_ylabel("RMS curve error / reference peak")
+    ax.set_title(f"{title}\nsquares float64, large markers {sizes[-1]} spheres; Pareto front in red", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
 
 
 if __name__ == "__main__":

@@ -60,6 +60,6 @@ def build_specimen(shape: str = "box", size: float = 0.025, height: float | None
 
 
 def small_cube(seed: int = 0):
-    """The 6 mm Jerier cube (R 0.25-0.75 mm, 392 spheres with seed 0) of the tests and the CPU
+    """The 6 mm Jerier cube (R 0.25-0.75 mm, 379 spheres with seed 0) of the tests and the CPU
     benchmarks: small enough for seconds per test on one core, with faces tangent to walls."""
     return build_specimen("box", 0.006, r_min=0.25e-3, r_max=0.75e-3, seed=seed)[0]

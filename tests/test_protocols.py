@@ -13,7 +13,7 @@ from dem_warp.specimen import concrete_model
 
 @pytest.fixture(scope="module")
 def cube():
-    """Jerier packing of a 6 mm cube (392 spheres), faces tangent to the walls."""
+    """Jerier packing of a 6 mm cube (379 spheres), faces tangent to the walls."""
     return small_cube()
 
 
