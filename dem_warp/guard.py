@@ -62,11 +62,21 @@ def too_fast_message(ratio: float, strain: float, strain_rate: float, damping: f
             f"{max(ratio / 0.01, 2.0):.0f}x), or raise damping; peaks of a dynamic test are not the quasi-static ones")
 
 
-def increment_resolution_message(strain_per_step: float, max_strain: float, precision: str = "float32") -> str:
+def increment_too_fine(strain_per_step: float, max_strain: float, offset: float, height: float,
+                       precision: str = "float32") -> bool:
+    """The displacement increment of a step (strain_per_step x height) is below 10 ulp of the
+    largest displacement the loading reaches: the offset already there plus max_strain x height."""
+    return strain_per_step * height < 10 * RELATIVE_RESOLUTION[precision] * (max_strain * height + offset)
+
+
+def increment_resolution_message(strain_per_step: float, max_strain: float, precision: str = "float32",
+                                 offset: float = 0.0, height: float = 1.0) -> str:
     """The strain increment per step is below 10 ulp of the largest displacement (MODEL.md §1)."""
     eps = RELATIVE_RESOLUTION[precision]
     remedy = ("raise strain_rate, lower max_strain, or run in float64 (solver.precision = 'float64')"
               if precision == "float32" else "raise strain_rate or lower max_strain")
+    start = (f" on top of displacements of {offset:.2e} m already there (a rigid motion or an earlier phase)"
+             if offset > 0.1 * max_strain * height else "")
     return (f"strain increment per step {strain_per_step:.2e} is below {10 * eps:.0e} x the strain limit "
-            f"{max_strain:g}: {precision} displacements near the end of the test keep less than one significant "
-            f"digit of each increment (relative resolution {eps:.0e}). Remedy: {remedy}")
+            f"{max_strain:g}{start}: {precision} displacements near the end of the test keep less than one "
+            f"significant digit of each increment (relative resolution {eps:.0e}). Remedy: {remedy}")

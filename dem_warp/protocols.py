@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from dem_warp.guard import RELATIVE_RESOLUTION, QuasiStaticWarning, increment_resolution_message, too_fast_message
+from dem_warp.guard import QuasiStaticWarning, increment_resolution_message, increment_too_fine, too_fast_message
 
 from dem_warp.loading import GluedPlatens, Walls
 from dem_warp.measure import Measurement, energy_terms
@@ -295,6 +295,17 @@ class Runner:
             self.rs.warnings.append(message)
             warnings.warn(message, QuasiStaticWarning, stacklevel=3)
 
+    def check_resolution(self) -> None:
+        """Warns when a loading's displacement increments are below the state's resolution,
+        counting the displacements already there (a rigid motion of the whole specimen)."""
+        sim, p = self.sim, self.protocol
+        z = sim.model.centers[:, 2]
+        height = float(z.max() - z.min()) + 2.0 * sim.model.r_max
+        per_step = p.strain_rate * sim.dt
+        offset = sim.largest_displacement()
+        if increment_too_fine(per_step, p.max_strain, offset, height, sim.model.precision):
+            self.warn(increment_resolution_message(per_step, p.max_strain, sim.model.precision, offset, height))
+
     def wave_transit(self) -> float:
         """Time a P wave takes to cross the specimen's height, s (nominal E and rho: an
         underestimate, the masses are heavier by the compactness)."""
@@ -330,10 +341,8 @@ class Runner:
                 self.rs.phase_start_strain = self.curve["axial_strain"][-1]
                 self.rs.phase_start_time = sim.state.time
                 self.rs.peak_load, self.rs.peak_index = 0.0, -1
-                precision = sim.model.precision
-                if isinstance(phase, Loading) and \
-                        p.strain_rate * sim.dt < 10 * RELATIVE_RESOLUTION[precision] * p.max_strain:
-                    self.warn(increment_resolution_message(p.strain_rate * sim.dt, p.max_strain, precision))
+                if isinstance(phase, Loading):
+                    self.check_resolution()
             if sim.state.step >= p.max_steps:
                 self.rs.stops.append(f"step limit {p.max_steps} reached")
                 break

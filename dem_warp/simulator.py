@@ -262,6 +262,12 @@ class Simulator:
         wp.launch(self.D.link_strain, L.count, inputs=[L.a, L.b, L.d0, L.d_eq, s.u, out], device=self.device)
         return out.numpy()
 
+    def largest_displacement(self) -> float:
+        """max |u| over the spheres, m (one reduction; the precision checks use it)."""
+        out = wp.zeros(1, dtype=self.real, device=self.device)
+        wp.launch(self.D.largest_length, blocks(self.model.n_spheres), inputs=[self.state.u, out], device=self.device)
+        return float(out.numpy()[0])
+
     def _launch(self, steps: int) -> None:
         if self.use_graph:
             if self._graph is None or self._graph_steps != steps:

@@ -178,6 +178,16 @@ def diagnostic_kernels(real=wp.float32):
         wp.atomic_max(out, 1, this_chunk)
 
     @wp.kernel(module=module)
+    def largest_length(u: wp.array(dtype=vec3), out: wp.array(dtype=real)):
+        """out[0] = max |u| (launch over ceil(N / BLOCK) threads)."""
+        t = wp.tid()
+        n = u.shape[0]
+        largest = real(0.0)
+        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
+            largest = wp.max(largest, wp.length(u[i]))
+        wp.atomic_max(out, 0, largest)
+
+    @wp.kernel(module=module)
     def group_force(group: wp.array(dtype=wp.int32), force: wp.array(dtype=vec3), out: wp.array(dtype=wp.float64)):
         """Sum of the forces on a group of spheres (float64): the reaction on a driven group."""
         k = wp.tid()
@@ -197,4 +207,5 @@ def diagnostic_kernels(real=wp.float32):
     return SimpleNamespace(kinetic_energy=kinetic_energy, momentum=momentum, link_elastic_energy=link_elastic_energy,
                            link_stiffness=link_stiffness, contact_stiffness=contact_stiffness,
                            critical_time_step=critical_time_step, link_pair_stiffness=link_pair_stiffness,
-                           max_displacements=max_displacements, group_force=group_force, link_strain=link_strain)
+                           max_displacements=max_displacements, largest_length=largest_length,
+                           group_force=group_force, link_strain=link_strain)

@@ -98,3 +98,32 @@ def test_a_bad_precision_is_refused():
     centers, radii = random_packing(50, 0.01, seed=1)
     with pytest.raises(ValueError, match="precision 'half' must be one of"):
         dw.Model.from_spheres(centers, radii, precision="half")
+
+
+def tension_after_a_rigid_motion(spec, precision, offset, strain=2e-6, steps=3000):
+    """Glued-platen tension to ``strain`` in about ``steps`` steps, the whole specimen first moved
+    rigidly by ``offset`` (m): the situation where float32 displacements lose the increments."""
+    model = concrete_model(spec, precision=precision)
+    sim = dw.Simulator(model, damping=0.4)
+    frame = GluedPlatens(model)
+    sim.add_load(frame)
+    sim.state.u.assign(np.tile(np.asarray(offset, dtype=np.float64), (model.n_spheres, 1)))
+    p = Protocol(kind="uniaxial_tension", strain_rate=strain / (steps * sim.dt), max_strain=strain, peak_drop=0.0,
+                 max_steps=int(1.2 * steps))      # float32 may never reach the strain
+    runner = Runner(sim, p, frame, Measurement(sim, frame), record_every=300)
+    summary = runner.run()
+    return float(-np.min(runner.curve["axial_stress"])), summary["warnings"]
+
+
+def test_a_rigid_offset_hides_small_increments_from_float32_and_the_guard_says_so(cube):
+    offset = [1e-3, -0.5e-3, 2e-3]
+    reference, warned = tension_after_a_rigid_motion(cube, "float64", [0.0, 0.0, 0.0])
+    assert warned == [] and reference > 0.0      # the largest tensile stress, Pa
+    shifted64, warned64 = tension_after_a_rigid_motion(cube, "float64", offset)
+    assert shifted64 == pytest.approx(reference, rel=1e-6) and warned64 == []
+    plain32, warned = tension_after_a_rigid_motion(cube, "float32", [0.0, 0.0, 0.0])
+    assert plain32 == pytest.approx(reference, rel=1e-3) and warned == []
+    with pytest.warns(dw.QuasiStaticWarning, match="on top of displacements of"):
+        shifted32, warned32 = tension_after_a_rigid_motion(cube, "float32", offset)
+    assert abs(shifted32 / reference - 1.0) > 0.05          # float32 loses the increments
+    assert any("on top of displacements of" in w and "solver.precision = 'float64'" in w for w in warned32)
