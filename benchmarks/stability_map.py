@@ -10,8 +10,11 @@ On the 392-sphere Jerier cube of mortar (thesis Table 4):
      2 /s with the same damping, the largest kinetic / elastic energy, and the guard's warning;
   3. softening zeta from 10 down to 0 (brittle) in tension: peak and post-peak;
   4. hydrostatic pressure up to 1 GPa without and with compaction: completes or not, the
-     largest compressive link strain.
-Prints tables; ``--png`` draws maps 1 and 2.
+     largest compressive link strain;
+  5. precision at tiny strains: glued-platen tension to 2e-6 in about 3,000 steps after a rigid
+     motion of the whole specimen (0 to 10 mm), float32 and float64: error of the secant modulus
+     at the end against float64 without the motion, and the guard's warning.
+Prints tables; ``--png`` draws maps 1 and 2; ``--sections 5`` runs only some of them.
 """
 from __future__ import annotations
 
@@ -54,18 +57,59 @@ def run(spec, protocol, p=0.5, damping=0.4, mortar=MORTAR, compaction=None, reco
     return outcome, c, summary, sim
 
 
+def tension_after_rigid_motion(spec, precision, offset, strain=2e-6, steps=3000):
+    """Secant modulus at the last point (Pa) of a glued-platen tension to ``strain`` after the
+    whole specimen moved by ``offset`` (m) along x, y, z; and the guard's warnings."""
+    model = concrete_model(spec, precision=precision)
+    sim = dw.Simulator(model, damping=0.4)
+    frame = GluedPlatens(model)
+    sim.add_load(frame)
+    sim.state.u.assign(np.full((model.n_spheres, 3), offset / np.sqrt(3.0)))
+    p = Protocol(kind="uniaxial_tension", strain_rate=strain / (steps * sim.dt), max_strain=strain, peak_drop=0.0,
+                 max_steps=int(1.2 * steps))
+    runner = Runner(sim, p, frame, Measurement(sim, frame), record_every=300)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        runner.run()
+    strain_end = runner.curve["axial_strain"][-1]
+    secant = float(runner.curve["axial_stress"][-1] / strain_end) if strain_end != 0.0 else float("nan")
+    return secant, [str(w.message).split(":")[0] for w in caught if w.category is dw.QuasiStaticWarning]
+
+
 def secant_modulus(c):
     load = (c["phase"] == c["phase"].max()) & (c["axial_strain"] > 0)
     return float(np.polyfit(c["axial_strain"][load], c["axial_stress"][load], 1)[0]) if load.sum() > 2 else np.nan
+
+
+def precision_at_tiny_strains(spec, out) -> None:
+    rows = []
+    print("5. precision at tiny strains (tension to 2e-6 in 3,000 steps after a rigid motion)")
+    reference, _ = tension_after_rigid_motion(spec, "float64", 0.0)
+    for precision in ("float32", "float64"):
+        for offset in (0.0, 1e-4, 1e-3, 1e-2):
+            stress, warned = tension_after_rigid_motion(spec, precision, offset)
+            rows.append({"precision": precision, "offset_m": offset, "modulus_error": abs(stress / reference - 1.0),
+                         "warned": warned})
+            result = (f"modulus error {rows[-1]['modulus_error']:.2e} ({stress / 1e9:6.2f} GPa)" if stress == stress
+                      else "no strain at all: every increment lost")
+            print(f"   {precision} after {offset * 1e3:5.1f} mm: {result} {warned}", flush=True)
+    out["precision"] = rows
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--png")
     ap.add_argument("--json")
+    ap.add_argument("--sections", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     args = ap.parse_args()
     spec = small_cube()
     out = {}
+    if 5 in args.sections:
+        precision_at_tiny_strains(spec, out)
+    if args.sections == [5]:
+        if args.json:
+            Path(args.json).write_text(json.dumps(out, indent=1, default=float))
+        return
     # 1. time step x damping
     elastic = Protocol(strain_rate=20.0, max_strain=1e-3, peak_drop=0.0, seating_stress=0.0)
     _, c_ref, _, _ = run(spec, Protocol(strain_rate=2.0, max_strain=1e-3, peak_drop=0.0, seating_stress=0.0), 0.25,

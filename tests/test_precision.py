@@ -112,13 +112,15 @@ def tension_after_a_rigid_motion(spec, precision, offset, strain=2e-6, steps=300
                  max_steps=int(1.2 * steps))      # float32 may never reach the strain
     runner = Runner(sim, p, frame, Measurement(sim, frame), record_every=300)
     summary = runner.run()
-    return float(-np.min(runner.curve["axial_stress"])), summary["warnings"]
+    with np.errstate(divide="ignore"):     # a float32 run may not move at all
+        secant = np.float64(runner.curve["axial_stress"][-1]) / runner.curve["axial_strain"][-1]
+    return float(secant), summary["warnings"]
 
 
 def test_a_rigid_offset_hides_small_increments_from_float32_and_the_guard_says_so(cube):
     offset = [1e-3, -0.5e-3, 2e-3]
     reference, warned = tension_after_a_rigid_motion(cube, "float64", [0.0, 0.0, 0.0])
-    assert warned == [] and reference > 0.0      # the largest tensile stress, Pa
+    assert warned == [] and reference > 1e9      # the secant modulus at the end, Pa
     shifted64, warned64 = tension_after_a_rigid_motion(cube, "float64", offset)
     assert shifted64 == pytest.approx(reference, rel=1e-6) and warned64 == []
     plain32, warned = tension_after_a_rigid_motion(cube, "float32", [0.0, 0.0, 0.0])
