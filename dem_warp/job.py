@@ -33,6 +33,11 @@ def resolve_device(name: str) -> str:
     return name
 
 
+def precision_label(precision: str) -> str:
+    """The precision a result file records: what ran in float64 besides the state."""
+    return precision if precision == "float64" else "float32 (float64 reference branch vectors, walls and sums)"
+
+
 def prepare_out_dir(out_dir: Path, overwrite: bool, resume: bool) -> None:
     """Refuses a result directory that holds a run unless --overwrite or --resume; nothing
     already there is touched before the scene has been checked."""
@@ -161,7 +166,7 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
     attrs = {"protocol": job.protocol.kind, "n_spheres": m.n_spheres, "n_links": m.links.count,
              "links_per_sphere": float(m.links_per_sphere), "dt": float(sim.dt), "device": str(m.device),
              "device_name": wp.get_device(m.device).name,
-             "precision": f"{scene['solver']['precision']} (float64 reference branch vectors, walls and sums)", "wall_time_s": wall,
+             "precision": precision_label(m.precision), "wall_time_s": wall,
              "steps": sim.state.step, "interaction_radius": float(m.interaction_radius), "shape": job.shape,
              "scene_hash": fingerprint, "specimen_spheres": len(specimen.radius)}
     curve = {k: np.asarray(v) for k, v in runner.curve.items()}

@@ -75,7 +75,7 @@ class Walls:
         for k in FIELDS_I32:
             setattr(self.W, k, wp.array(self.host[k], dtype=wp.int32, device=dev))
         self.W.shape = int(SHAPE_BOX if shape == "box" else SHAPE_CYLINDER)
-        self.K = wall_kernels(model.real)
+        self.kernels = wall_kernels(model.real)
         self.wall_k = wp.array(mirror_stiffness(model).astype(numpy_of(model.real)), dtype=model.real, device=dev)
         self.membrane = None
         if shape == "cylinder":
@@ -168,18 +168,19 @@ class Walls:
     # the step -------------------------------------------------------------------------------
     def force_commands(self, sim: Simulator) -> list:
         m, s = sim.model, sim.state
-        cmds = [wp.launch(self.K.wall_contacts, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, s.force],
+        cmds = [wp.launch(self.kernels.wall_contacts, m.n_spheres,
+                          inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, s.force],
                           device=m.device, record_cmd=True).launch]
         if self.membrane is not None:
             ids, weight = self.membrane
-            cmds.append(wp.launch(self.K.membrane_forces, len(self.membrane_ids),
+            cmds.append(wp.launch(self.kernels.membrane_forces, len(self.membrane_ids),
                                   inputs=[self.W, self.n - 1, ids, weight, m.x0, s.u, s.v, s.dt,
                                           1 if sim.track_work else 0, s.force, s.driver_work],
                                   device=m.device, record_cmd=True).launch)
         return cmds
 
     def update_commands(self, sim: Simulator) -> list:
-        return [wp.launch(self.K.update_walls, 1, inputs=[self.W, sim.state.dt], device=sim.model.device,
+        return [wp.launch(self.kernels.update_walls, 1, inputs=[self.W, sim.state.dt], device=sim.model.device,
                           record_cmd=True).launch]
 
     def add_stiffness(self, sim: Simulator, k_t: wp.array) -> None:
@@ -200,7 +201,8 @@ class Walls:
     def elastic_energy(self, sim: Simulator) -> float:
         m, s = sim.model, sim.state
         out = wp.zeros(1, dtype=wp.float64, device=m.device)
-        wp.launch(self.K.wall_energy, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, out], device=m.device)
+        wp.launch(self.kernels.wall_energy, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, out],
+                  device=m.device)
         return float(out.numpy()[0])
 
     def arrays(self) -> dict:

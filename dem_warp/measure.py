@@ -76,7 +76,8 @@ class Gauge:
         {3: e_r}, and {2: e_z} (axial) in both."""
         self._out.zero_()
         n = self.model.n_spheres
-        wp.launch(measurement_kernels(self.model.real).gauge_sums, (n + BLOCK - 1) // BLOCK, inputs=[self.mask, self.model.x0, u, self._out],
+        wp.launch(measurement_kernels(self.model.real).gauge_sums, (n + BLOCK - 1) // BLOCK,
+                  inputs=[self.mask, self.model.x0, u, self._out],
                   device=self.model.device)
         s = self._out.numpy()
 

@@ -84,8 +84,8 @@ def check_device_memory(n: int, device, links_per_sphere: float = 12.0, contact_
     if need > free:
         raise MemoryError(
             f"{n:,} spheres need about {need / 2**30:.1f} GiB on {dev.alias} ({per_sphere:.0f} B per sphere in "
-            f"{precision} with {links_per_sphere:g} links per sphere and {contact_capacity} contact slots, plus 25 % for the link "
-            f"search); {free / 2**30:.1f} GiB are free of {dev.total_memory / 2**30:.1f} GiB. Use fewer spheres, "
+            f"{precision} with {links_per_sphere:g} links per sphere and {contact_capacity} contact slots, plus 25 % "
+            f"for the link search); {free / 2**30:.1f} GiB are free of {dev.total_memory / 2**30:.1f} GiB. Use fewer spheres, "
             f"a smaller contact_capacity, or a larger GPU.")
 
 

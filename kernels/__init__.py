@@ -10,4 +10,8 @@ One file per law, so that each reads next to its equation:
 - :mod:`kernels.contacts`     Verlet contact rows and contact forces (MODEL.md §3)
 - :mod:`kernels.integrate`    leapfrog 6-DOF motion with Cundall damping (MODEL.md §5)
 - :mod:`kernels.diagnostics`  energies, critical time step, reductions
+- :mod:`kernels.precision`    float32 / float64: the type every kernel is made for (MODEL.md §1)
+
+The laws are generic ``@wp.func``s; kernels are made per precision (and per physics switch)
+by cached factories, e.g. ``link_kernels(compaction, track_work, real)``.
 """
