@@ -5,7 +5,7 @@
 # packed in $OUT/thesis_<size>_<n>.tgz (specimen copies and checkpoints left out). A test cut by the
 # budget keeps its checkpoint in $WORK and continues when run again.
 set -uo pipefail
-out=${OUT:-.}; work=${WORK:-runs/thesis}; budget=${BUDGET:-570}; size=${SIZE:-fine}; tag=${TAG:-$size}
+out=$(cd "${OUT:-.}" && pwd); work=${WORK:-runs/thesis}; budget=${BUDGET:-570}; size=${SIZE:-fine}; tag=${TAG:-$size}
 t0=$SECONDS; n=0
 for job in "$@"; do
   left=$((budget - (SECONDS - t0)))
