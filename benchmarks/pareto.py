@@ -14,7 +14,8 @@ Varied: the loading rate, the time-step factor p and the damping on a grid (floa
 coarser specimen); at p = 0.5 and damping 0.4 (the defaults) also float64 and the finer
 specimen. Reference: the finer specimen in float64, the slowest rate / 2, p = 0.25 and light
 damping (0.02 for compression, 0.05 for triaxial); ``--damping-check`` adds the reference at
-twice that damping, to show how far the reference itself is from damping -> 0.
+twice that damping, to show how far the reference itself is from damping -> 0;
+``--same-specimen`` puts the reference on the coarser specimen too (the scheme's error alone).
 Errors: of the peak (axial stress, or deviator q for triaxial), and of the whole curve as the
 RMS difference of that stress at 50 axial strains from 0 to 1.2 x the reference's strain at
 peak (to the end of the test for triaxial, which hardens), over the reference peak. A run is
@@ -83,6 +84,8 @@ def main() -> None:
     ap.add_argument("--ps", type=float, nargs="+")
     ap.add_argument("--dampings", type=float, nargs="+")
     ap.add_argument("--damping-check", action="store_true", help="also the reference at twice its damping")
+    ap.add_argument("--same-specimen", action="store_true",
+                    help="reference and every run on the coarser specimen: the scheme's error alone")
     ap.add_argument("--png")
     ap.add_argument("--json")
     args = ap.parse_args()
@@ -101,6 +104,8 @@ def main() -> None:
                 "outcome": outcome, "wall_s": time.perf_counter() - t, "steps": sim.state.step,
                 "particle_steps": sim.state.step * n_spheres[scale]}, c
 
+    if args.same_specimen:
+        fine_scale = coarse_scale
     ref_rate = min(rates) / 2.0
     ref_row, ref = one(ref_rate, 0.25, cfg["reference_damping"], fine_scale, "float64")
     s_ref = stress_of(ref, cfg["stress"])
@@ -122,7 +127,8 @@ def main() -> None:
 
     plan = [(r, p, d, coarse_scale, "float32") for r, p, d in itertools.product(rates, ps, dampings)]
     plan += [(r, 0.5, 0.4, coarse_scale, "float64") for r in rates]
-    plan += [(r, 0.5, 0.4, fine_scale, "float32") for r in rates]
+    if fine_scale != coarse_scale:
+        plan += [(r, 0.5, 0.4, fine_scale, "float32") for r in rates]
     if args.damping_check:
         plan.append((ref_rate, 0.25, 2 * cfg["reference_damping"], fine_scale, "float64"))
     print(f"{'rate':>6s} {'p':>5s} {'damp':>5s} {'spheres':>7s} {'prec':>7s} {'wall s':>8s} {'steps':>8s} "
