@@ -69,7 +69,6 @@ class Simulator:
             raise ValueError(f"link_kernel = {link_kernel!r} must be 'per_link' or 'per_sphere'.")
         self.link_kernel = link_kernel
         self.model = model
-        self.real = model.real
         self._np_real = numpy_of(model.real)
         self.D = diagnostic_kernels(model.real)
         self.compaction = compaction
@@ -264,7 +263,7 @@ class Simulator:
 
     def largest_displacement(self) -> float:
         """max |u| over the spheres, m (one reduction; the precision checks use it)."""
-        out = wp.zeros(1, dtype=self.real, device=self.device)
+        out = wp.zeros(1, dtype=self.model.real, device=self.device)
         wp.launch(self.D.largest_length, blocks(self.model.n_spheres), inputs=[self.state.u, out], device=self.device)
         return float(out.numpy()[0])
 

@@ -4,19 +4,14 @@ import pytest
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.build import small_cube
-from dem_warp.loading import GluedPlatens, Walls
+from dem_warp.loading import GluedPlatens
 from dem_warp.measure import Measurement
 from dem_warp.model import device_bytes_per_sphere
 from dem_warp.packings import random_packing
 from dem_warp.protocols import Protocol, Runner
 from dem_warp.scene import SceneError, scene_from_dict
 from dem_warp.specimen import concrete_model
-
-
-@pytest.fixture(scope="module")
-def cube():
-    return small_cube()
+from test_protocols import cube, run_protocol  # noqa: F401  (fixture)
 
 
 def strains_under(model, u):
@@ -26,8 +21,9 @@ def strains_under(model, u):
 
 
 def test_float64_keeps_a_small_strain_on_top_of_a_large_displacement():
-    """u = 1 mm rigid translation + 1e-6 strain: float32 displacements carry about 1e-10 m of
-    round-off each, which is 10 % of a link's extension of 1e-9 m; float64 keeps it to 1e-6."""
+    """u = 1 mm rigid translation + 1e-6 strain: float32 displacements carry up to 6e-11 m of
+    round-off each, against link extensions of about 1e-9 m (measured: 1.3 % RMS error of the
+    link strains in float32, 1.2e-10 in float64)."""
     centers, radii = random_packing(600, 0.025, polydispersity=0.5, seed=4)
     strain = 1e-6 * np.array([[1.0, 0.3, -0.2], [0.3, -0.5, 0.4], [-0.2, 0.4, 0.8]])
     found = {}
@@ -56,15 +52,6 @@ def test_float64_state_arrays_and_model_summary():
     assert device_bytes_per_sphere(12.0, 16, "float64") > 1.6 * device_bytes_per_sphere(12.0, 16, "float32")
 
 
-def run_protocol(model, protocol, **kw):
-    sim = dw.Simulator(model, damping=0.4, **kw)
-    frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
-    sim.add_load(frame)
-    runner = Runner(sim, protocol, frame, Measurement(sim, frame), record_every=100)
-    summary = runner.run()
-    return {k: np.asarray(v) for k, v in runner.curve.items()}, summary
-
-
 @pytest.mark.parametrize("kind", ["uniaxial_tension", "uniaxial_compression"])
 def test_float32_and_float64_runs_give_the_same_curve(cube, kind):
     """Same scene, same dt: the curves agree to float32 round-off (relative 1e-4 of the peak, on
@@ -73,7 +60,8 @@ def test_float32_and_float64_runs_give_the_same_curve(cube, kind):
     p = Protocol(kind=kind, strain_rate=20.0, max_strain=1e-3 if kind == "uniaxial_tension" else 3e-3, peak_drop=0.0)
     curves = {}
     for precision in ("float32", "float64"):
-        curves[precision], _ = run_protocol(concrete_model(cube, precision=precision), p, time_step=1.5e-8)
+        curves[precision], _, _ = run_protocol(concrete_model(cube, precision=precision), p, record_every=100,
+                                               time_step=1.5e-8)
     load = {k: c["phase"] == c["phase"].max() for k, c in curves.items()}
     e32, s32 = (curves["float32"][k][load["float32"]] for k in ("axial_strain", "axial_stress"))
     e64, s64 = (curves["float64"][k][load["float64"]] for k in ("axial_strain", "axial_stress"))
@@ -88,7 +76,7 @@ def test_float32_and_float64_runs_give_the_same_curve(cube, kind):
 def test_tiny_strain_increments_are_not_reported_in_float64(cube, recwarn):
     """The float32 resolution warning (pinned in test_protocols) does not apply to float64."""
     p = Protocol(strain_rate=1e-3, max_strain=0.01, max_steps=400, seating_stress=0.0)
-    run_protocol(concrete_model(cube, precision="float64"), p)
+    run_protocol(concrete_model(cube, precision="float64"), p, record_every=100)
     assert not [w for w in recwarn if "significant digit" in str(w.message)]
 
 
