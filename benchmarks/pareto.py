@@ -151,10 +151,10 @@ def main() -> None:
         Path(args.json).write_text(json.dumps({"scene": args.scene, "reference": ref_row, "reference_peak": peak_ref,
                                                "rows": rows}, indent=1))
     if args.png:
-        plot(ok, cfg["title"], ref_row, args.png)
+        plot(ok, cfg["title"], args.png)
 
 
-def plot(ok, title, ref_row, path):
+def plot(ok, title, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
