@@ -36,10 +36,15 @@ def free_memory(device) -> int:
 
 
 def tiled(tile: str, n: int, device: str, precision: str = "float32"):
-    """k^3 copies of a packed cube (a Jerier specimen file saved as .npz: center, radius, lo,
-    hi), k the smallest giving >= n spheres: a dense packing of any size without packing it."""
-    data = np.load(tile)
-    c, r, lo, hi = data["center"], data["radius"], data["lo"], data["hi"]
+    """k^3 copies of a packed cube (a specimen file, .h5, or .npz with center, radius, lo, hi),
+    k the smallest giving >= n spheres: a dense packing of any size without packing it."""
+    if str(tile).endswith(".h5"):
+        from dem_warp.specimen import Specimen
+        spec = Specimen.load(tile)
+        c, r, lo, hi = spec.center, spec.radius, spec.domain_min, spec.domain_max
+    else:
+        data = np.load(tile)
+        c, r, lo, hi = data["center"], data["radius"], data["lo"], data["hi"]
     k = max(1, int(np.ceil((n / len(r)) ** (1.0 / 3.0) - 1e-9)))
     shifts = np.stack(np.meshgrid(*[np.arange(k)] * 3, indexing="ij"), -1).reshape(-1, 3) * (hi - lo)
     centers = (c[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
@@ -87,7 +92,7 @@ def main():
     ap.add_argument("--device", default="cuda")
     ap.add_argument("--sizes", type=int, nargs="+", default=[10000, 100000, 1000000])
     ap.add_argument("--steps", type=int, default=1000)
-    ap.add_argument("--tile", help="tile this packed cube (.npz) instead of random assemblies")
+    ap.add_argument("--tile", help="tile this packed cube (specimen .h5 or .npz) instead of random assemblies")
     ap.add_argument("--precision", nargs="+", default=["float32"], choices=["float32", "float64"])
     ap.add_argument("--json")
     args = ap.parse_args()
