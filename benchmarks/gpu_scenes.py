@@ -10,7 +10,8 @@ contacts formed), then the step is timed. Columns: contacts per sphere and broke
 (new contacts in the contact rows; broken links revived as contacts, per sphere) and the
 broken-link fraction in the timed state, time per step, particle-steps/s, device bytes per sphere (Model + State +
 contact search), and the memory-traffic floor (bytes each step must move at the measured copy
-bandwidth; contacts counted at 16 B read + 12 B written per touching pair).
+bandwidth; contacts counted at 16 B read + 12 B written per touching pair), then the contact
+rebuilds within the timed steps and the chunk (steps between host checks) at the end.
 """
 from __future__ import annotations
 
@@ -67,6 +68,7 @@ def scene(n, device, kind, steps, tile=None, precision="float32"):
         sim.run(2000)
     wp.synchronize_device(device)
     used = free0 - free_memory(device)
+    rebuilds0 = sim.rebuilds
     t = time.perf_counter()
     sim.run(steps)
     wp.synchronize_device(device)
@@ -84,7 +86,7 @@ def scene(n, device, kind, steps, tile=None, precision="float32"):
             "ms_per_step": 1e3 * wall / steps, "particle_steps_per_s": model.n_spheres * steps / wall,
             "array_bytes_per_sphere": array_bytes(model, model.links, sim.state) / model.n_spheres,
             "device_bytes_per_sphere": used / model.n_spheres if used > 0 else float("nan"),
-            "floor_bytes_per_particle_step": floor, "rebuilds": sim.rebuilds}
+            "floor_bytes_per_particle_step": floor, "rebuilds": sim.rebuilds - rebuilds0, "chunk": sim.chunk}
 
 
 def main():
@@ -94,6 +96,7 @@ def main():
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--tile", help="tile this packed cube (specimen .h5 or .npz) instead of random assemblies")
     ap.add_argument("--precision", nargs="+", default=["float32"], choices=["float32", "float64"])
+    ap.add_argument("--scenes", nargs="+", default=["tension", "compression"], choices=["tension", "compression"])
     ap.add_argument("--json")
     args = ap.parse_args()
     if not args.device.startswith("cuda") or wp.get_cuda_device_count() == 0:
@@ -101,10 +104,10 @@ def main():
     bw = copy_bandwidth(args.device)
     print(f"{wp.get_device(args.device).name}, copy bandwidth {bw / 1e9:.0f} GB/s")
     print(f"{'scene':12s} {'prec':7s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
-          f"{'dev B/sph':>9s} {'floor p-s/s':>11s} {'of floor':>8s}")
+          f"{'dev B/sph':>9s} {'floor p-s/s':>11s} {'of floor':>8s} {'rebuilds':>8s} {'chunk':>5s}")
     rows = []
     for n, precision, kind in ((n, p, k) for n in args.sizes for p in args.precision
-                               for k in ("tension", "compression")):
+                               for k in args.scenes):
         r = scene(n, args.device, kind, args.steps, args.tile, precision)
         r["floor_particle_steps_per_s"] = bw / r["floor_bytes_per_particle_step"]
         r["of_floor"] = r["particle_steps_per_s"] / r["floor_particle_steps_per_s"]
@@ -112,7 +115,8 @@ def main():
         print(f"{kind:12s} {precision:7s} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
               f"{r['revived_contacts_per_sphere']:7.2f} {r['broken_fraction']:7.3f} "
               f"{r['ms_per_step']:8.3f} {r['particle_steps_per_s']:10.3e} {r['array_bytes_per_sphere']:6.0f} "
-              f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f}",
+              f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f} "
+              f"{r['rebuilds']:8d} {r['chunk']:5d}",
               flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps({"device": wp.get_device(args.device).name, "bandwidth": bw,

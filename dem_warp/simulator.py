@@ -101,6 +101,9 @@ class Simulator:
         self._graph_steps = 0
         self._commands = None
         self._motion = wp.zeros(2, dtype=model.real, device=self.device)
+        self._moments = wp.zeros(24, dtype=wp.float64, device=self.device)
+        self._nonaffine = wp.zeros(1, dtype=wp.float64, device=self.device)
+        self._last_fit = (0, 0.0)    # (step, value) of the last affine skin measure
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_energy = None
         self._growth_strikes = 0
@@ -175,6 +178,7 @@ class Simulator:
         wp.copy(s.contact_shear, new_shear)
         wp.copy(s.contact_count, new_count)
         wp.copy(s.u_build, s.u)
+        self._last_fit = (s.step, 0.0)
         self.rebuilds += 1
         self._need_rebuild = False
 
@@ -337,11 +341,48 @@ class Simulator:
             wp.launch(self.D.max_displacements, blocks(m.n_spheres), inputs=[s.u, s.u_build, s.u_chunk, self._motion],
                       device=self.device)
             since_build, this_chunk = (float(x) for x in self._motion.numpy())
+            motion, growth = since_build, this_chunk
+            if since_build + 1.5 * this_chunk > 0.5 * self.skin or this_chunk > 0.25 * self.skin:
+                # the plain test fails: most of a fast load's motion is affine, and an affine
+                # field closes no gap between near spheres, so bound what it leaves
+                fitted = self._affine_skin_measure()
+                fit_step, fit_value = self._last_fit
+                fitted_growth = max(fitted - fit_value, 0.0) * steps / max(s.step - fit_step, steps)
+                self._last_fit = (s.step, fitted)
+                if fitted + 1.5 * fitted_growth < since_build + 1.5 * this_chunk:
+                    motion, growth = fitted, fitted_growth
             # rebuild while even a chunk 1.5x faster than this one keeps every pair within the skin
-            if since_build + 1.5 * this_chunk > 0.5 * self.skin:
+            if motion + 1.5 * growth > 0.5 * self.skin:
                 self._need_rebuild = True
-            if this_chunk > 0.25 * self.skin and self.chunk > 1:
+            if growth > 0.25 * self.skin and self.chunk > 1:
                 self.chunk = max(1, self.chunk // 2)
+
+    def _affine_skin_measure(self) -> float:
+        """A bound on half the closing of any gap since the last rebuild, as max |u - u_build| is.
+
+        With u - u_build = A x + shift + r (x the positions at the rebuild, A and shift a
+        least-squares fit), a pair at distance D closes by at most |A| D + 2 max |r|. A pair
+        outside the rows had D > lambda_c (R_a + R_b) + skin, so none is missed while
+        max |r| + |A| (skin / 2 + lambda_c R_max) < skin / 2 (|A| in the Frobenius norm).
+        """
+        m, s = self.model, self.state
+        n = m.n_spheres
+        self._moments.zero_()
+        wp.launch(self.D.motion_moments, blocks(n), inputs=[self._x, s.u, s.u_build, self._moments],
+                  device=self.device)
+        v = self._moments.numpy()
+        mean_y, mean_d = v[0:3] / n, v[12:15] / n
+        spread = v[3:12].reshape(3, 3) / n - np.outer(mean_y, mean_y)
+        if n < 4 or not np.all(np.isfinite(v)) or np.linalg.cond(spread) > 1e8:
+            return float("inf")      # a flat or tiny assembly: no fit
+        A = np.linalg.solve(spread, v[15:24].reshape(3, 3) / n - np.outer(mean_y, mean_d)).T
+        shift = mean_d - A @ mean_y
+        self._nonaffine.zero_()
+        wp.launch(self.D.nonaffine_motion, blocks(n),
+                  inputs=[self._x, s.u, s.u_build, wp.mat33d(*A.ravel()), wp.vec3d(*shift),
+                          self._nonaffine], device=self.device)
+        residual = float(self._nonaffine.numpy()[0])
+        return residual + float(np.linalg.norm(A)) * (0.5 * self.skin + self.contact_radius * m.r_max)
 
     def _energy_floor(self) -> float:
         """Energy stored at a link strain of 1e-5: below it energy ratios mean nothing."""

@@ -178,6 +178,46 @@ def diagnostic_kernels(real=wp.float32):
         wp.atomic_max(out, 1, this_chunk)
 
     @wp.kernel(module=module)
+    def motion_moments(x: wp.array(dtype=wp.vec3f), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
+                       out: wp.array(dtype=wp.float64)):
+        """Sums of the least-squares affine fit of u - u_build over the positions x at the last
+        rebuild (relative to Model.origin, so near 0), in float64: out[0:3] sum x, out[3:12] sum x x^T,
+        out[12:15] sum (u - u_build), out[15:24] sum x (u - u_build)^T, matrices row by row."""
+        t = wp.tid()
+        n = u.shape[0]
+        sy = wp.vec3d()
+        sd = wp.vec3d()
+        syy = wp.mat33d()
+        syd = wp.mat33d()
+        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
+            y = wp.vec3d(x[i])
+            d = wp.vec3d(u[i] - u_build[i])
+            sy += y
+            sd += d
+            syy += wp.outer(y, y)
+            syd += wp.outer(y, d)
+        for r in range(3):
+            wp.atomic_add(out, r, sy[r])
+            wp.atomic_add(out, 12 + r, sd[r])
+            for c in range(3):
+                wp.atomic_add(out, 3 + 3 * r + c, syy[r, c])
+                wp.atomic_add(out, 15 + 3 * r + c, syd[r, c])
+
+    @wp.kernel(module=module)
+    def nonaffine_motion(x: wp.array(dtype=wp.vec3f), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
+                         A: wp.mat33d, shift: wp.vec3d, out: wp.array(dtype=wp.float64)):
+        """out[0] = max |u - u_build - (A x + shift)|: the motion since the last rebuild that the
+        affine field A x + shift does not explain."""
+        t = wp.tid()
+        n = u.shape[0]
+        largest = wp.float64(0.0)
+        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
+            y = wp.vec3d(x[i])
+            r = wp.vec3d(u[i] - u_build[i]) - (A * y + shift)
+            largest = wp.max(largest, wp.length(r))
+        wp.atomic_max(out, 0, largest)
+
+    @wp.kernel(module=module)
     def largest_length(u: wp.array(dtype=vec3), out: wp.array(dtype=real)):
         """out[0] = max |u| (launch over ceil(N / BLOCK) threads)."""
         t = wp.tid()
@@ -208,4 +248,5 @@ def diagnostic_kernels(real=wp.float32):
                            link_stiffness=link_stiffness, contact_stiffness=contact_stiffness,
                            critical_time_step=critical_time_step, link_pair_stiffness=link_pair_stiffness,
                            max_displacements=max_displacements, largest_length=largest_length,
+                           motion_moments=motion_moments, nonaffine_motion=nonaffine_motion,
                            group_force=group_force, link_strain=link_strain)
