@@ -6,14 +6,21 @@ import dem_warp as dw
 from dem_warp.packings import random_packing
 
 
-def run(device, precision="float32"):
+def run(device, precision="float32", link_kernel="per_sphere"):
     centers, radii = random_packing(3000, 0.025, polydispersity=0.5, seed=11)
     model = dw.Model.from_spheres(centers, radii, device=device, precision=precision)
-    sim = dw.Simulator(model, damping=0.2)
+    sim = dw.Simulator(model, damping=0.2, link_kernel=link_kernel)
     x = model.centers - model.centers.mean(axis=0)
     sim.state.v.assign(x * 1e-5 / (100 * sim.dt))   # elastic: 1e-5 strain
     sim.run(500)
     return model, sim
+
+
+def errors(sim, ref):
+    """(max |u - u_ref| / max |u_ref|, |f_n - f_n,ref| / |f_n,ref|) against a reference run."""
+    u, u_ref = (s.state.u.numpy().astype(np.float64) for s in (sim, ref))
+    f, f_ref = (s.state.link_f_n.numpy().astype(np.float64) for s in (sim, ref))
+    return np.abs(u - u_ref).max() / np.abs(u_ref).max(), np.linalg.norm(f - f_ref) / np.linalg.norm(f_ref)
 
 
 @pytest.mark.gpu
@@ -25,7 +32,28 @@ def test_cuda_matches_cpu(precision):
     assert m_gpu.interaction_radius == m_cpu.interaction_radius
     np.testing.assert_array_equal(m_gpu.links.a.numpy(), m_cpu.links.a.numpy())
     assert gpu.dt == pytest.approx(cpu.dt, rel=1e-6)
-    u_cpu, u_gpu = cpu.state.u.numpy(), gpu.state.u.numpy()
-    assert np.abs(u_gpu - u_cpu).max() < 1e-4 * np.abs(u_cpu).max()
-    f_cpu, f_gpu = cpu.state.link_f_n.numpy(), gpu.state.link_f_n.numpy()
-    assert np.linalg.norm(f_gpu - f_cpu) < 1e-3 * np.linalg.norm(f_cpu)
+    du, df = errors(gpu, cpu)
+    print(f"{precision}: CUDA against CPU, u {du:.2e}, f_n {df:.2e}")
+    if precision == "float64":
+        # only the order of the atomic sums differs: round-off of float64
+        assert du < 1e-9 and df < 1e-9
+    else:
+        # float32 round-off alone moves f_n by ~1e-3 here (the CPU in another summation order
+        # does too), so each device is held to its distance from a float64 run: CUDA no
+        # worse than the CPU
+        assert du < 1e-4
+        _, ref = run("cpu", "float64")
+        cpu_u, cpu_f = errors(cpu, ref)
+        gpu_u, gpu_f = errors(gpu, ref)
+        print(f"float32 against float64: CPU u {cpu_u:.2e} f_n {cpu_f:.2e}, CUDA u {gpu_u:.2e} f_n {gpu_f:.2e}")
+        assert cpu_f < 1e-2 and gpu_u < 2 * cpu_u and gpu_f < 2 * cpu_f
+
+
+def test_float32_round_off_on_the_cpu_is_what_the_cuda_check_allows():
+    """The CPU half of the check above: float32 sits ~1e-3 from float64 in f_n, and a change of
+    summation order alone (per-link kernel) moves it as much; float64 moves by round-off only."""
+    _, ref = run("cpu", "float64")
+    f32_u, f32_f = errors(run("cpu", "float32")[1], ref)
+    _, order64_f = errors(run("cpu", "float64", "per_link")[1], ref)
+    assert 1e-4 < f32_f < 1e-2 and f32_u < 1e-3
+    assert order64_f < 1e-12
