@@ -53,7 +53,10 @@ def test_float32_round_off_on_the_cpu_is_what_the_cuda_check_allows():
     """The CPU half of the check above: float32 sits ~1e-3 from float64 in f_n, and a change of
     summation order alone (per-link kernel) moves it as much; float64 moves by round-off only."""
     _, ref = run("cpu", "float64")
-    f32_u, f32_f = errors(run("cpu", "float32")[1], ref)
+    _, f32 = run("cpu", "float32")
+    f32_u, f32_f = errors(f32, ref)
+    _, order32_f = errors(run("cpu", "float32", "per_link")[1], f32)
     _, order64_f = errors(run("cpu", "float64", "per_link")[1], ref)
     assert 1e-4 < f32_f < 1e-2 and f32_u < 1e-3
+    assert order32_f > 0.3 * f32_f
     assert order64_f < 1e-12
