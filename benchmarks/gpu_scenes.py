@@ -11,7 +11,8 @@ contacts formed), then the step is timed. Columns: contacts per sphere and broke
 broken-link fraction in the timed state, time per step, particle-steps/s, device bytes per sphere (Model + State +
 contact search), and the memory-traffic floor (bytes each step must move at the measured copy
 bandwidth; contacts counted at 16 B read + 12 B written per touching pair), then the contact
-rebuilds within the timed steps and the chunk (steps between host checks) at the end.
+rebuilds within the timed steps and the chunk (steps between host checks) at the end, and the
+parts of a step timed apart: a graph replay per step, one contact rebuild, one host check.
 """
 from __future__ import annotations
 
@@ -52,10 +53,26 @@ def tiled(tile: str, n: int, device: str, precision: str = "float32"):
     return dw.Model.from_spheres(centers, np.tile(r, len(shifts)), device=device, precision=precision)
 
 
-def scene(n, device, kind, steps, tile=None, precision="float32"):
+def cost_parts(sim, device, repeats: int = 5) -> dict:
+    """What a step is made of, timed apart after the run: the steps of one chunk (a graph
+    replay, per step), one contact rebuild with the critical time step that follows it, and one
+    host check after a chunk (guard and skin test)."""
+    def ms(fn):
+        wp.synchronize_device(device)
+        t = time.perf_counter()
+        for _ in range(repeats):
+            fn()
+        wp.synchronize_device(device)
+        return 1e3 * (time.perf_counter() - t) / repeats
+    return {"graph_ms_per_step": ms(lambda: sim._launch(sim.chunk)) / sim.chunk,
+            "rebuild_ms": ms(lambda: (sim._rebuild_contacts(), sim.critical_time_step())) if sim.contacts else 0.0,
+            "check_ms": ms(lambda: sim._after_chunk(sim.chunk))}
+
+
+def scene(n, device, kind, steps, tile=None, precision="float32", skin=0.2):
     model = tiled(tile, n, device, precision) if tile else build(n, device, precision=precision)[0]
     free0 = free_memory(device)
-    sim = dw.Simulator(model, damping=0.2)
+    sim = dw.Simulator(model, damping=0.2, skin=skin)
     glued = GluedPlatens(model)
     sim.add_load(glued)
     half = 0.5 * glued.height0
@@ -73,6 +90,8 @@ def scene(n, device, kind, steps, tile=None, precision="float32"):
     sim.run(steps)
     wp.synchronize_device(device)
     wall = time.perf_counter() - t
+    rebuilds, chunk = sim.rebuilds - rebuilds0, sim.chunk
+    parts = cost_parts(sim, device)
     states = np.bincount(sim.state.link_state.numpy(), minlength=4)
     contacts = int(sim.state.contact_count.numpy().sum())
     links = model.links.count
@@ -86,7 +105,8 @@ def scene(n, device, kind, steps, tile=None, precision="float32"):
             "ms_per_step": 1e3 * wall / steps, "particle_steps_per_s": model.n_spheres * steps / wall,
             "array_bytes_per_sphere": array_bytes(model, model.links, sim.state) / model.n_spheres,
             "device_bytes_per_sphere": used / model.n_spheres if used > 0 else float("nan"),
-            "floor_bytes_per_particle_step": floor, "rebuilds": sim.rebuilds - rebuilds0, "chunk": sim.chunk}
+            "floor_bytes_per_particle_step": floor, "rebuilds": rebuilds, "chunk": chunk,
+            **parts}
 
 
 def main():
@@ -97,26 +117,30 @@ def main():
     ap.add_argument("--tile", help="tile this packed cube (specimen .h5 or .npz) instead of random assemblies")
     ap.add_argument("--precision", nargs="+", default=["float32"], choices=["float32", "float64"])
     ap.add_argument("--scenes", nargs="+", default=["tension", "compression"], choices=["tension", "compression"])
+    ap.add_argument("--skin", type=float, nargs="+", default=[0.2], help="Verlet skins (x R_min) to compare")
     ap.add_argument("--json")
     args = ap.parse_args()
     if not args.device.startswith("cuda") or wp.get_cuda_device_count() == 0:
         sys.exit(f"--device {args.device}: this benchmark needs a visible CUDA device.")
     bw = copy_bandwidth(args.device)
     print(f"{wp.get_device(args.device).name}, copy bandwidth {bw / 1e9:.0f} GB/s")
-    print(f"{'scene':12s} {'prec':7s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
-          f"{'dev B/sph':>9s} {'floor p-s/s':>11s} {'of floor':>8s} {'rebuilds':>8s} {'chunk':>5s}")
+    print(f"{'scene':12s} {'prec':7s} {'skin':>4s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
+          f"{'dev B/sph':>9s} {'floor p-s/s':>11s} {'of floor':>8s} {'rebuilds':>8s} {'chunk':>5s} "
+          f"{'graph ms':>8s} {'rebuild ms':>10s} {'check ms':>8s}")
     rows = []
-    for n, precision, kind in ((n, p, k) for n in args.sizes for p in args.precision
-                               for k in args.scenes):
-        r = scene(n, args.device, kind, args.steps, args.tile, precision)
+    for n, precision, kind, skin in ((n, p, k, sk) for n in args.sizes for p in args.precision
+                                     for k in args.scenes for sk in args.skin):
+        r = scene(n, args.device, kind, args.steps, args.tile, precision, skin)
+        r["skin"] = skin
         r["floor_particle_steps_per_s"] = bw / r["floor_bytes_per_particle_step"]
         r["of_floor"] = r["particle_steps_per_s"] / r["floor_particle_steps_per_s"]
         rows.append(r)
-        print(f"{kind:12s} {precision:7s} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
+        print(f"{kind:12s} {precision:7s} {skin:4.2g} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
               f"{r['revived_contacts_per_sphere']:7.2f} {r['broken_fraction']:7.3f} "
               f"{r['ms_per_step']:8.3f} {r['particle_steps_per_s']:10.3e} {r['array_bytes_per_sphere']:6.0f} "
               f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f} "
-              f"{r['rebuilds']:8d} {r['chunk']:5d}",
+              f"{r['rebuilds']:8d} {r['chunk']:5d} {r['graph_ms_per_step']:8.3f} {r['rebuild_ms']:10.3f} "
+              f"{r['check_ms']:8.3f}",
               flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps({"device": wp.get_device(args.device).name, "bandwidth": bw,
