@@ -104,6 +104,7 @@ class Simulator:
         self._moments = wp.zeros(24, dtype=wp.float64, device=self.device)
         self._nonaffine = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_fit = (0, 0.0)    # (step, value) of the last affine skin measure
+        self._stiffness = None         # k_t, k_r and the result of critical_time_step
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_energy = None
         self._growth_strikes = 0
@@ -133,8 +134,13 @@ class Simulator:
         m, s = self.model, self.state
         n = m.n_spheres
         D = self.D
-        k_t = wp.zeros(n, dtype=m.vec3, device=self.device)
-        k_r = wp.zeros(n, dtype=m.vec3, device=self.device)
+        if self._stiffness is None:      # allocated once: this runs after every contact rebuild
+            self._stiffness = (wp.zeros(n, dtype=m.vec3, device=self.device),
+                               wp.zeros(n, dtype=m.vec3, device=self.device),
+                               wp.zeros(1, dtype=m.real, device=self.device))
+        k_t, k_r, out = self._stiffness
+        k_t.zero_()
+        k_r.zero_()
         L = m.links
         if L.count:
             factor = 1.0 if self.compaction is None else self.compaction.tangent_factor
@@ -148,7 +154,7 @@ class Simulator:
                               k_t, k_r], device=self.device)
         for load in self.loads:
             load.add_stiffness(self, k_t)
-        out = wp.array([1.0e30], dtype=m.real, device=self.device)
+        out.fill_(1.0e30)
         wp.launch(D.critical_time_step, n, inputs=[m.mass, m.inertia, k_t, k_r, out], device=self.device)
         value = float(out.numpy()[0])
         return value if value < 1.0e29 else float("inf")
