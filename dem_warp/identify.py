@@ -145,6 +145,10 @@ class Tester:
         self._done[key] = out
         return out
 
+    def results(self):
+        """(test, material) and result of every test run so far."""
+        return self._done.items()
+
 
 def _secant_log(f, x0: float, target: float, tol: float, max_iter: int = 8) -> tuple[float, float, bool]:
     """x with f(x) within tol of target, by secant steps on (log x, log f); f increasing.
@@ -203,7 +207,7 @@ def _joint_newton(tester: Tester, mat: Material, targets: Targets, goals, tol: f
 
     def samples(test, key):
         xs, ys = [], []
-        for (t, m), out in tester._done.items():
+        for (t, m), out in tester.results():
             if t == test and all(getattr(m, f) == getattr(mat, f) for f in fixed):
                 y = 1.0 / out["strain_at_peak"] if key == "inverse_strain" else out.get("peak")
                 if y and y > 0 and math.isfinite(y):

@@ -299,8 +299,7 @@ class Runner:
         """Warns when a loading's displacement increments are below the state's resolution,
         counting the displacements already there (a rigid motion of the whole specimen)."""
         sim, p = self.sim, self.protocol
-        z = sim.model.centers[:, 2]
-        height = float(z.max() - z.min()) + 2.0 * sim.model.r_max
+        height = self.centers_span() + 2.0 * sim.model.r_max
         per_step = p.strain_rate * sim.dt
         offset = sim.largest_displacement()
         if increment_too_fine(per_step, p.max_strain, offset, height, sim.model.precision):
@@ -309,9 +308,13 @@ class Runner:
     def wave_transit(self) -> float:
         """Time a P wave takes to cross the specimen's height, s (nominal E and rho: an
         underestimate, the masses are heavier by the compactness)."""
-        z = self.sim.model.centers[:, 2]
         c = max(math.sqrt(m.young / m.density) for m in self.sim.model.materials)
-        return float(z.max() - z.min()) / c
+        return self.centers_span() / c
+
+    def centers_span(self) -> float:
+        """Extent of the sphere centres along the loading axis z, m."""
+        z = self.sim.model.centers[:, 2]
+        return float(z.max() - z.min())
 
     def check_quasi_static(self, phase, point: dict, ending: bool = False) -> None:
         """Loading phases: kinetic over elastic energy above 0.05 for three points in a row,
