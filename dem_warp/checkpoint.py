@@ -17,7 +17,8 @@ import numpy as np
 from dem_warp.results import atomic_path
 
 FORMAT = "dem-warp-checkpoint"
-SIM_SCALARS = ("dt", "dt_critical", "chunk", "_last_energy", "_growth_strikes", "rebuilds", "_need_rebuild")
+SIM_SCALARS = ("dt", "dt_critical", "chunk", "_last_energy", "_growth_strikes", "rebuilds", "_need_rebuild",
+               "_last_fit")
 
 
 def save_checkpoint(path, sim, runner, scene_fingerprint: str, extra: dict | None = None) -> None:
@@ -69,7 +70,8 @@ def restore_checkpoint(path, sim, runner, scene_fingerprint: str) -> dict:
         sim.state.step = int(f.attrs["step"])
         sim.state.time = float(f.attrs["time"])
         for k, v in json.loads(f.attrs["sim"]).items():
-            setattr(sim, k, v)
+            setattr(sim, k, tuple(v) if isinstance(v, list) else v)
+        sim.restored()
         sim.set_time_step(sim.dt)
         for i, load in enumerate(sim.loads):
             if hasattr(load, "restore"):

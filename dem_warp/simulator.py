@@ -297,6 +297,14 @@ class Simulator:
         if self.time_step is None:
             self.set_time_step(self.safety_factor * self.dt_critical)
 
+    def restored(self) -> None:
+        """Call after the state's arrays were replaced (a checkpoint): the positions of the last
+        rebuild, which the skin test fits against, follow u_build again."""
+        if self.contacts:
+            current_positions, _ = search_kernels(self.model.real)
+            wp.launch(current_positions, self.model.n_spheres, inputs=[self.model.x0, self.state.u_build, self._x],
+                      device=self.device)
+
     def invalidate_graph(self) -> None:
         """Call after changing what the step launches (hooks, physics switches, damping)."""
         self._graph = None

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
+from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
 from dem_warp.packings import random_packing
 
 SIDE = 0.01
@@ -74,17 +75,22 @@ def test_a_strain_that_closes_gaps_asks_for_a_rebuild(sim):
     assert sim._affine_skin_measure() >= 0.5 * skin
 
 
+def thrown_and_squeezed(mode="fitted"):
+    model = unlinked_model()
+    sim = dw.Simulator(model, contacts=True, time_step=2e-9, damping=0.0, chunk=20)
+    x = model.centers - model.centers.mean(axis=0)
+    sim.state.v.assign(np.array([300.0, 0.0, 100.0]) - 1.6e5 * x)
+    if mode == "plain":
+        sim._affine_skin_measure = lambda: float("inf")
+    return sim
+
+
 def test_a_fast_load_rebuilds_less_and_runs_the_same():
     """An unlinked assembly thrown sideways while it is squeezed by 25 % (hundreds of contacts
     form): the same run, to float64 round-off, as one rebuilt after every chunk, with fewer
     rebuilds than the plain max |u| test makes."""
     def go(mode):
-        model = unlinked_model()
-        sim = dw.Simulator(model, contacts=True, time_step=2e-9, damping=0.0, chunk=20)
-        x = model.centers - model.centers.mean(axis=0)
-        sim.state.v.assign(np.array([300.0, 0.0, 100.0]) - 1.6e5 * x)
-        if mode == "plain":
-            sim._affine_skin_measure = lambda: float("inf")
+        sim = thrown_and_squeezed(mode)
         every = (lambda s: setattr(s, "_need_rebuild", True)) if mode == "every chunk" else None
         sim.run(800, on_chunk=every)
         return sim
@@ -100,3 +106,31 @@ def test_a_fast_load_rebuilds_less_and_runs_the_same():
     x = m.centers + u_ref
     gap = np.linalg.norm(x[:, None] - x[None], axis=-1) - (m.radii[:, None] + m.radii[None])
     assert np.triu(gap < 0.0, 1).sum() > 100        # contacts did form
+
+
+class NoCurve:
+    """The part of a protocol runner a checkpoint stores: nothing here."""
+    curve: dict = {}
+
+    def runner_state(self):
+        return {}
+
+    def restore(self, curve, state):
+        pass
+
+
+def test_a_resumed_run_takes_the_same_rebuilds(tmp_path):
+    """A checkpoint carries what the skin test needs (the positions of the last rebuild, the
+    last fit): a run resumed halfway is the same run, bit for bit, with the same rebuilds."""
+    whole = thrown_and_squeezed()
+    whole.run(800)
+    first = thrown_and_squeezed()
+    first.run(400)
+    save_checkpoint(tmp_path / "c.h5", first, NoCurve(), "scene")
+    second = thrown_and_squeezed()
+    restore_checkpoint(tmp_path / "c.h5", second, NoCurve(), "scene")
+    assert first.rebuilds > 1 and second._last_fit == first._last_fit
+    assert second._affine_skin_measure() == first._affine_skin_measure()
+    second.run(400)
+    assert second.rebuilds == whole.rebuilds
+    assert np.array_equal(second.state.u.numpy(), whole.state.u.numpy())
