@@ -16,19 +16,30 @@ import warp as wp
 
 
 @wp.func
+def stretch_at(d0: Any, d_eq: wp.Float, du: Any, dist: wp.Float):
+    """u_n = D_ab - D_eq for current branch d = d0 + du of length dist (positive = separation)."""
+    return (type(d_eq)(2.0) * wp.dot(d0, du) + wp.dot(du, du)) / (dist + d_eq)
+
+
+@wp.func
 def stretch(d0: Any, d_eq: wp.Float, du: Any, d: Any):
     """u_n = D_ab - D_eq for current branch d = d0 + du (positive = separation)."""
-    dist = wp.length(d)
-    return (type(d_eq)(2.0) * wp.dot(d0, du) + wp.dot(du, du)) / (dist + d_eq)
+    return stretch_at(d0, d_eq, du, wp.length(d))
+
+
+@wp.func
+def arms_at(d: Any, dist: wp.Float, radius_a: wp.Float, radius_b: wp.Float):
+    """Lever arms P_c - G_a and P_c - G_b, P_c = G_a + (R_a + (D - R_a - R_b)/2) n, for a
+    branch d of length dist."""
+    n = d / dist
+    arm_a = (radius_a + type(dist)(0.5) * (dist - radius_a - radius_b)) * n
+    return n, arm_a, arm_a - d
 
 
 @wp.func
 def contact_arms(d: Any, radius_a: wp.Float, radius_b: wp.Float):
     """Lever arms P_c - G_a and P_c - G_b, P_c = G_a + (R_a + (D - R_a - R_b)/2) n."""
-    dist = wp.length(d)
-    n = d / dist
-    arm_a = (radius_a + type(dist)(0.5) * (dist - radius_a - radius_b)) * n
-    return n, arm_a, arm_a - d
+    return arms_at(d, wp.length(d), radius_a, radius_b)
 
 
 @wp.func

@@ -5,7 +5,7 @@ import warp as wp
 
 from kernels.compaction import compaction_law, compaction_slider, compaction_spring_force
 from kernels.constants import BROKEN, CONTACT, SOFTENING, STATUS_PAIR_ERROR
-from kernels.geometry import contact_arms, relative_velocity, step_geometry, stretch
+from kernels.geometry import arms_at, relative_velocity, step_geometry, stretch_at
 from kernels.laws import interaction_law
 from kernels.normal_law import cohesive_normal_force, contact_normal_force
 from kernels.precision import vec3_of
@@ -103,14 +103,16 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
         zero = vec3()
         state = L.state[l]
         du = u[ib] - u[ia]
-        d = L.d0[l] + du
+        d0 = L.d0[l]
+        d = d0 + du
+        dist = wp.length(d)     # one square root for the stretch and the arms
         d_eq = L.d_eq[l]
         if state == BROKEN:
-            if wp.length(d) > d_eq:
+            if dist > d_eq:
                 return zero, zero, zero, real(0.0)
             state = CONTACT  # the broken pair touches again: revived as a contact from the old D_eq
             L.shear[l] = zero
-        u_n = stretch(L.d0[l], d_eq, du, d)
+        u_n = stretch_at(d0, d_eq, du, dist)
         u_spring = u_n
         if wp.static(compaction):
             slip = L.slip[l]
@@ -124,7 +126,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
         if rotations != 0:
             wa = w[ia]
             wb = w[ib]
-        n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
+        n, arm_a, arm_b = arms_at(d, dist, radius[ia], radius[ib])
         n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, radius[ia], radius[ib])
         k_n = L.k_n[l]
         law = laws[L.law[l]]
