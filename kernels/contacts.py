@@ -9,7 +9,7 @@ import functools
 import warp as wp
 
 from kernels.constants import STATUS_CONTACT_OVERFLOW
-from kernels.geometry import contact_arms, relative_velocity, step_geometry
+from kernels.geometry import arms_at, relative_velocity, step_geometry
 from kernels.laws import interaction_law
 from kernels.normal_law import contact_normal_force
 from kernels.precision import name_of, vec3_of
@@ -125,7 +125,7 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
             law = laws[pair_law[phase[a] * n_phases + phase[b]]]
             k_n = normal_stiffness(law.young, law.poisson, interaction_area(ra, rb), d_c, alpha, beta, gamma)
             f_n = contact_normal_force(dist - d_c, k_n)
-            n, arm_a, arm_b = contact_arms(d, ra, rb)
+            n, arm_a, arm_b = arms_at(d, dist, ra, rb)
             vb = v[b]
             wb = vec3()
             if rotations != 0:
