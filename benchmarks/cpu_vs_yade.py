@@ -28,7 +28,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000, 16000])
     ap.add_argument("--steps", type=int, default=500)
-    ap.add_argument("--repeats", type=int, default=1, help="runs of each code, in turn; the best is kept")
+    ap.add_argument("--repeats", type=int, default=3, help="runs of each code, in turn; the best is kept")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     if shutil.which("yade") is None:
