@@ -358,7 +358,8 @@ class Simulator:
             motion, growth = since_build, this_chunk
             if since_build + 1.5 * this_chunk > 0.5 * self.skin or this_chunk > 0.25 * self.skin:
                 # the plain test fails: most of a fast load's motion is affine, and an affine
-                # field closes no gap between near spheres, so bound what it leaves
+                # field closes a gap by at most |A| times the pair's distance, so bound what the
+                # fitted field leaves (its growth per chunk from the last fit)
                 fitted = self._affine_skin_measure()
                 fit_step, fit_value = self._last_fit
                 fitted_growth = max(fitted - fit_value, 0.0) * steps / max(s.step - fit_step, steps)
