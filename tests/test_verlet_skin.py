@@ -1,8 +1,9 @@
 """The Verlet skin test that decides when the contact rows are rebuilt (dem_warp.simulator).
 
-A fast load moves spheres far, but mostly as an affine field, which closes no gap between near
-spheres; the test bounds the motion that the fitted affine field leaves (plus what the field
-itself does over a pair's distance), and these tests hold it to what it claims: no pair outside
+A fast load moves spheres far, but mostly as an affine field, which closes the gap between near
+spheres by little (|A| times their distance); the test bounds the motion that the fitted affine
+field leaves plus what the field itself does over a pair's distance, and these tests hold it to
+what it claims: no pair outside
 the rows reaches contact while it says no rebuild is needed, and it says so for motions the
 plain max |u| test would rebuild for.
 """
