@@ -17,7 +17,7 @@ import numpy as np
 from dem_warp.results import atomic_path
 
 FORMAT = "dem-warp-checkpoint"
-SIM_SCALARS = ("dt", "dt_critical", "chunk", "_last_energy", "_growth_strikes", "rebuilds", "_need_rebuild",
+SIM_SCALARS = ("dt", "dt_critical", "_chunk", "_chunk_max", "_slow_chunks", "_last_energy", "_growth_strikes", "rebuilds", "_need_rebuild",
                "_last_fit")
 
 

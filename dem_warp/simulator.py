@@ -93,12 +93,12 @@ class Simulator:
         self.rotations = rotations
         self.contact_radius = contact_interaction_radius
         self.skin = skin * model.r_min
-        self.chunk = chunk
+        self.chunk = chunk             # the chunk asked for; the skin test may shorten it for a while
+        self._slow_chunks = 0
         self.energy_growth = energy_growth
         self.use_graph = use_graph and self.device.is_cuda
         self.loads: list = []   # walls, membranes: see the class docstring
-        self._graph = None
-        self._graph_steps = 0
+        self._graphs: dict[int, object] = {}   # captured graphs by step count (chunk, remainders)
         self._commands = None
         self._motion = wp.zeros(2, dtype=model.real, device=self.device)
         self._moments = wp.zeros(24, dtype=wp.float64, device=self.device)
@@ -127,6 +127,16 @@ class Simulator:
                              "undefined: give time_step explicitly.")
         self.dt = float(time_step) if time_step is not None else safety_factor * self.dt_critical
         self.state.dt.assign(np.array([self.dt], dtype=self._np_real))
+
+    @property
+    def chunk(self) -> int:
+        """Steps between two host checks: the one asked for, halved while the motion per chunk
+        is large against the skin and doubled back when it slows."""
+        return self._chunk
+
+    @chunk.setter
+    def chunk(self, steps: int) -> None:
+        self._chunk = self._chunk_max = int(steps)
 
     # time step ---------------------------------------------------------------------------------
     def critical_time_step(self) -> float:
@@ -279,12 +289,13 @@ class Simulator:
 
     def _launch(self, steps: int) -> None:
         if self.use_graph:
-            if self._graph is None or self._graph_steps != steps:
+            graph = self._graphs.get(steps)
+            if graph is None:
                 with wp.ScopedCapture(device=self.device) as capture:
                     for _ in range(steps):
                         self._step_kernels()
-                self._graph, self._graph_steps = capture.graph, steps
-            wp.capture_launch(self._graph)
+                graph = self._graphs[steps] = capture.graph
+            wp.capture_launch(graph)
         else:
             for _ in range(steps):
                 self._step_kernels()
@@ -307,7 +318,7 @@ class Simulator:
 
     def invalidate_graph(self) -> None:
         """Call after changing what the step launches (hooks, physics switches, damping)."""
-        self._graph = None
+        self._graphs.clear()
         self._commands = None
 
     def kinetic_energy(self, free_only: bool = False) -> float:
@@ -370,7 +381,17 @@ class Simulator:
             if motion + 1.5 * growth > 0.5 * self.skin:
                 self._need_rebuild = True
             if growth > 0.25 * self.skin and self.chunk > 1:
-                self.chunk = max(1, self.chunk // 2)
+                self._chunk = max(1, self.chunk // 2)
+                self._slow_chunks = 0
+            elif growth < 0.06 * self.skin and steps == self.chunk < self._chunk_max:
+                # the motion slowed (a load stopped, a rupture settled): after three such
+                # chunks in a row, twice the chunk still moves well under the halving limit
+                self._slow_chunks += 1
+                if self._slow_chunks >= 3:
+                    self._chunk = min(self._chunk_max, 2 * self.chunk)
+                    self._slow_chunks = 0
+            else:
+                self._slow_chunks = 0
 
     def _affine_skin_measure(self) -> float:
         """A bound on half the closing of any gap since the last rebuild, as max |u - u_build| is.

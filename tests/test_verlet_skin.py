@@ -135,3 +135,28 @@ def test_a_resumed_run_takes_the_same_rebuilds(tmp_path):
     second.run(400)
     assert second.rebuilds == whole.rebuilds
     assert np.array_equal(second.state.u.numpy(), whole.state.u.numpy())
+
+
+def test_the_chunk_shortens_under_fast_motion_and_grows_back(tmp_path):
+    """Random velocities that move spheres 0.4 skin per chunk halve the chunk; once they stop,
+    the chunk returns to the one asked for; a checkpoint in between carries both."""
+    model = unlinked_model()
+    sim = dw.Simulator(model, contacts=True, time_step=2e-9, damping=0.0, chunk=20)
+    v = np.random.default_rng(1).normal(size=(model.n_spheres, 3))
+    sim.state.v.assign(0.4 * sim.skin / (20 * sim.dt) * v / np.linalg.norm(v, axis=1).max())
+    sim.run(200)
+    assert sim.chunk == 10
+    save_checkpoint(tmp_path / "c.h5", sim, NoCurve(), "scene")
+    resumed = dw.Simulator(unlinked_model(), contacts=True, time_step=2e-9, damping=0.0, chunk=20)
+    restore_checkpoint(tmp_path / "c.h5", resumed, NoCurve(), "scene")
+    for s in (sim, resumed):
+        assert s.chunk == 10
+        s.state.v.zero_()
+        s.state.w.zero_()
+        chunks = []
+        s.run(200, on_chunk=lambda s: chunks.append(s.chunk))
+        assert chunks[:3] == [10, 10, 20] and s.chunk == 20
+    # asking for a chunk sets the one it grows back to
+    sim.chunk = 5
+    sim.run(100)
+    assert sim.chunk == 5
