@@ -15,3 +15,10 @@ One file per law, so that each reads next to its equation:
 The laws are generic ``@wp.func``s; kernels are made per precision (and per physics switch)
 by cached factories, e.g. ``link_kernels(compaction, track_work, real)``.
 """
+import functools
+
+import warp as wp
+
+# Nothing here is differentiated: compiling kernels without their backward (adjoint) pass
+# halves the compile time of a first run and leaves the forward code as it is.
+kernel = functools.partial(wp.kernel, enable_backward=False)

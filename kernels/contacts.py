@@ -8,6 +8,7 @@ import functools
 
 import warp as wp
 
+from kernels import kernel
 from kernels.constants import STATUS_CONTACT_OVERFLOW
 from kernels.geometry import arms_at, relative_velocity, step_geometry
 from kernels.laws import interaction_law
@@ -32,12 +33,12 @@ def search_kernels(real=wp.float32):
     vec3 = vec3_of(real)
     module = f"kernels.contact_search.{name_of(real)}"
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def current_positions(x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), x: wp.array(dtype=wp.vec3f)):
         i = wp.tid()
         x[i] = wp.vec3f(x0[i] + u[i])
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def build_contact_rows(
         grid: wp.uint64, x: wp.array(dtype=wp.vec3f), radius: wp.array(dtype=real), r_max: float,
         contact_radius: float, skin: float,
@@ -81,7 +82,7 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
     vec3 = vec3_of(real)
     InteractionLaw = interaction_law(real)
 
-    @wp.kernel(module="unique")
+    @kernel(module="unique")
     def contact_forces(
         capacity: int, contact_other: wp.array(dtype=wp.int32), contact_count: wp.array(dtype=wp.int32),
         contact_shear: wp.array(dtype=vec3),

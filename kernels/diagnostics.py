@@ -8,6 +8,7 @@ from typing import Any
 
 import warp as wp
 
+from kernels import kernel
 from kernels.constants import BROKEN, DRIVEN_ROT, DRIVEN_X
 from kernels.geometry import contact_arms, stretch
 from kernels.laws import interaction_law
@@ -44,7 +45,7 @@ def diagnostic_kernels(real=wp.float32):
     InteractionLaw = interaction_law(real)
     module = f"kernels.diagnostics.{name_of(real)}"     # one module (one compile) per precision
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def kinetic_energy(mass: wp.array(dtype=real), inertia: wp.array(dtype=real), v: wp.array(dtype=vec3),
                        w: wp.array(dtype=vec3), flags: wp.array(dtype=wp.int32), free_only: int,
                        out: wp.array(dtype=wp.float64)):
@@ -64,7 +65,7 @@ def diagnostic_kernels(real=wp.float32):
             total += wp.float64(e)
         wp.atomic_add(out, 0, total)
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def momentum(mass: wp.array(dtype=real), inertia: wp.array(dtype=real), x0: wp.array(dtype=vec3),
                  u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
                  out: wp.array(dtype=wp.float64, ndim=2)):
@@ -77,7 +78,7 @@ def diagnostic_kernels(real=wp.float32):
             wp.atomic_add(out, 0, k, wp.float64(p[k]))
             wp.atomic_add(out, 1, k, wp.float64(h[k]))
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def link_elastic_energy(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
                             link_d0: wp.array(dtype=vec3), link_d_eq: wp.array(dtype=real),
                             link_k_s: wp.array(dtype=real), link_state: wp.array(dtype=wp.int32),
@@ -92,7 +93,7 @@ def diagnostic_kernels(real=wp.float32):
         e = real(0.5) * link_f_n[l] * u_n + shear_energy(link_shear[l], link_k_s[l])
         wp.atomic_add(out, 0, wp.float64(e))
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def link_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
                        link_d0: wp.array(dtype=vec3), link_k_n: wp.array(dtype=real),
                        link_k_s: wp.array(dtype=real), link_state: wp.array(dtype=wp.int32),
@@ -111,7 +112,7 @@ def diagnostic_kernels(real=wp.float32):
         add_pair_stiffness(k_t, k_r, ia, n, arm_a, k_n, link_k_s[l])
         add_pair_stiffness(k_t, k_r, ib, n, arm_b, k_n, link_k_s[l])
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def contact_stiffness(capacity: int, contact_other: wp.array(dtype=wp.int32),
                           contact_count: wp.array(dtype=wp.int32), x0: wp.array(dtype=vec3),
                           u: wp.array(dtype=vec3), radius: wp.array(dtype=real),
@@ -134,7 +135,7 @@ def diagnostic_kernels(real=wp.float32):
                 add_pair_stiffness(k_t, k_r, a, n, arm_a, k_n, k_s)
                 add_pair_stiffness(k_t, k_r, b, n, arm_b, k_n, k_s)
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def critical_time_step(mass: wp.array(dtype=real), inertia: wp.array(dtype=real),
                            k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3), out: wp.array(dtype=real)):
         """min over spheres and six directions of sqrt(m / K_eq) (thesis eq. 3.11 with p = 1)."""
@@ -147,7 +148,7 @@ def diagnostic_kernels(real=wp.float32):
                 dt = wp.min(dt, wp.sqrt(inertia[i] / k_r[i][k]))
         wp.atomic_min(out, 0, dt)
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def link_pair_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
                             link_d_eq: wp.array(dtype=real), link_law: wp.array(dtype=wp.int32),
                             laws: wp.array(dtype=InteractionLaw), radius: wp.array(dtype=real),
@@ -162,7 +163,7 @@ def diagnostic_kernels(real=wp.float32):
         k_n[l] = kn
         k_s[l] = shear_stiffness(kn, law.poisson, alpha)
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def max_displacements(u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
                           u_chunk: wp.array(dtype=vec3), out: wp.array(dtype=real)):
         """out[0] = max |u - u_build| (Verlet skin test), out[1] = max |u - u_chunk| (one chunk's
@@ -177,7 +178,7 @@ def diagnostic_kernels(real=wp.float32):
         wp.atomic_max(out, 0, since_build)
         wp.atomic_max(out, 1, this_chunk)
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def motion_moments(x: wp.array(dtype=wp.vec3f), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
                        out: wp.array(dtype=wp.float64)):
         """Sums of the least-squares affine fit of u - u_build over the positions x at the last
@@ -203,7 +204,7 @@ def diagnostic_kernels(real=wp.float32):
                 wp.atomic_add(out, 3 + 3 * r + c, syy[r, c])
                 wp.atomic_add(out, 15 + 3 * r + c, syd[r, c])
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def nonaffine_motion(x: wp.array(dtype=wp.vec3f), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
                          A: wp.mat33d, shift: wp.vec3d, out: wp.array(dtype=wp.float64)):
         """out[0] = max |u - u_build - (A x + shift)|: the motion since the last rebuild that the
@@ -217,7 +218,7 @@ def diagnostic_kernels(real=wp.float32):
             largest = wp.max(largest, wp.length(r))
         wp.atomic_max(out, 0, largest)
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def largest_length(u: wp.array(dtype=vec3), out: wp.array(dtype=real)):
         """out[0] = max |u| (launch over ceil(N / BLOCK) threads)."""
         t = wp.tid()
@@ -227,7 +228,7 @@ def diagnostic_kernels(real=wp.float32):
             largest = wp.max(largest, wp.length(u[i]))
         wp.atomic_max(out, 0, largest)
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def group_force(group: wp.array(dtype=wp.int32), force: wp.array(dtype=vec3), out: wp.array(dtype=wp.float64)):
         """Sum of the forces on a group of spheres (float64): the reaction on a driven group."""
         k = wp.tid()
@@ -235,7 +236,7 @@ def diagnostic_kernels(real=wp.float32):
         for c in range(3):
             wp.atomic_add(out, c, wp.float64(f[c]))
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def link_strain(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
                     link_d0: wp.array(dtype=vec3), link_d_eq: wp.array(dtype=real),
                     u: wp.array(dtype=vec3), out: wp.array(dtype=real)):

@@ -11,6 +11,7 @@ from typing import Any
 
 import warp as wp
 
+from kernels import kernel
 from kernels.constants import DRIVEN_ROT, DRIVEN_X, STATUS_NONFINITE
 from kernels.precision import vec3_of
 
@@ -61,7 +62,7 @@ def leapfrog_kernel(track_work: bool = False, real=wp.float32):
                 driver -= fk * v[k] * dt   # the driver holds the velocity against the specimen's force
         return out, dissipated, driver
 
-    @wp.kernel(module="unique")
+    @kernel(module="unique")
     def leapfrog(
         flags: wp.array(dtype=wp.int32), inv_mass: wp.array(dtype=real), inv_inertia: wp.array(dtype=real),
         force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3), damping: real,

@@ -3,6 +3,7 @@ import functools
 
 import warp as wp
 
+from kernels import kernel
 from kernels.compaction import compaction_law, compaction_slider, compaction_spring_force
 from kernels.constants import BROKEN, CONTACT, SOFTENING, STATUS_PAIR_ERROR
 from kernels.geometry import arms_at, relative_velocity, step_geometry, stretch_at
@@ -15,7 +16,7 @@ from kernels.shear_law import (cap_shear, cohesive_shear_limit, contact_shear_li
 
 # the pair search at t = 0 runs on float32 positions (wp.HashGrid's type) in either precision
 
-@wp.kernel
+@kernel
 def count_candidate_pairs(grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: wp.array(dtype=float),
                           r_max: float, interaction_radius: float, counts: wp.array(dtype=wp.int32),
                           status: wp.array(dtype=float)):
@@ -37,7 +38,7 @@ def count_candidate_pairs(grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: w
     counts[i] = n
 
 
-@wp.kernel
+@kernel
 def write_candidate_pairs(grid: wp.uint64, x: wp.array(dtype=wp.vec3), radius: wp.array(dtype=float),
                           r_max: float, interaction_radius: float, offsets: wp.array(dtype=wp.int32),
                           pair_a: wp.array(dtype=wp.int32), pair_b: wp.array(dtype=wp.int32)):
@@ -167,7 +168,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
         L.f_n[l] = f_n
         return f_n * n - shear, -wp.cross(arm_a, shear), wp.cross(arm_b, shear), work
 
-    @wp.kernel(module="unique")
+    @kernel(module="unique")
     def link_forces(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), compaction_law: CompactionLaw,
                     radius: wp.array(dtype=real), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3),
                     w: wp.array(dtype=vec3), dt_value: wp.array(dtype=real), rotations: int,
@@ -186,7 +187,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
         if wp.static(track_work):
             wp.atomic_add(friction_work, ia, wp.float64(work))
 
-    @wp.kernel(module="unique")
+    @kernel(module="unique")
     def link_forces_by_sphere(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), compaction_law: CompactionLaw,
                               radius: wp.array(dtype=real), u: wp.array(dtype=vec3),
                               v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),

@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import warp as wp
 
+from kernels import kernel
 from kernels.compaction import compaction_law, compaction_spring_force
 from kernels.constants import BROKEN, CONTACT
 from kernels.diagnostics import BLOCK, shear_energy
@@ -39,7 +40,7 @@ def add_line_fit(s: GaugeSums, k: int, x: wp.float64, u: wp.float64):
     return out
 
 
-@wp.kernel
+@kernel
 def broken_by_law(state: wp.array(dtype=wp.int32), law: wp.array(dtype=wp.int32),
                   broken: wp.array(dtype=wp.int32), total: wp.array(dtype=wp.int32)):
     """Links per law row, and how many are broken (revived contacts count as broken)."""
@@ -51,7 +52,7 @@ def broken_by_law(state: wp.array(dtype=wp.int32), law: wp.array(dtype=wp.int32)
         wp.atomic_add(broken, row, 1)
 
 
-@wp.kernel
+@kernel
 def sum_float64(values: wp.array(dtype=wp.float64), out: wp.array(dtype=wp.float64)):
     """out[0] += sum of values (launch ceil(N / BLOCK))."""
     t = wp.tid()
@@ -70,7 +71,7 @@ def measurement_kernels(real=wp.float32):
     CompactionLaw = compaction_law(real)
     module = f"kernels.measurement.{name_of(real)}"
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def gauge_sums(mask: wp.array(dtype=wp.int32), x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
                    out: wp.array(dtype=wp.float64)):
         """Sums for least-squares strains u_k = t + e x_k over gauge spheres (launch ceil(N / BLOCK)).
@@ -107,7 +108,7 @@ def measurement_kernels(real=wp.float32):
             if s[k] != wp.float64(0.0):
                 wp.atomic_add(out, k, s[k])
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def link_energies(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
                       link_d0: wp.array(dtype=vec3), link_d_eq: wp.array(dtype=real),
                       link_k_n: wp.array(dtype=real), link_k_s: wp.array(dtype=real),
@@ -163,7 +164,7 @@ def measurement_kernels(real=wp.float32):
         e += half * f_spring * (u_n + slip) + shear_energy(link_shear[l], link_k_s[l])
         wp.atomic_add(out, 0, wp.float64(e))
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def contact_energy(capacity: int, contact_other: wp.array(dtype=wp.int32), contact_count: wp.array(dtype=wp.int32),
                        contact_shear: wp.array(dtype=vec3), x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
                        radius: wp.array(dtype=real), phase: wp.array(dtype=wp.int32), n_phases: int,

@@ -17,6 +17,7 @@ from typing import Any
 
 import warp as wp
 
+from kernels import kernel
 from kernels.precision import name_of, vec3_of
 
 WALL_OFF = wp.constant(0)        # not touching spheres; the host keeps its position on the specimen's face
@@ -98,7 +99,7 @@ def wall_kernels(real=wp.float32):
     vec3 = vec3_of(real)
     module = f"kernels.walls.{name_of(real)}"
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def wall_contacts(W: WallSet, x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
                       radius: wp.array(dtype=real), wall_k: wp.array(dtype=real), force: wp.array(dtype=vec3)):
         """Frictionless sphere-wall contacts, f = K_w overlap; the gap is formed in float64."""
@@ -119,7 +120,7 @@ def wall_kernels(real=wp.float32):
         if touched != 0:
             force[i] = force[i] + f
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def membrane_forces(W: WallSet, membrane: int, ids: wp.array(dtype=wp.int32), weight: wp.array(dtype=real),
                         x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3),
                         dt_value: wp.array(dtype=real), track_work: int, force: wp.array(dtype=vec3),
@@ -138,7 +139,7 @@ def wall_kernels(real=wp.float32):
         if track_work != 0:
             driver_work[i] = driver_work[i] + wp.float64(wp.dot(f, v[i]) * dt_value[0])
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def wall_energy(W: WallSet, x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
                     radius: wp.array(dtype=real), wall_k: wp.array(dtype=real), out: wp.array(dtype=wp.float64)):
         """Elastic energy of the sphere-wall contacts, 1/2 K_w overlap^2 (J)."""
@@ -152,7 +153,7 @@ def wall_kernels(real=wp.float32):
         if e > wp.float64(0.0):
             wp.atomic_add(out, 0, e)
 
-    @wp.kernel(module=module)
+    @kernel(module=module)
     def update_walls(W: WallSet, dt_value: wp.array(dtype=real)):
         """One thread: stresses, ramps, servo, then the walls move for the next step.
 
