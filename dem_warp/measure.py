@@ -14,7 +14,7 @@ import numpy as np
 import warp as wp
 
 from dem_warp.loading import Walls
-from kernels.diagnostics import BLOCK
+from kernels.diagnostics import reduction_launch
 from kernels.measurement import (GAUGE_AXIAL, GAUGE_RADIAL, GAUGE_SUMS, GAUGE_X, GAUGE_Y, broken_by_law,
                                  measurement_kernels, sum_float64)
 
@@ -76,9 +76,8 @@ class Gauge:
         {3: e_r}, and {2: e_z} (axial) in both."""
         self._out.zero_()
         n = self.model.n_spheres
-        wp.launch(measurement_kernels(self.model.real).gauge_sums, (n + BLOCK - 1) // BLOCK,
-                  inputs=[self.mask, self.model.x0, u, self._out],
-                  device=self.model.device)
+        reduction_launch(measurement_kernels(self.model.real).gauge_sums, n,
+                         [self.mask, self.model.x0, u, self._out], self.model.device)
         s = self._out.numpy()
 
         def fit(cnt, sx, su, sxu, sxx):
@@ -156,7 +155,7 @@ def energy_terms(sim, loads) -> dict[str, float]:
     if sim.track_work:
         def total(a):
             tmp = wp.zeros(1, dtype=wp.float64, device=dev)
-            wp.launch(sum_float64, (a.shape[0] + BLOCK - 1) // BLOCK, inputs=[a, tmp], device=dev)
+            reduction_launch(sum_float64, a.shape[0], [a, tmp], dev)
             return float(tmp.numpy()[0])
         terms.update(damping=total(s.damping_work), friction=total(s.friction_work))
         external = w_walls + total(s.driver_work)

@@ -19,15 +19,10 @@ from dem_warp.state import State
 from kernels.compaction import compaction_law
 from kernels.constants import STATUS_CONTACT_OVERFLOW, STATUS_NONFINITE
 from kernels.contacts import contact_kernel, search_kernels
-from kernels.diagnostics import BLOCK, diagnostic_kernels
+from kernels.diagnostics import diagnostic_kernels, reduction_launch
 from kernels.integrate import leapfrog_kernel
 from kernels.links import link_arrays, link_kernels
 from kernels.precision import numpy_of
-
-
-def blocks(n: int) -> int:
-    """Threads of a blocked reduction kernel (kernels.diagnostics.BLOCK spheres each)."""
-    return (n + BLOCK - 1) // BLOCK
 
 
 class Simulator:
@@ -165,7 +160,7 @@ class Simulator:
         for load in self.loads:
             load.add_stiffness(self, k_t)
         out.fill_(1.0e30)
-        wp.launch(D.critical_time_step, n, inputs=[m.mass, m.inertia, k_t, k_r, out], device=self.device)
+        reduction_launch(D.critical_time_step, n, [m.mass, m.inertia, k_t, k_r, out], self.device)
         value = float(out.numpy()[0])
         return value if value < 1.0e29 else float("inf")
 
@@ -284,7 +279,7 @@ class Simulator:
     def largest_displacement(self) -> float:
         """max |u| over the spheres, m (one reduction; the precision checks use it)."""
         out = wp.zeros(1, dtype=self.model.real, device=self.device)
-        wp.launch(self.D.largest_length, blocks(self.model.n_spheres), inputs=[self.state.u, out], device=self.device)
+        reduction_launch(self.D.largest_length, self.model.n_spheres, [self.state.u, out], self.device)
         return float(out.numpy()[0])
 
     def _launch(self, steps: int) -> None:
@@ -325,8 +320,8 @@ class Simulator:
         """Kinetic energy, J; ``free_only`` leaves out the degrees of freedom a protocol drives."""
         m, s = self.model, self.state
         self._energy.zero_()
-        wp.launch(self.D.kinetic_energy, blocks(m.n_spheres),
-                  inputs=[m.mass, m.inertia, s.v, s.w, m.flags, int(free_only), self._energy], device=self.device)
+        reduction_launch(self.D.kinetic_energy, m.n_spheres,
+                         [m.mass, m.inertia, s.v, s.w, m.flags, int(free_only), self._energy], self.device)
         return float(self._energy.numpy()[0])
 
     def mechanical_energy(self) -> float:
@@ -363,8 +358,8 @@ class Simulator:
         self._last_energy = energy
         if self.contacts:
             self._motion.zero_()
-            wp.launch(self.D.max_displacements, blocks(m.n_spheres), inputs=[s.u, s.u_build, s.u_chunk, self._motion],
-                      device=self.device)
+            reduction_launch(self.D.max_displacements, m.n_spheres, [s.u, s.u_build, s.u_chunk, self._motion],
+                             self.device)
             since_build, this_chunk = (float(x) for x in self._motion.numpy())
             motion, growth = since_build, this_chunk
             if since_build + 1.5 * this_chunk > 0.5 * self.skin or this_chunk > 0.25 * self.skin:
@@ -404,8 +399,7 @@ class Simulator:
         m, s = self.model, self.state
         n = m.n_spheres
         self._moments.zero_()
-        wp.launch(self.D.motion_moments, blocks(n), inputs=[self._x, s.u, s.u_build, self._moments],
-                  device=self.device)
+        reduction_launch(self.D.motion_moments, n, [self._x, s.u, s.u_build, self._moments], self.device)
         v = self._moments.numpy()
         mean_y, mean_d = v[0:3] / n, v[12:15] / n
         spread = v[3:12].reshape(3, 3) / n - np.outer(mean_y, mean_y)
@@ -414,9 +408,9 @@ class Simulator:
         A = np.linalg.solve(spread, v[15:24].reshape(3, 3) / n - np.outer(mean_y, mean_d)).T
         shift = mean_d - A @ mean_y
         self._nonaffine.zero_()
-        wp.launch(self.D.nonaffine_motion, blocks(n),
-                  inputs=[self._x, s.u, s.u_build, wp.mat33d(*A.ravel()), wp.vec3d(*shift),
-                          self._nonaffine], device=self.device)
+        reduction_launch(self.D.nonaffine_motion, n,
+                         [self._x, s.u, s.u_build, wp.mat33d(*A.ravel()), wp.vec3d(*shift), self._nonaffine],
+                         self.device)
         residual = float(self._nonaffine.numpy()[0])
         return residual + float(np.linalg.norm(A)) * (0.5 * self.skin + self.contact_radius * m.r_max)
 

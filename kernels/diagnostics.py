@@ -16,9 +16,38 @@ from kernels.precision import name_of, vec3_of
 from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
 
 
-# Reductions: each thread folds BLOCK consecutive spheres, then one atomic per thread, so a
-# million spheres make ~4k atomics on one address instead of a million.
-BLOCK = wp.constant(256)
+# Reductions onto one address: one thread per item (coalesced reads), each block of BLOCK
+# threads folds its values in shared memory and makes one atomic, so a million spheres make
+# ~4k atomics instead of a million. Launch with reduction_launch: it pads the threads to whole
+# blocks, and every thread must reach the block call (threads past the last item give 0).
+BLOCK = 256
+
+
+def reduction_launch(kernel, n: int, inputs: list, device) -> None:
+    """Launches a reduction kernel over n items in whole blocks of BLOCK threads."""
+    wp.launch(kernel, (n + BLOCK - 1) // BLOCK * BLOCK, inputs=inputs, device=device, block_dim=BLOCK)
+
+
+@wp.func
+def block_add(out: wp.array(dtype=Any), index: int, value: Any):
+    """out[index] += the sum of value over the thread block (one atomic per block)."""
+    wp.tile_atomic_add(out, wp.tile_sum(wp.tile(value, preserve_type=True)), offset=(index,))
+
+
+@wp.func
+def block_max(out: wp.array(dtype=Any), index: int, value: Any, thread: int):
+    """out[index] = max(out[index], the largest value over the thread block)."""
+    largest = wp.tile_max(wp.tile(value))
+    if thread % wp.block_dim() == 0:
+        wp.atomic_max(out, index, largest[0])
+
+
+@wp.func
+def block_min(out: wp.array(dtype=Any), index: int, value: Any, thread: int):
+    """out[index] = min(out[index], the smallest value over the thread block)."""
+    smallest = wp.tile_min(wp.tile(value))
+    if thread % wp.block_dim() == 0:
+        wp.atomic_min(out, index, smallest[0])
 
 
 @wp.func
@@ -49,21 +78,18 @@ def diagnostic_kernels(real=wp.float32):
     def kinetic_energy(mass: wp.array(dtype=real), inertia: wp.array(dtype=real), v: wp.array(dtype=vec3),
                        w: wp.array(dtype=vec3), flags: wp.array(dtype=wp.int32), free_only: int,
                        out: wp.array(dtype=wp.float64)):
-        """Kinetic energy (launch over ceil(N / BLOCK) threads); with free_only, degrees of freedom
-        driven by a protocol are left out."""
-        t = wp.tid()
-        n = mass.shape[0]
-        total = wp.float64(0.0)
-        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
+        """Kinetic energy (a reduction: :func:`reduction_launch`); with free_only, degrees of
+        freedom driven by a protocol are left out."""
+        i = wp.tid()
+        e = real(0.0)
+        if i < mass.shape[0]:
             mask = flags[i] * free_only
-            e = real(0.0)
             for k in range(3):
                 if (mask & (DRIVEN_X << k)) == 0:
                     e += real(0.5) * mass[i] * v[i][k] * v[i][k]
             if (mask & DRIVEN_ROT) == 0:
                 e += real(0.5) * inertia[i] * wp.dot(w[i], w[i])
-            total += wp.float64(e)
-        wp.atomic_add(out, 0, total)
+        block_add(out, 0, wp.float64(e))
 
     @kernel(module=module)
     def momentum(mass: wp.array(dtype=real), inertia: wp.array(dtype=real), x0: wp.array(dtype=vec3),
@@ -138,15 +164,17 @@ def diagnostic_kernels(real=wp.float32):
     @kernel(module=module)
     def critical_time_step(mass: wp.array(dtype=real), inertia: wp.array(dtype=real),
                            k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3), out: wp.array(dtype=real)):
-        """min over spheres and six directions of sqrt(m / K_eq) (thesis eq. 3.11 with p = 1)."""
+        """min over spheres and six directions of sqrt(m / K_eq) (thesis eq. 3.11 with p = 1; a
+        reduction: :func:`reduction_launch`)."""
         i = wp.tid()
         dt = real(1.0e30)
-        for k in range(3):
-            if k_t[i][k] > real(0.0):
-                dt = wp.min(dt, wp.sqrt(mass[i] / k_t[i][k]))
-            if k_r[i][k] > real(0.0):
-                dt = wp.min(dt, wp.sqrt(inertia[i] / k_r[i][k]))
-        wp.atomic_min(out, 0, dt)
+        if i < mass.shape[0]:
+            for k in range(3):
+                if k_t[i][k] > real(0.0):
+                    dt = wp.min(dt, wp.sqrt(mass[i] / k_t[i][k]))
+                if k_r[i][k] > real(0.0):
+                    dt = wp.min(dt, wp.sqrt(inertia[i] / k_r[i][k]))
+        block_min(out, 0, dt, i)
 
     @kernel(module=module)
     def link_pair_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
@@ -167,66 +195,57 @@ def diagnostic_kernels(real=wp.float32):
     def max_displacements(u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
                           u_chunk: wp.array(dtype=vec3), out: wp.array(dtype=real)):
         """out[0] = max |u - u_build| (Verlet skin test), out[1] = max |u - u_chunk| (one chunk's
-        motion); launch over ceil(N / BLOCK) threads."""
-        t = wp.tid()
-        n = u.shape[0]
+        motion); a reduction (:func:`reduction_launch`)."""
+        i = wp.tid()
         since_build = real(0.0)
         this_chunk = real(0.0)
-        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
-            since_build = wp.max(since_build, wp.length(u[i] - u_build[i]))
-            this_chunk = wp.max(this_chunk, wp.length(u[i] - u_chunk[i]))
-        wp.atomic_max(out, 0, since_build)
-        wp.atomic_max(out, 1, this_chunk)
+        if i < u.shape[0]:
+            since_build = wp.length(u[i] - u_build[i])
+            this_chunk = wp.length(u[i] - u_chunk[i])
+        block_max(out, 0, since_build, i)
+        block_max(out, 1, this_chunk, i)
 
     @kernel(module=module)
     def motion_moments(x: wp.array(dtype=wp.vec3f), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
                        out: wp.array(dtype=wp.float64)):
         """Sums of the least-squares affine fit of u - u_build over the positions x at the last
         rebuild (relative to Model.origin, so near 0), in float64: out[0:3] sum x, out[3:12] sum x x^T,
-        out[12:15] sum (u - u_build), out[15:24] sum x (u - u_build)^T, matrices row by row."""
-        t = wp.tid()
-        n = u.shape[0]
-        sy = wp.vec3d()
-        sd = wp.vec3d()
-        syy = wp.mat33d()
-        syd = wp.mat33d()
-        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
+        out[12:15] sum (u - u_build), out[15:24] sum x (u - u_build)^T, matrices row by row
+        (a reduction: :func:`reduction_launch`)."""
+        i = wp.tid()
+        y = wp.vec3d()
+        d = wp.vec3d()
+        if i < u.shape[0]:
             y = wp.vec3d(x[i])
             d = wp.vec3d(u[i] - u_build[i])
-            sy += y
-            sd += d
-            syy += wp.outer(y, y)
-            syd += wp.outer(y, d)
+        yy = wp.outer(y, y)
+        yd = wp.outer(y, d)
         for r in range(3):
-            wp.atomic_add(out, r, sy[r])
-            wp.atomic_add(out, 12 + r, sd[r])
+            block_add(out, r, y[r])
+            block_add(out, 12 + r, d[r])
             for c in range(3):
-                wp.atomic_add(out, 3 + 3 * r + c, syy[r, c])
-                wp.atomic_add(out, 15 + 3 * r + c, syd[r, c])
+                block_add(out, 3 + 3 * r + c, yy[r, c])
+                block_add(out, 15 + 3 * r + c, yd[r, c])
 
     @kernel(module=module)
     def nonaffine_motion(x: wp.array(dtype=wp.vec3f), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
                          A: wp.mat33d, shift: wp.vec3d, out: wp.array(dtype=wp.float64)):
         """out[0] = max |u - u_build - (A x + shift)|: the motion since the last rebuild that the
-        affine field A x + shift does not explain."""
-        t = wp.tid()
-        n = u.shape[0]
-        largest = wp.float64(0.0)
-        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
-            y = wp.vec3d(x[i])
-            r = wp.vec3d(u[i] - u_build[i]) - (A * y + shift)
-            largest = wp.max(largest, wp.length(r))
-        wp.atomic_max(out, 0, largest)
+        affine field A x + shift does not explain (a reduction: :func:`reduction_launch`)."""
+        i = wp.tid()
+        residual = wp.float64(0.0)
+        if i < u.shape[0]:
+            residual = wp.length(wp.vec3d(u[i] - u_build[i]) - (A * wp.vec3d(x[i]) + shift))
+        block_max(out, 0, residual, i)
 
     @kernel(module=module)
     def largest_length(u: wp.array(dtype=vec3), out: wp.array(dtype=real)):
-        """out[0] = max |u| (launch over ceil(N / BLOCK) threads)."""
-        t = wp.tid()
-        n = u.shape[0]
-        largest = real(0.0)
-        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
-            largest = wp.max(largest, wp.length(u[i]))
-        wp.atomic_max(out, 0, largest)
+        """out[0] = max |u| (a reduction: :func:`reduction_launch`)."""
+        i = wp.tid()
+        length = real(0.0)
+        if i < u.shape[0]:
+            length = wp.length(u[i])
+        block_max(out, 0, length, i)
 
     @kernel(module=module)
     def group_force(group: wp.array(dtype=wp.int32), force: wp.array(dtype=vec3), out: wp.array(dtype=wp.float64)):

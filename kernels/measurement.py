@@ -11,7 +11,7 @@ import warp as wp
 from kernels import kernel
 from kernels.compaction import compaction_law, compaction_spring_force
 from kernels.constants import BROKEN, CONTACT
-from kernels.diagnostics import BLOCK, shear_energy
+from kernels.diagnostics import block_add, shear_energy
 from kernels.geometry import stretch
 from kernels.laws import interaction_law
 from kernels.normal_law import softening_envelope
@@ -54,13 +54,12 @@ def broken_by_law(state: wp.array(dtype=wp.int32), law: wp.array(dtype=wp.int32)
 
 @kernel
 def sum_float64(values: wp.array(dtype=wp.float64), out: wp.array(dtype=wp.float64)):
-    """out[0] += sum of values (launch ceil(N / BLOCK))."""
-    t = wp.tid()
-    n = values.shape[0]
-    total = wp.float64(0.0)
-    for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
-        total += values[i]
-    wp.atomic_add(out, 0, total)
+    """out[0] += sum of values (a reduction: kernels.diagnostics.reduction_launch)."""
+    i = wp.tid()
+    value = wp.float64(0.0)
+    if i < values.shape[0]:
+        value = values[i]
+    block_add(out, 0, value)
 
 
 @functools.cache
@@ -74,19 +73,19 @@ def measurement_kernels(real=wp.float32):
     @kernel(module=module)
     def gauge_sums(mask: wp.array(dtype=wp.int32), x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
                    out: wp.array(dtype=wp.float64)):
-        """Sums for least-squares strains u_k = t + e x_k over gauge spheres (launch ceil(N / BLOCK)).
+        """Sums for least-squares strains u_k = t + e x_k over gauge spheres (a reduction:
+        kernels.diagnostics.reduction_launch).
 
         out[0:5] x gauge: n, sum x, sum u_x, sum x u_x, sum x^2; out[5:10] the same for y;
         out[10:17] radial: n, sum h.u_h, sum |h|^2, sum h_x, sum h_y, sum u_x, sum u_y;
         out[17:22] axial (z): n, sum z, sum u_z, sum z u_z, sum z^2.
         """
-        t = wp.tid()
-        n = mask.shape[0]
+        i = wp.tid()
         s = GaugeSums()
-        for i in range(t * BLOCK, wp.min(n, (t + 1) * BLOCK)):
+        m = int(0)
+        if i < mask.shape[0]:
             m = mask[i]
-            if m == 0:
-                continue
+        if m != 0:
             x = wp.vec3d(wp.float64(x0[i][0]), wp.float64(x0[i][1]), wp.float64(x0[i][2]))
             d = wp.vec3d(wp.float64(u[i][0]), wp.float64(u[i][1]), wp.float64(u[i][2]))
             one = wp.float64(1.0)
@@ -105,8 +104,7 @@ def measurement_kernels(real=wp.float32):
             if (m & GAUGE_AXIAL) != 0:
                 s = add_line_fit(s, 17, x[2], d[2])
         for k in range(22):
-            if s[k] != wp.float64(0.0):
-                wp.atomic_add(out, k, s[k])
+            block_add(out, k, s[k])
 
     @kernel(module=module)
     def link_energies(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
