@@ -36,7 +36,9 @@ class Simulator:
       rotations       integrate rotations (off: spheres only translate, no torques)
       contact_interaction_radius  lambda_c (MODEL.md §3)
       skin            Verlet skin as a fraction of R_min
-      contact_capacity  contact slots per sphere; overflow stops the run with an error
+      contact_capacity  contact slots per sphere to start with; a rebuild that needs more widens
+                      every row (by 25 % over the need) up to ``max_contact_capacity`` (default
+                      the larger of 64 and contact_capacity), beyond which the run stops with an error
       chunk           steps between two host checks (one CUDA graph)
       energy_growth   divergence if the free kinetic energy grows more than this factor in one
                       chunk (two chunks in a row when loads drive the specimen and dt is
@@ -57,11 +59,18 @@ class Simulator:
     def __init__(self, model, state: State | None = None, *, safety_factor: float = 0.5, damping: float = 0.2,
                  time_step: float | None = None, contacts: bool = True, rotations: bool = True,
                  contact_interaction_radius: float = 1.0, skin: float = 0.2, contact_capacity: int = 16,
+                 max_contact_capacity: int | None = None,
                  chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True,
                  link_kernel: str = "per_sphere", compaction=None, track_work: bool = False):
         check_run_parameters(safety_factor, damping, time_step, chunk, skin, contact_interaction_radius)
         if link_kernel not in ("per_link", "per_sphere"):
             raise ValueError(f"link_kernel = {link_kernel!r} must be 'per_link' or 'per_sphere'.")
+        if max_contact_capacity is None:
+            max_contact_capacity = max(64, contact_capacity)
+        if max_contact_capacity < contact_capacity:
+            raise ValueError(f"max_contact_capacity = {max_contact_capacity} is below contact_capacity = "
+                             f"{contact_capacity}.")
+        self.max_contact_capacity = int(max_contact_capacity)
         self.link_kernel = link_kernel
         self.model = model
         self._np_real = numpy_of(model.real)
@@ -173,17 +182,26 @@ class Simulator:
         reach = self.contact_radius * 2.0 * m.r_max + self.skin
         self._grid.build(self._x, reach)
         cap = s.contact_capacity
+        if self._new_rows[0].shape != s.contact_other.shape:     # the rows were widened by a restore
+            self._widen_contact_rows(cap)
         new_other, new_shear, new_count = self._new_rows
         wp.launch(build_contact_rows, n,
                   inputs=[self._grid.id, self._x, m.radius, m.r_max, self.contact_radius, self.skin, m.adj_offsets,
                           m.adj_other, cap, s.contact_other, s.contact_shear, s.contact_count, new_other, new_shear,
                           new_count, s.status], device=self.device)
-        needed = float(s.status.numpy()[STATUS_CONTACT_OVERFLOW])
+        status = s.status.numpy()
+        needed = int(status[STATUS_CONTACT_OVERFLOW])
         if needed > 0:
-            raise ContactCapacityError(
-                f"a sphere has {int(needed)} contact candidates but contact_capacity is {cap}; "
-                f"rerun with contact_capacity >= {int(needed * 1.25) + 1} (nothing was dropped: the run stopped "
-                f"at step {s.step}).")
+            if needed > self.max_contact_capacity:
+                raise ContactCapacityError(
+                    f"a sphere has {needed} contact candidates but contact_capacity is {cap} and the rows widen "
+                    f"to max_contact_capacity = {self.max_contact_capacity} at most; rerun with contact_capacity "
+                    f">= {int(needed * 1.25) + 1} (nothing was dropped: the run stopped at step {s.step}).")
+            status[STATUS_CONTACT_OVERFLOW] = 0.0
+            s.status.assign(status)
+            self._widen_contact_rows(min(self.max_contact_capacity, int(needed * 1.25) + 1))
+            self._rebuild_contacts()
+            return
         # copy (not swap) so a captured graph keeps pointing at the same arrays
         wp.copy(s.contact_other, new_other)
         wp.copy(s.contact_shear, new_shear)
@@ -192,6 +210,14 @@ class Simulator:
         self._last_fit = (s.step, 0.0)
         self.rebuilds += 1
         self._need_rebuild = False
+
+    def _widen_contact_rows(self, capacity: int) -> None:
+        """More slots in every contact row; the recorded step refers to the old arrays."""
+        s = self.state
+        s.grow_contact_rows(capacity)     # nothing to do when a restore has widened them already
+        self._new_rows = (wp.zeros_like(s.contact_other), wp.zeros_like(s.contact_shear),
+                          wp.zeros_like(s.contact_count))
+        self.invalidate_graph()
 
     # the step ----------------------------------------------------------------------------------
     def _step_commands(self) -> list[Callable[[], None]]:

@@ -61,6 +61,21 @@ class State:
         self.step = 0
         self.time = 0.0
 
+    def grow_contact_rows(self, capacity: int) -> None:
+        """Gives every contact row ``capacity`` slots, keeping what the rows hold (new arrays:
+        launches recorded with the old ones must be recorded again)."""
+        old = self.contact_capacity
+        if capacity <= old:
+            return
+        n = self.contact_count.shape[0]
+        for name in ("contact_other", "contact_shear"):
+            values = getattr(self, name).numpy()
+            wider = np.zeros((n, capacity) + values.shape[1:], dtype=values.dtype)
+            wider[:, :old] = values.reshape((n, old) + values.shape[1:])
+            setattr(self, name, wp.array(wider.reshape((n * capacity,) + values.shape[1:]),
+                                         dtype=getattr(self, name).dtype, device=self.device))
+        self.contact_capacity = capacity
+
     # views for users (float64 on the host) -----------------------------------------------------
     def positions(self, model) -> np.ndarray:
         """Current centres in m, float64: reference + displacement."""
@@ -71,7 +86,11 @@ class State:
         return {k: getattr(self, k).numpy().copy() for k in self.ARRAYS}
 
     def restore(self, arrays: dict) -> None:
-        """Inverse of :meth:`arrays` (checkpoints): every array must match in shape."""
+        """Inverse of :meth:`arrays` (checkpoints): every array must match in shape, except the
+        contact rows, which widen to a checkpoint's wider rows."""
+        n = self.contact_count.shape[0]
+        if n:
+            self.grow_contact_rows(len(arrays["contact_other"]) // n)
         for k in self.ARRAYS:
             target = getattr(self, k)
             value = np.asarray(arrays[k])

@@ -77,10 +77,57 @@ def test_contact_capacity_overflow_stops_with_a_clear_error():
     centers, radii = fcc_lattice((3, 3, 3), 2.0 * np.sqrt(2.0) * R)   # touching, but not linked
     model = dw.Model.from_spheres(centers, radii, interaction_radius=0.9)
     assert model.links.count == 0
-    with pytest.raises(dw.ContactCapacityError, match=r"has 9 contact candidates but contact_capacity is 2"):
-        dw.Simulator(model, contact_capacity=2, contacts=True, time_step=1e-8)
+    with pytest.raises(dw.ContactCapacityError, match=r"has 9 contact candidates but contact_capacity is 2 .*"
+                                                      r"max_contact_capacity = 8 .* contact_capacity >= 12"):
+        dw.Simulator(model, contact_capacity=2, max_contact_capacity=8, contacts=True, time_step=1e-8)
     sim = dw.Simulator(model, contact_capacity=9, contacts=True, time_step=1e-8)
     assert sim.state.contact_count.numpy().max() == 9
+
+
+def test_contact_rows_widen_when_a_rebuild_needs_more_slots(tmp_path):
+    """An unlinked assembly squeezed by 25 %: rows of one slot widen as contacts form, and the
+    run is the one with 64 slots from the start, bit for bit (the widened rows kept their shear);
+    a checkpoint of it resumes into a fresh run with one slot."""
+    from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
+    from dem_warp.packings import random_packing
+
+    centers, radii = random_packing(500, 0.01, polydispersity=0.5, seed=5)
+    model = dw.Model.from_spheres(centers, radii, interaction_radius=0.9, precision="float64")
+    x = model.centers - model.centers.mean(axis=0)
+
+    def squeezed(capacity):
+        sim = dw.Simulator(model, contact_capacity=capacity, contacts=True, time_step=2e-9, damping=0.0, chunk=20)
+        sim.state.v.assign(-1.6e5 * x)
+        return sim
+
+    narrow, wide = squeezed(1), squeezed(64)
+    widths = []
+    narrow.run(800, on_chunk=lambda s: widths.append(s.state.contact_capacity))
+    wide.run(800)
+    assert len(set(widths)) >= 3 and narrow.state.contact_capacity < 64      # widened twice or more, mid-run
+    assert np.array_equal(narrow.state.u.numpy(), wide.state.u.numpy())
+    n, k = model.n_spheres, narrow.state.contact_capacity
+    shear = wide.state.contact_shear.numpy().reshape(n, 64, 3)
+    assert np.abs(shear).max() > 0.0
+    assert np.array_equal(narrow.state.contact_shear.numpy().reshape(n, k, 3), shear[:, :k])
+
+    class NoCurve:
+        curve: dict = {}
+
+        def runner_state(self):
+            return {}
+
+        def restore(self, curve, state):
+            pass
+
+    save_checkpoint(tmp_path / "c.h5", narrow, NoCurve(), "scene")
+    resumed = squeezed(1)
+    restore_checkpoint(tmp_path / "c.h5", resumed, NoCurve(), "scene")
+    assert resumed.state.contact_capacity == k
+    for sim in (narrow, resumed, wide):
+        sim.run(200)
+    assert np.array_equal(resumed.state.u.numpy(), wide.state.u.numpy())
+    assert np.array_equal(narrow.state.u.numpy(), wide.state.u.numpy())
 
 
 @pytest.mark.parametrize("radii, message", [
