@@ -10,7 +10,7 @@ out=$(cd "${OUT:-.}" && pwd); tile=${TILE:?TILE: a specimen file (.h5) or .npz c
 timeout 200 python3 -m pytest -q -s -p no:cacheprovider tests/test_gpu.py tests/test_reductions.py 2>&1 | grep -v '^Module' \
   | tee "$out/test_gpu.txt" | tail -8
 timeout 300 python3 benchmarks/gpu_scenes.py --tile "$tile" --sizes 1000000 --scenes compression --steps 500 \
-  --skin 0.2 0.5 1.0 --json "$out/gpu_scenes_skin.json" 2>&1 | grep -v '^Module'
+  --skin ${SKINS:-0.2 0.5 1.0} --json "$out/gpu_scenes_skin.json" 2>&1 | grep -v '^Module'
 timeout 150 python3 benchmarks/gpu_scenes.py --tile "$tile" --sizes 1000000 3600000 --scenes tension --steps 500 \
   --json "$out/gpu_scenes_tension.json" 2>&1 | grep -v '^Module'
 timeout 200 python3 benchmarks/gpu_scenes.py --tile "$tile" --sizes 3600000 --scenes compression --steps 500 \

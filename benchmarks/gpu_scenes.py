@@ -55,8 +55,8 @@ def tiled(tile: str, n: int, device: str, precision: str = "float32"):
 
 def cost_parts(sim, device, repeats: int = 5) -> dict:
     """What a step is made of, timed apart after the run: the steps of one chunk (a graph
-    replay, per step), one contact rebuild with the critical time step that follows it, and one
-    host check after a chunk (guard and skin test)."""
+    replay, per step), one contact rebuild with the critical time step that follows it, that time
+    step alone, and one host check after a chunk (guard and skin test)."""
     def ms(fn):
         wp.synchronize_device(device)
         t = time.perf_counter()
@@ -66,6 +66,7 @@ def cost_parts(sim, device, repeats: int = 5) -> dict:
         return 1e3 * (time.perf_counter() - t) / repeats
     return {"graph_ms_per_step": ms(lambda: sim._launch(sim.chunk)) / sim.chunk,
             "rebuild_ms": ms(lambda: (sim._rebuild_contacts(), sim.critical_time_step())) if sim.contacts else 0.0,
+            "critical_dt_ms": ms(sim.critical_time_step),
             "check_ms": ms(lambda: sim._after_chunk(sim.chunk))}
 
 
@@ -126,7 +127,7 @@ def main():
     print(f"{wp.get_device(args.device).name}, copy bandwidth {bw / 1e9:.0f} GB/s")
     print(f"{'scene':12s} {'prec':7s} {'skin':>4s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
           f"{'dev B/sph':>9s} {'floor p-s/s':>11s} {'of floor':>8s} {'rebuilds':>8s} {'chunk':>5s} "
-          f"{'graph ms':>8s} {'rebuild ms':>10s} {'check ms':>8s}")
+          f"{'graph ms':>8s} {'rebuild ms':>10s} {'of it dt ms':>11s} {'check ms':>8s}")
     rows = []
     for n, precision, kind, skin in ((n, p, k, sk) for n in args.sizes for p in args.precision
                                      for k in args.scenes for sk in args.skin):
@@ -140,7 +141,7 @@ def main():
               f"{r['ms_per_step']:8.3f} {r['particle_steps_per_s']:10.3e} {r['array_bytes_per_sphere']:6.0f} "
               f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f} "
               f"{r['rebuilds']:8d} {r['chunk']:5d} {r['graph_ms_per_step']:8.3f} {r['rebuild_ms']:10.3f} "
-              f"{r['check_ms']:8.3f}",
+              f"{r['critical_dt_ms']:11.3f} {r['check_ms']:8.3f}",
               flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps({"device": wp.get_device(args.device).name, "bandwidth": bw,

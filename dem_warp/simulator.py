@@ -104,10 +104,12 @@ class Simulator:
         self.loads: list = []   # walls, membranes: see the class docstring
         self._graphs: dict[int, object] = {}   # captured graphs by step count (chunk, remainders)
         self._commands = None
-        self._motion = wp.zeros(2, dtype=model.real, device=self.device)
+        self._motion = wp.zeros(2, dtype=wp.float64, device=self.device)
         self._moments = wp.zeros(24, dtype=wp.float64, device=self.device)
         self._nonaffine = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_fit = (0, 0.0)    # (step, value) of the last affine skin measure
+        self._fit_used = False         # the last check fitted: sum the moments with its first read-back
+        self._pinned: dict = {}        # host buffers of the small read-backs
         self._stiffness = None         # k_t, k_r and the result of critical_time_step
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_energy = None
@@ -158,8 +160,8 @@ class Simulator:
         L = m.links
         if L.count:
             factor = 1.0 if self.compaction is None else self.compaction.tangent_factor
-            wp.launch(D.link_stiffness, L.count, inputs=[L.a, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius,
-                                                         s.u, factor, k_t, k_r], device=self.device)
+            wp.launch(D.link_stiffness, n, inputs=[L.first, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius,
+                                                   s.u, factor, k_t, k_r], device=self.device)
         if self.contacts:
             mm = m.micro_macro
             wp.launch(D.contact_stiffness, n,
@@ -361,9 +363,39 @@ class Simulator:
                   device=self.device)
         return float(self._energy.numpy()[0]) + self.kinetic_energy()
 
+    def _read(self, *arrays) -> list[np.ndarray]:
+        """Host copies of small device arrays with one synchronisation (pinned buffers on CUDA,
+        allocated once per array)."""
+        if not self.device.is_cuda:
+            return [a.numpy() for a in arrays]
+        buffers = []
+        for a in arrays:
+            entry = self._pinned.get(id(a))
+            if entry is None or entry[0] is not a:
+                entry = self._pinned[id(a)] = (a, wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True))
+            wp.copy(entry[1], a)
+            buffers.append(entry[1])
+        wp.synchronize_device(self.device)
+        return [b.numpy().copy() for b in buffers]
+
     def _after_chunk(self, steps: int) -> None:
         m, s = self.model, self.state
-        status = s.status.numpy()
+        # the guard's and the skin test's reductions, read back together
+        self._energy.zero_()
+        reduction_launch(self.D.kinetic_energy, m.n_spheres,
+                         [m.mass, m.inertia, s.v, s.w, m.flags, 1, self._energy], self.device)
+        arrays = [s.status, self._energy]
+        fit_now = self.contacts and self._fit_used
+        if self.contacts:
+            self._motion.zero_()
+            reduction_launch(self.D.max_displacements, m.n_spheres, [s.u, s.u_build, s.u_chunk, self._motion],
+                             self.device)
+            arrays.append(self._motion)
+            if fit_now:
+                self._launch_moments()
+                arrays.append(self._moments)
+        host = self._read(*arrays)
+        status, energy = host[0], float(host[1][0])
         if status[STATUS_NONFINITE] > 0:
             raise diagnose("a position or velocity became non-finite", s.step, self.dt, self.dt_critical,
                            self.damping)
@@ -371,7 +403,6 @@ class Simulator:
         # unstable mode grows exponentially). With loads and dt within the estimate, two chunks
         # in a row: a fast platen hitting the specimen makes one jump, which the protocol's
         # quasi-static check reports.
-        energy = self.kinetic_energy(free_only=True)
         floor = self._floor
         if energy > floor and energy > self.energy_growth * max(self._last_energy, floor):
             self._growth_strikes += 1
@@ -383,16 +414,14 @@ class Simulator:
             self._growth_strikes = 0
         self._last_energy = energy
         if self.contacts:
-            self._motion.zero_()
-            reduction_launch(self.D.max_displacements, m.n_spheres, [s.u, s.u_build, s.u_chunk, self._motion],
-                             self.device)
-            since_build, this_chunk = (float(x) for x in self._motion.numpy())
+            since_build, this_chunk = (float(x) for x in host[2])
             motion, growth = since_build, this_chunk
-            if since_build + 1.5 * this_chunk > 0.5 * self.skin or this_chunk > 0.25 * self.skin:
+            self._fit_used = since_build + 1.5 * this_chunk > 0.5 * self.skin or this_chunk > 0.25 * self.skin
+            if self._fit_used:
                 # the plain test fails: most of a fast load's motion is affine, and an affine
                 # field closes a gap by at most |A| times the pair's distance, so bound what the
                 # fitted field leaves (its growth per chunk from the last fit)
-                fitted = self._affine_skin_measure()
+                fitted = self._affine_skin_measure(host[3] if fit_now else None)
                 fit_step, fit_value = self._last_fit
                 fitted_growth = max(fitted - fit_value, 0.0) * steps / max(s.step - fit_step, steps)
                 self._last_fit = (s.step, fitted)
@@ -414,7 +443,7 @@ class Simulator:
             else:
                 self._slow_chunks = 0
 
-    def _affine_skin_measure(self) -> float:
+    def _affine_skin_measure(self, moments: np.ndarray | None = None) -> float:
         """A bound on half the closing of any gap since the last rebuild, as max |u - u_build| is.
 
         With u - u_build = A x + shift + r (x the positions at the rebuild, A and shift a
@@ -424,9 +453,10 @@ class Simulator:
         """
         m, s = self.model, self.state
         n = m.n_spheres
-        self._moments.zero_()
-        reduction_launch(self.D.motion_moments, n, [self._x, s.u, s.u_build, self._moments], self.device)
-        v = self._moments.numpy()
+        if moments is None:        # not summed with the check's first read-back
+            self._launch_moments()
+            moments = self._read(self._moments)[0]
+        v = moments
         mean_y, mean_d = v[0:3] / n, v[12:15] / n
         spread = v[3:12].reshape(3, 3) / n - np.outer(mean_y, mean_y)
         if n < 4 or not np.all(np.isfinite(v)) or np.linalg.cond(spread) > 1e8:
@@ -437,8 +467,14 @@ class Simulator:
         reduction_launch(self.D.nonaffine_motion, n,
                          [self._x, s.u, s.u_build, wp.mat33d(*A.ravel()), wp.vec3d(*shift), self._nonaffine],
                          self.device)
-        residual = float(self._nonaffine.numpy()[0])
+        residual = float(self._read(self._nonaffine)[0][0])
         return residual + float(np.linalg.norm(A)) * (0.5 * self.skin + self.contact_radius * m.r_max)
+
+    def _launch_moments(self) -> None:
+        s = self.state
+        self._moments.zero_()
+        reduction_launch(self.D.motion_moments, self.model.n_spheres, [self._x, s.u, s.u_build, self._moments],
+                         self.device)
 
     def _energy_floor(self) -> float:
         """Energy stored at a link strain of 1e-5: below it energy ratios mean nothing."""

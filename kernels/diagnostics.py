@@ -16,16 +16,26 @@ from kernels.precision import name_of, vec3_of
 from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
 
 
-# Reductions onto one address: one thread per item (coalesced reads), each block of BLOCK
-# threads folds its values in shared memory and makes one atomic, so a million spheres make
-# ~4k atomics instead of a million. Launch with reduction_launch: it pads the threads to whole
-# blocks, and every thread must reach the block call (threads past the last item give 0).
+# Reductions onto one address: thread t folds items t, t + stride, ... (coalesced reads), then
+# each block of BLOCK threads folds its threads' values in shared memory and makes one atomic.
+# On CUDA at most MAX_BLOCKS blocks (a few per multiprocessor), so a million spheres make ~1k
+# atomics and 1k block folds; on the CPU one thread does it all. Launch with reduction_launch,
+# which passes the stride as the kernel's last argument; every thread must reach the block call.
 BLOCK = 256
+MAX_BLOCKS = 1024
+
+
+def reduction_threads(n: int, device) -> int:
+    """Threads of a reduction over n items: whole blocks on CUDA, one thread on the CPU."""
+    if not wp.get_device(device).is_cuda:
+        return 1
+    return max(1, min((n + BLOCK - 1) // BLOCK, MAX_BLOCKS)) * BLOCK
 
 
 def reduction_launch(kernel, n: int, inputs: list, device) -> None:
-    """Launches a reduction kernel over n items in whole blocks of BLOCK threads."""
-    wp.launch(kernel, (n + BLOCK - 1) // BLOCK * BLOCK, inputs=inputs, device=device, block_dim=BLOCK)
+    """Launches a reduction kernel over n items (kernels.diagnostics: the stride is appended)."""
+    threads = reduction_threads(n, device)
+    wp.launch(kernel, threads, inputs=[*inputs, threads], device=device, block_dim=BLOCK)
 
 
 @wp.func
@@ -59,12 +69,19 @@ def shear_energy(shear: Any, k_s: wp.Float):
 
 
 @wp.func
-def add_pair_stiffness(k_t: Any, k_r: Any, i: int, n: Any, arm: Any, k_n: wp.Float, k_s: wp.Float):
+def pair_stiffness(n: Any, arm: Any, k_n: wp.Float, k_s: wp.Float):
     """Equivalent stiffness of a pair projected on the three axes, for translation and rotation."""
     nn = wp.cw_mul(n, n)
     ones = type(n)(type(k_n)(1.0))
-    wp.atomic_add(k_t, i, k_n * nn + k_s * (ones - nn))
-    wp.atomic_add(k_r, i, k_s * wp.dot(arm, arm) * (ones - nn))
+    return k_n * nn + k_s * (ones - nn), k_s * wp.dot(arm, arm) * (ones - nn)
+
+
+@wp.func
+def add_pair_stiffness(k_t: Any, k_r: Any, i: int, n: Any, arm: Any, k_n: wp.Float, k_s: wp.Float):
+    """Adds :func:`pair_stiffness` to sphere i."""
+    t, r = pair_stiffness(n, arm, k_n, k_s)
+    wp.atomic_add(k_t, i, t)
+    wp.atomic_add(k_r, i, r)
 
 
 @functools.cache
@@ -77,19 +94,21 @@ def diagnostic_kernels(real=wp.float32):
     @kernel(module=module)
     def kinetic_energy(mass: wp.array(dtype=real), inertia: wp.array(dtype=real), v: wp.array(dtype=vec3),
                        w: wp.array(dtype=vec3), flags: wp.array(dtype=wp.int32), free_only: int,
-                       out: wp.array(dtype=wp.float64)):
+                       out: wp.array(dtype=wp.float64), stride: int):
         """Kinetic energy (a reduction: :func:`reduction_launch`); with free_only, degrees of
         freedom driven by a protocol are left out."""
-        i = wp.tid()
-        e = real(0.0)
-        if i < mass.shape[0]:
+        t = wp.tid()
+        total = wp.float64(0.0)
+        for i in range(t, mass.shape[0], stride):
             mask = flags[i] * free_only
+            e = real(0.0)
             for k in range(3):
                 if (mask & (DRIVEN_X << k)) == 0:
                     e += real(0.5) * mass[i] * v[i][k] * v[i][k]
             if (mask & DRIVEN_ROT) == 0:
                 e += real(0.5) * inertia[i] * wp.dot(w[i], w[i])
-        block_add(out, 0, wp.float64(e))
+            total += wp.float64(e)
+        block_add(out, 0, total)
 
     @kernel(module=module)
     def momentum(mass: wp.array(dtype=real), inertia: wp.array(dtype=real), x0: wp.array(dtype=vec3),
@@ -120,23 +139,33 @@ def diagnostic_kernels(real=wp.float32):
         wp.atomic_add(out, 0, wp.float64(e))
 
     @kernel(module=module)
-    def link_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+    def link_stiffness(first: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
                        link_d0: wp.array(dtype=vec3), link_k_n: wp.array(dtype=real),
                        link_k_s: wp.array(dtype=real), link_state: wp.array(dtype=wp.int32),
                        radius: wp.array(dtype=real), u: wp.array(dtype=vec3), normal_factor: real,
                        k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3)):
-        """Equivalent stiffness of the unbroken links; K_n is scaled by normal_factor (the largest
+        """Equivalent stiffness of the unbroken links, one thread per sphere a over its links
+        (a, b > a), a's share summed in registers; K_n is scaled by normal_factor (the largest
         tangent stiffness of the normal law over K_n, e.g. with compaction)."""
-        l = wp.tid()
-        if link_state[l] == BROKEN:
-            return
-        ia = link_a[l]
-        ib = link_b[l]
-        d = link_d0[l] + u[ib] - u[ia]
-        n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
-        k_n = normal_factor * link_k_n[l]
-        add_pair_stiffness(k_t, k_r, ia, n, arm_a, k_n, link_k_s[l])
-        add_pair_stiffness(k_t, k_r, ib, n, arm_b, k_n, link_k_s[l])
+        ia = wp.tid()
+        kt_a = vec3()
+        kr_a = vec3()
+        for l in range(first[ia], first[ia + 1]):
+            if link_state[l] == BROKEN:
+                continue
+            ib = link_b[l]
+            d = link_d0[l] + u[ib] - u[ia]
+            n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
+            k_n = normal_factor * link_k_n[l]
+            k_s = link_k_s[l]
+            ta, ra = pair_stiffness(n, arm_a, k_n, k_s)
+            kt_a += ta
+            kr_a += ra
+            tb, rb = pair_stiffness(n, arm_b, k_n, k_s)
+            wp.atomic_add(k_t, ib, tb)
+            wp.atomic_add(k_r, ib, rb)
+        wp.atomic_add(k_t, ia, kt_a)
+        wp.atomic_add(k_r, ia, kr_a)
 
     @kernel(module=module)
     def contact_stiffness(capacity: int, contact_other: wp.array(dtype=wp.int32),
@@ -163,18 +192,19 @@ def diagnostic_kernels(real=wp.float32):
 
     @kernel(module=module)
     def critical_time_step(mass: wp.array(dtype=real), inertia: wp.array(dtype=real),
-                           k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3), out: wp.array(dtype=real)):
+                           k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3), out: wp.array(dtype=real),
+                           stride: int):
         """min over spheres and six directions of sqrt(m / K_eq) (thesis eq. 3.11 with p = 1; a
         reduction: :func:`reduction_launch`)."""
-        i = wp.tid()
+        t = wp.tid()
         dt = real(1.0e30)
-        if i < mass.shape[0]:
+        for i in range(t, mass.shape[0], stride):
             for k in range(3):
                 if k_t[i][k] > real(0.0):
                     dt = wp.min(dt, wp.sqrt(mass[i] / k_t[i][k]))
                 if k_r[i][k] > real(0.0):
                     dt = wp.min(dt, wp.sqrt(inertia[i] / k_r[i][k]))
-        block_min(out, 0, dt, i)
+        block_min(out, 0, dt, t)
 
     @kernel(module=module)
     def link_pair_stiffness(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
@@ -193,59 +223,63 @@ def diagnostic_kernels(real=wp.float32):
 
     @kernel(module=module)
     def max_displacements(u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
-                          u_chunk: wp.array(dtype=vec3), out: wp.array(dtype=real)):
+                          u_chunk: wp.array(dtype=vec3), out: wp.array(dtype=wp.float64), stride: int):
         """out[0] = max |u - u_build| (Verlet skin test), out[1] = max |u - u_chunk| (one chunk's
         motion); a reduction (:func:`reduction_launch`)."""
-        i = wp.tid()
+        t = wp.tid()
         since_build = real(0.0)
         this_chunk = real(0.0)
-        if i < u.shape[0]:
-            since_build = wp.length(u[i] - u_build[i])
-            this_chunk = wp.length(u[i] - u_chunk[i])
-        block_max(out, 0, since_build, i)
-        block_max(out, 1, this_chunk, i)
+        for i in range(t, u.shape[0], stride):
+            since_build = wp.max(since_build, wp.length(u[i] - u_build[i]))
+            this_chunk = wp.max(this_chunk, wp.length(u[i] - u_chunk[i]))
+        block_max(out, 0, wp.float64(since_build), t)
+        block_max(out, 1, wp.float64(this_chunk), t)
 
     @kernel(module=module)
     def motion_moments(x: wp.array(dtype=wp.vec3f), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
-                       out: wp.array(dtype=wp.float64)):
+                       out: wp.array(dtype=wp.float64), stride: int):
         """Sums of the least-squares affine fit of u - u_build over the positions x at the last
         rebuild (relative to Model.origin, so near 0), in float64: out[0:3] sum x, out[3:12] sum x x^T,
         out[12:15] sum (u - u_build), out[15:24] sum x (u - u_build)^T, matrices row by row
         (a reduction: :func:`reduction_launch`)."""
-        i = wp.tid()
-        y = wp.vec3d()
-        d = wp.vec3d()
-        if i < u.shape[0]:
+        t = wp.tid()
+        sy = wp.vec3d()
+        sd = wp.vec3d()
+        yy = wp.mat33d()
+        yd = wp.mat33d()
+        for i in range(t, u.shape[0], stride):
             y = wp.vec3d(x[i])
             d = wp.vec3d(u[i] - u_build[i])
-        yy = wp.outer(y, y)
-        yd = wp.outer(y, d)
+            sy += y
+            sd += d
+            yy += wp.outer(y, y)
+            yd += wp.outer(y, d)
         for r in range(3):
-            block_add(out, r, y[r])
-            block_add(out, 12 + r, d[r])
+            block_add(out, r, sy[r])
+            block_add(out, 12 + r, sd[r])
             for c in range(3):
                 block_add(out, 3 + 3 * r + c, yy[r, c])
                 block_add(out, 15 + 3 * r + c, yd[r, c])
 
     @kernel(module=module)
     def nonaffine_motion(x: wp.array(dtype=wp.vec3f), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
-                         A: wp.mat33d, shift: wp.vec3d, out: wp.array(dtype=wp.float64)):
+                         A: wp.mat33d, shift: wp.vec3d, out: wp.array(dtype=wp.float64), stride: int):
         """out[0] = max |u - u_build - (A x + shift)|: the motion since the last rebuild that the
         affine field A x + shift does not explain (a reduction: :func:`reduction_launch`)."""
-        i = wp.tid()
+        t = wp.tid()
         residual = wp.float64(0.0)
-        if i < u.shape[0]:
-            residual = wp.length(wp.vec3d(u[i] - u_build[i]) - (A * wp.vec3d(x[i]) + shift))
-        block_max(out, 0, residual, i)
+        for i in range(t, u.shape[0], stride):
+            residual = wp.max(residual, wp.length(wp.vec3d(u[i] - u_build[i]) - (A * wp.vec3d(x[i]) + shift)))
+        block_max(out, 0, residual, t)
 
     @kernel(module=module)
-    def largest_length(u: wp.array(dtype=vec3), out: wp.array(dtype=real)):
+    def largest_length(u: wp.array(dtype=vec3), out: wp.array(dtype=real), stride: int):
         """out[0] = max |u| (a reduction: :func:`reduction_launch`)."""
-        i = wp.tid()
+        t = wp.tid()
         length = real(0.0)
-        if i < u.shape[0]:
-            length = wp.length(u[i])
-        block_max(out, 0, length, i)
+        for i in range(t, u.shape[0], stride):
+            length = wp.max(length, wp.length(u[i]))
+        block_max(out, 0, length, t)
 
     @kernel(module=module)
     def group_force(group: wp.array(dtype=wp.int32), force: wp.array(dtype=vec3), out: wp.array(dtype=wp.float64)):

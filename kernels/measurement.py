@@ -53,13 +53,13 @@ def broken_by_law(state: wp.array(dtype=wp.int32), law: wp.array(dtype=wp.int32)
 
 
 @kernel
-def sum_float64(values: wp.array(dtype=wp.float64), out: wp.array(dtype=wp.float64)):
+def sum_float64(values: wp.array(dtype=wp.float64), out: wp.array(dtype=wp.float64), stride: int):
     """out[0] += sum of values (a reduction: kernels.diagnostics.reduction_launch)."""
-    i = wp.tid()
-    value = wp.float64(0.0)
-    if i < values.shape[0]:
-        value = values[i]
-    block_add(out, 0, value)
+    t = wp.tid()
+    total = wp.float64(0.0)
+    for i in range(t, values.shape[0], stride):
+        total += values[i]
+    block_add(out, 0, total)
 
 
 @functools.cache
@@ -72,7 +72,7 @@ def measurement_kernels(real=wp.float32):
 
     @kernel(module=module)
     def gauge_sums(mask: wp.array(dtype=wp.int32), x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
-                   out: wp.array(dtype=wp.float64)):
+                   out: wp.array(dtype=wp.float64), stride: int):
         """Sums for least-squares strains u_k = t + e x_k over gauge spheres (a reduction:
         kernels.diagnostics.reduction_launch).
 
@@ -80,12 +80,12 @@ def measurement_kernels(real=wp.float32):
         out[10:17] radial: n, sum h.u_h, sum |h|^2, sum h_x, sum h_y, sum u_x, sum u_y;
         out[17:22] axial (z): n, sum z, sum u_z, sum z u_z, sum z^2.
         """
-        i = wp.tid()
+        t = wp.tid()
         s = GaugeSums()
-        m = int(0)
-        if i < mask.shape[0]:
+        for i in range(t, mask.shape[0], stride):
             m = mask[i]
-        if m != 0:
+            if m == 0:
+                continue
             x = wp.vec3d(wp.float64(x0[i][0]), wp.float64(x0[i][1]), wp.float64(x0[i][2]))
             d = wp.vec3d(wp.float64(u[i][0]), wp.float64(u[i][1]), wp.float64(u[i][2]))
             one = wp.float64(1.0)

@@ -177,9 +177,11 @@ def test_bad_run_parameters():
 
 def test_link_kernels_agree(cube):
     """The per-sphere link kernel computes the same law as the per-link one (only the order of
-    the force sums differs): elastic scene (no rupture) to round-off, breaking scene in its damage."""
+    the force sums differs): elastic scene (no rupture) to round-off, breaking scene in its damage.
+    Twelve links per sphere: with four, a hundred spheres hang on one link and spin freely, and
+    their motion amplifies round-off far past it (5e-4 of the largest u for a 1e-8 change of dt)."""
     centers, radii = cube
-    model = dw.Model.from_spheres(centers[:400], radii[:400], links_per_sphere=4.0)
+    model = dw.Model.from_spheres(centers[:400], radii[:400], links_per_sphere=12.0)
     x = model.centers - model.centers.mean(axis=0)
     for rate, elastic in ((-1e-5 / 300, True), (-1e-1 / 300, False)):
         out = []

@@ -82,7 +82,7 @@ def thrown_and_squeezed(mode="fitted"):
     x = model.centers - model.centers.mean(axis=0)
     sim.state.v.assign(np.array([300.0, 0.0, 100.0]) - 1.6e5 * x)
     if mode == "plain":
-        sim._affine_skin_measure = lambda: float("inf")
+        sim._affine_skin_measure = lambda moments=None: float("inf")
     return sim
 
 
