@@ -70,7 +70,7 @@ def cost_parts(sim, device, repeats: int = 5) -> dict:
             "check_ms": ms(lambda: sim._after_chunk(sim.chunk))}
 
 
-def scene(n, device, kind, steps, tile=None, precision="float32", skin=0.2):
+def scene(n, device, kind, steps, tile=None, precision="float32", skin=1.0):
     model = tiled(tile, n, device, precision) if tile else build(n, device, precision=precision)[0]
     free0 = free_memory(device)
     sim = dw.Simulator(model, damping=0.2, skin=skin)
@@ -118,7 +118,7 @@ def main():
     ap.add_argument("--tile", help="tile this packed cube (specimen .h5 or .npz) instead of random assemblies")
     ap.add_argument("--precision", nargs="+", default=["float32"], choices=["float32", "float64"])
     ap.add_argument("--scenes", nargs="+", default=["tension", "compression"], choices=["tension", "compression"])
-    ap.add_argument("--skin", type=float, nargs="+", default=[0.2], help="Verlet skins (x R_min) to compare")
+    ap.add_argument("--skin", type=float, nargs="+", default=[1.0], help="Verlet skins (x R_min) to compare")
     ap.add_argument("--json")
     args = ap.parse_args()
     if not args.device.startswith("cuda") or wp.get_cuda_device_count() == 0:

@@ -58,7 +58,7 @@ class Simulator:
 
     def __init__(self, model, state: State | None = None, *, safety_factor: float = 0.5, damping: float = 0.2,
                  time_step: float | None = None, contacts: bool = True, rotations: bool = True,
-                 contact_interaction_radius: float = 1.0, skin: float = 0.2, contact_capacity: int = 16,
+                 contact_interaction_radius: float = 1.0, skin: float = 1.0, contact_capacity: int = 16,
                  max_contact_capacity: int | None = None,
                  chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True,
                  link_kernel: str = "per_sphere", compaction=None, track_work: bool = False):

@@ -74,13 +74,14 @@ def test_cpu_runs_are_bit_for_bit_identical(cube):
 
 
 def test_contact_capacity_overflow_stops_with_a_clear_error():
-    centers, radii = fcc_lattice((3, 3, 3), 2.0 * np.sqrt(2.0) * R)   # touching, but not linked
+    # touching, but not linked; a skin of 0.2 R_min holds the 12 nearest neighbours only
+    centers, radii = fcc_lattice((3, 3, 3), 2.0 * np.sqrt(2.0) * R)
     model = dw.Model.from_spheres(centers, radii, interaction_radius=0.9)
     assert model.links.count == 0
     with pytest.raises(dw.ContactCapacityError, match=r"has 9 contact candidates but contact_capacity is 2 .*"
                                                       r"max_contact_capacity = 8 .* contact_capacity >= 12"):
-        dw.Simulator(model, contact_capacity=2, max_contact_capacity=8, contacts=True, time_step=1e-8)
-    sim = dw.Simulator(model, contact_capacity=9, contacts=True, time_step=1e-8)
+        dw.Simulator(model, contact_capacity=2, max_contact_capacity=8, contacts=True, time_step=1e-8, skin=0.2)
+    sim = dw.Simulator(model, contact_capacity=9, contacts=True, time_step=1e-8, skin=0.2)
     assert sim.state.contact_count.numpy().max() == 9
 
 
@@ -96,7 +97,8 @@ def test_contact_rows_widen_when_a_rebuild_needs_more_slots(tmp_path):
     x = model.centers - model.centers.mean(axis=0)
 
     def squeezed(capacity):
-        sim = dw.Simulator(model, contact_capacity=capacity, contacts=True, time_step=2e-9, damping=0.0, chunk=20)
+        sim = dw.Simulator(model, contact_capacity=capacity, contacts=True, time_step=2e-9, damping=0.0, chunk=20,
+                           skin=0.2)
         sim.state.v.assign(-1.6e5 * x)
         return sim
 

@@ -15,6 +15,7 @@ from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
 from dem_warp.packings import random_packing
 
 SIDE = 0.01
+SKIN = 0.2     # x R_min: the motions below are sized against it
 
 
 def unlinked_model():
@@ -52,7 +53,7 @@ def impose(sim, strain, translation, noise, seed=0):
 
 @pytest.fixture
 def sim():
-    return dw.Simulator(unlinked_model(), contacts=True, time_step=1e-9)
+    return dw.Simulator(unlinked_model(), contacts=True, time_step=1e-9, skin=SKIN)
 
 
 def test_an_affine_motion_far_beyond_the_skin_needs_no_rebuild(sim):
@@ -78,7 +79,7 @@ def test_a_strain_that_closes_gaps_asks_for_a_rebuild(sim):
 
 def thrown_and_squeezed(mode="fitted"):
     model = unlinked_model()
-    sim = dw.Simulator(model, contacts=True, time_step=2e-9, damping=0.0, chunk=20)
+    sim = dw.Simulator(model, contacts=True, time_step=2e-9, damping=0.0, chunk=20, skin=SKIN)
     x = model.centers - model.centers.mean(axis=0)
     sim.state.v.assign(np.array([300.0, 0.0, 100.0]) - 1.6e5 * x)
     if mode == "plain":
@@ -141,13 +142,13 @@ def test_the_chunk_shortens_under_fast_motion_and_grows_back(tmp_path):
     """Random velocities that move spheres 0.4 skin per chunk halve the chunk; once they stop,
     the chunk returns to the one asked for; a checkpoint in between carries both."""
     model = unlinked_model()
-    sim = dw.Simulator(model, contacts=True, time_step=2e-9, damping=0.0, chunk=20)
+    sim = dw.Simulator(model, contacts=True, time_step=2e-9, damping=0.0, chunk=20, skin=SKIN)
     v = np.random.default_rng(1).normal(size=(model.n_spheres, 3))
     sim.state.v.assign(0.4 * sim.skin / (20 * sim.dt) * v / np.linalg.norm(v, axis=1).max())
     sim.run(200)
     assert sim.chunk == 10
     save_checkpoint(tmp_path / "c.h5", sim, NoCurve(), "scene")
-    resumed = dw.Simulator(unlinked_model(), contacts=True, time_step=2e-9, damping=0.0, chunk=20)
+    resumed = dw.Simulator(unlinked_model(), contacts=True, time_step=2e-9, damping=0.0, chunk=20, skin=SKIN)
     restore_checkpoint(tmp_path / "c.h5", resumed, NoCurve(), "scene")
     for s in (sim, resumed):
         assert s.chunk == 10
