@@ -22,6 +22,17 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(skip)
 
 
+class NoCurve:
+    """The part of a protocol runner a checkpoint stores: nothing here."""
+    curve: dict = {}
+
+    def runner_state(self):
+        return {}
+
+    def restore(self, curve, state):
+        pass
+
+
 def pair_model(material=dw.MORTAR, gap=0.0, radii=(R, R), linked=True, **kw):
     """Two spheres along x, centre distance R_a + R_b + gap, both fully driven."""
     ra, rb = radii

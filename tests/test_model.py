@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
-from conftest import R
+from conftest import NoCurve, R
 from dem_warp.packings import fcc_lattice, random_packing
 
 SIDE = 0.025  # the thesis' 2.5 cm cube
@@ -112,15 +112,6 @@ def test_contact_rows_widen_when_a_rebuild_needs_more_slots(tmp_path):
     shear = wide.state.contact_shear.numpy().reshape(n, 64, 3)
     assert np.abs(shear).max() > 0.0
     assert np.array_equal(narrow.state.contact_shear.numpy().reshape(n, k, 3), shear[:, :k])
-
-    class NoCurve:
-        curve: dict = {}
-
-        def runner_state(self):
-            return {}
-
-        def restore(self, curve, state):
-            pass
 
     save_checkpoint(tmp_path / "c.h5", narrow, NoCurve(), "scene")
     resumed = squeezed(1)

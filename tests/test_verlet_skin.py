@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
+from conftest import NoCurve
 from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
 from dem_warp.packings import random_packing
 
@@ -108,17 +109,6 @@ def test_a_fast_load_rebuilds_less_and_runs_the_same():
     x = m.centers + u_ref
     gap = np.linalg.norm(x[:, None] - x[None], axis=-1) - (m.radii[:, None] + m.radii[None])
     assert np.triu(gap < 0.0, 1).sum() > 100        # contacts did form
-
-
-class NoCurve:
-    """The part of a protocol runner a checkpoint stores: nothing here."""
-    curve: dict = {}
-
-    def runner_state(self):
-        return {}
-
-    def restore(self, curve, state):
-        pass
 
 
 def test_a_resumed_run_takes_the_same_rebuilds(tmp_path):
