@@ -17,8 +17,8 @@ import numpy as np
 from dem_warp.results import atomic_path
 
 FORMAT = "dem-warp-checkpoint"
-SIM_SCALARS = ("dt", "dt_critical", "_chunk", "_chunk_max", "_slow_chunks", "_last_energy", "_growth_strikes", "rebuilds", "_need_rebuild",
-               "_last_fit")
+SIM_SCALARS = ("dt", "dt_critical", "_chunk", "_chunk_max", "_slow_chunks", "_last_energy", "_growth_strikes",
+               "rebuilds", "_need_rebuild", "_last_fit")
 
 
 def save_checkpoint(path, sim, runner, scene_fingerprint: str, extra: dict | None = None) -> None:

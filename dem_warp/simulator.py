@@ -346,11 +346,14 @@ class Simulator:
 
     def kinetic_energy(self, free_only: bool = False) -> float:
         """Kinetic energy, J; ``free_only`` leaves out the degrees of freedom a protocol drives."""
+        self._launch_kinetic_energy(free_only)
+        return float(self._energy.numpy()[0])
+
+    def _launch_kinetic_energy(self, free_only: bool) -> None:
         m, s = self.model, self.state
         self._energy.zero_()
         reduction_launch(self.D.kinetic_energy, m.n_spheres,
                          [m.mass, m.inertia, s.v, s.w, m.flags, int(free_only), self._energy], self.device)
-        return float(self._energy.numpy()[0])
 
     def mechanical_energy(self) -> float:
         """Kinetic plus recoverable elastic energy of the links, J (float64 sums)."""
@@ -381,9 +384,7 @@ class Simulator:
     def _after_chunk(self, steps: int) -> None:
         m, s = self.model, self.state
         # the guard's and the skin test's reductions, read back together
-        self._energy.zero_()
-        reduction_launch(self.D.kinetic_energy, m.n_spheres,
-                         [m.mass, m.inertia, s.v, s.w, m.flags, 1, self._energy], self.device)
+        self._launch_kinetic_energy(free_only=True)
         arrays = [s.status, self._energy]
         fit_now = self.contacts and self._fit_used
         if self.contacts:
