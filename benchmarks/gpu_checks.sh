@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The GPU checks of the code in one go, each under its own time limit, results under $OUT:
 #   OUT=dir TILE=specimen_fine_one_phase.h5 [SKINS="0.2 1.0"] [BASE=tree] bash benchmarks/gpu_checks.sh
-# BASE: an unpacked older tree (git archive <commit> dem_warp kernels benchmarks) whose post-peak
+# BASE: an older tree (git archive <commit> dem_warp kernels benchmarks/gpu_scenes.py
+# benchmarks/throughput.py, unpacked) whose post-peak
 # step runs first, on the same GPU, to compare with (give TILE as an absolute path then).
 # CUDA against the CPU in both precisions (tests/test_gpu.py, its measured differences printed) and the
 # block reductions against numpy (tests/test_reductions.py),
