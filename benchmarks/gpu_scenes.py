@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import dem_warp as dw  # noqa: E402
 from dem_warp.loading import GluedPlatens  # noqa: E402
+from dem_warp.simulator import LINK_KERNELS  # noqa: E402
 from throughput import array_bytes, build, copy_bandwidth, floor_bytes  # noqa: E402
 
 
@@ -70,10 +71,10 @@ def cost_parts(sim, device, repeats: int = 5) -> dict:
             "check_ms": ms(lambda: sim._after_chunk(sim.chunk))}
 
 
-def scene(n, device, kind, steps, tile=None, precision="float32", skin=1.0):
-    model = tiled(tile, n, device, precision) if tile else build(n, device, precision=precision)[0]
+def scene(model, device, kind, steps, skin=1.0, link_kernel="per_sphere"):
+    precision = model.precision
     free0 = free_memory(device)
-    sim = dw.Simulator(model, damping=0.2, skin=skin)
+    sim = dw.Simulator(model, damping=0.2, skin=skin, link_kernel=link_kernel)
     glued = GluedPlatens(model)
     sim.add_load(glued)
     half = 0.5 * glued.height0
@@ -98,6 +99,8 @@ def scene(n, device, kind, steps, tile=None, precision="float32", skin=1.0):
     links = model.links.count
     sphere_bytes, link_bytes = floor_bytes(precision)
     contact_bytes = 28.0 if precision == "float32" else 52.0      # partner + shear read, shear written
+    if link_kernel == "gather":    # the b ends' force and torque written, read back through an index
+        link_bytes += (4.0 + 48.0) if precision == "float32" else (4.0 + 96.0)
     floor = sphere_bytes + link_bytes * links / model.n_spheres + contact_bytes * contacts / model.n_spheres
     return {"scene": kind, "precision": precision, "n_spheres": model.n_spheres, "links_per_sphere": round(model.links_per_sphere, 2),
             "contact_candidates_per_sphere": contacts / model.n_spheres,
@@ -119,33 +122,43 @@ def main():
     ap.add_argument("--precision", nargs="+", default=["float32"], choices=["float32", "float64"])
     ap.add_argument("--scenes", nargs="+", default=["tension", "compression"], choices=["tension", "compression"])
     ap.add_argument("--skin", type=float, nargs="+", default=[1.0], help="Verlet skins (x R_min) to compare")
+    ap.add_argument("--link-kernel", nargs="+", default=["per_sphere"], choices=LINK_KERNELS,
+                    help="link kernels to compare")
     ap.add_argument("--json")
     args = ap.parse_args()
     if not args.device.startswith("cuda") or wp.get_cuda_device_count() == 0:
         sys.exit(f"--device {args.device}: this benchmark needs a visible CUDA device.")
     bw = copy_bandwidth(args.device)
     print(f"{wp.get_device(args.device).name}, copy bandwidth {bw / 1e9:.0f} GB/s")
-    print(f"{'scene':12s} {'prec':7s} {'skin':>4s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
+    print(f"{'scene':12s} {'link kernel':11s} {'prec':7s} {'skin':>4s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
           f"{'dev B/sph':>9s} {'floor p-s/s':>11s} {'of floor':>8s} {'rebuilds':>8s} {'chunk':>5s} "
           f"{'graph ms':>8s} {'rebuild ms':>10s} {'of it dt ms':>11s} {'check ms':>8s}")
     rows = []
-    for n, precision, kind, skin in ((n, p, k, sk) for n in args.sizes for p in args.precision
-                                     for k in args.scenes for sk in args.skin):
-        r = scene(n, args.device, kind, args.steps, args.tile, precision, skin)
-        r["skin"] = skin
-        r["floor_particle_steps_per_s"] = bw / r["floor_bytes_per_particle_step"]
-        r["of_floor"] = r["particle_steps_per_s"] / r["floor_particle_steps_per_s"]
-        rows.append(r)
-        print(f"{kind:12s} {precision:7s} {skin:4.2g} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
-              f"{r['revived_contacts_per_sphere']:7.2f} {r['broken_fraction']:7.3f} "
-              f"{r['ms_per_step']:8.3f} {r['particle_steps_per_s']:10.3e} {r['array_bytes_per_sphere']:6.0f} "
-              f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f} "
-              f"{r['rebuilds']:8d} {r['chunk']:5d} {r['graph_ms_per_step']:8.3f} {r['rebuild_ms']:10.3f} "
-              f"{r['critical_dt_ms']:11.3f} {r['check_ms']:8.3f}",
-              flush=True)
-    if args.json:
-        Path(args.json).write_text(json.dumps({"device": wp.get_device(args.device).name, "bandwidth": bw,
-                                               "rows": rows}, indent=1))
+    for n, precision in ((n, p) for n in args.sizes for p in args.precision):
+        model = tiled(args.tile, n, args.device, precision) if args.tile else build(n, args.device,
+                                                                                     precision=precision)[0]
+        for kind, skin, kernel in ((k, sk, lk) for k in args.scenes for sk in args.skin for lk in args.link_kernel):
+            rows.append(row(model, args.device, kind, args.steps, skin, kernel, bw))
+            if args.json:     # after every row: a run cut short keeps what it measured
+                Path(args.json).write_text(json.dumps({"device": wp.get_device(args.device).name, "bandwidth": bw,
+                                                       "rows": rows}, indent=1))
+        del model
+
+
+def row(model, device, kind, steps, skin, kernel, bw):
+    precision = model.precision
+    r = scene(model, device, kind, steps, skin, kernel)
+    r["skin"], r["link_kernel"] = skin, kernel
+    r["floor_particle_steps_per_s"] = bw / r["floor_bytes_per_particle_step"]
+    r["of_floor"] = r["particle_steps_per_s"] / r["floor_particle_steps_per_s"]
+    print(f"{kind:12s} {kernel:11s} {precision:7s} {skin:4.2g} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
+          f"{r['revived_contacts_per_sphere']:7.2f} {r['broken_fraction']:7.3f} "
+          f"{r['ms_per_step']:8.3f} {r['particle_steps_per_s']:10.3e} {r['array_bytes_per_sphere']:6.0f} "
+          f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f} "
+          f"{r['rebuilds']:8d} {r['chunk']:5d} {r['graph_ms_per_step']:8.3f} {r['rebuild_ms']:10.3f} "
+          f"{r['critical_dt_ms']:11.3f} {r['check_ms']:8.3f}",
+          flush=True)
+    return r
 
 
 if __name__ == "__main__":

@@ -25,6 +25,9 @@ from kernels.links import link_arrays, link_kernels
 from kernels.precision import numpy_of
 
 
+LINK_KERNELS = ("per_sphere", "gather", "per_link")
+
+
 class Simulator:
     """Runs a :class:`~dem_warp.model.Model` from a :class:`~dem_warp.state.State`.
 
@@ -43,9 +46,12 @@ class Simulator:
       energy_growth   divergence if the free kinetic energy grows more than this factor in one
                       chunk (two chunks in a row when loads drive the specimen and dt is
                       within the critical estimate)
-      link_kernel     'per_sphere' (a thread per sphere over its links, a's sum in registers; the
-                      default, faster on both devices) or 'per_link' (a thread per link, atomics
-                      at both ends); same law, sums in another order
+      link_kernel     'per_sphere' (a thread per sphere over its links, a's sum in registers, atomics
+                      at the b ends; the default), 'gather' (the same, but the b ends' share is
+                      stored per link and a second kernel sums it per sphere: no atomics, so
+                      the link forces sum in the same order on every run and device) or
+                      'per_link' (a thread per link, atomics at both ends); same law, sums in
+                      another order
       compaction      a :class:`~dem_warp.materials.Compaction` (MODEL.md §4) or None (off)
       track_work      sum the energy dissipated by sliding and damping and the protocol's work
                       (energy balance); off by default since it adds memory traffic to every step
@@ -63,8 +69,8 @@ class Simulator:
                  chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True,
                  link_kernel: str = "per_sphere", compaction=None, track_work: bool = False):
         check_run_parameters(safety_factor, damping, time_step, chunk, skin, contact_interaction_radius)
-        if link_kernel not in ("per_link", "per_sphere"):
-            raise ValueError(f"link_kernel = {link_kernel!r} must be 'per_link' or 'per_sphere'.")
+        if link_kernel not in LINK_KERNELS:
+            raise ValueError(f"link_kernel = {link_kernel!r} must be one of {', '.join(map(repr, LINK_KERNELS))}.")
         if max_contact_capacity is None:
             max_contact_capacity = max(64, contact_capacity)
         if max_contact_capacity < contact_capacity:
@@ -120,6 +126,7 @@ class Simulator:
         # float32 positions for the hash grid (its only type), rebuilt with the contact rows
         self._x = wp.zeros(model.n_spheres, dtype=wp.vec3f, device=self.device) if contacts else None
         self.rebuilds = 0
+        self._b_ends = self._gather_arrays() if link_kernel == "gather" else self._no_gather_arrays()
         s = self.state
         # second set of contact rows for rebuilds, allocated once
         self._new_rows = (wp.zeros_like(s.contact_other), wp.zeros_like(s.contact_shear),
@@ -246,13 +253,21 @@ class Simulator:
         L = m.links
         cmds = []
         if L.count:
-            per_sphere = self.link_kernel == "per_sphere"
-            per_link_kernel, per_sphere_kernel = link_kernels(self.compaction is not None, self.track_work, m.real)
-            cmds.append(wp.launch(
-                per_sphere_kernel if per_sphere else per_link_kernel, m.n_spheres if per_sphere else L.count,
-                inputs=[self._link_arrays(), m.laws, self._compaction_law, m.radius, s.u, s.v, s.w, s.dt, rot,
-                        s.force, s.torque, s.friction_work],
-                device=dev, record_cmd=True).launch)
+            per_link, per_sphere, per_sphere_store, gather = link_kernels(self.compaction is not None,
+                                                                          self.track_work, m.real)
+            inputs = [self._link_arrays(), m.laws, self._compaction_law, m.radius, s.u, s.v, s.w, s.dt, rot,
+                      s.force, s.torque, s.friction_work]
+            incoming_first, incoming, b_force, b_torque = self._b_ends
+            if self.link_kernel == "per_link":
+                cmds.append(wp.launch(per_link, L.count, inputs=inputs, device=dev, record_cmd=True).launch)
+            else:
+                kernel = per_sphere_store if self.link_kernel == "gather" else per_sphere
+                cmds.append(wp.launch(kernel, m.n_spheres, inputs=inputs + [b_force, b_torque], device=dev,
+                                      record_cmd=True).launch)
+            if self.link_kernel == "gather":
+                cmds.append(wp.launch(gather, m.n_spheres,
+                                      inputs=[incoming_first, incoming, b_force, b_torque, rot, s.force, s.torque],
+                                      device=dev, record_cmd=True).launch)
         if self.contacts:
             mm = m.micro_macro
             cmds.append(wp.launch(
@@ -264,6 +279,23 @@ class Simulator:
         for load in self.loads:
             cmds += load.force_commands(self)
         return cmds
+
+    def _gather_arrays(self) -> tuple:
+        """For link_kernel 'gather': the links of each sphere as the b end (CSR, link order) and
+        the per-link buffers of the b ends' force and torque (24 B per link in float32)."""
+        m, L = self.model, self.model.links
+        b = L.b.numpy()
+        order = np.argsort(b, kind="stable").astype(np.int32)
+        first = np.searchsorted(b[order], np.arange(m.n_spheres + 1)).astype(np.int32)
+        dev = self.device
+        count = max(L.count, 1)
+        return (wp.array(first, dtype=wp.int32, device=dev), wp.array(order, dtype=wp.int32, device=dev),
+                wp.zeros(count, dtype=m.vec3, device=dev), wp.zeros(count, dtype=m.vec3, device=dev))
+
+    def _no_gather_arrays(self) -> tuple:
+        m, dev = self.model, self.device
+        return (wp.zeros(1, dtype=wp.int32, device=dev), wp.zeros(1, dtype=wp.int32, device=dev),
+                wp.zeros(1, dtype=m.vec3, device=dev), wp.zeros(1, dtype=m.vec3, device=dev))
 
     def _link_arrays(self):
         s, L = self.state, self.model.links

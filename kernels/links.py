@@ -84,7 +84,8 @@ def link_arrays(real=wp.float32):
 
 @functools.cache
 def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.float32):
-    """The two link kernels (per link, per sphere) for one set of physics switches, in precision
+    """The link kernels (per link; per sphere with atomics at the b ends; per sphere storing
+    the b ends' share for :func:`gather_b_ends`) for one set of physics switches, in precision
     ``real`` (kernels.precision).
 
     The switches are compile-time (``wp.static``): a scene without compaction or energy
@@ -187,37 +188,75 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
         if wp.static(track_work):
             wp.atomic_add(friction_work, ia, wp.float64(work))
 
+    def by_sphere(gather: bool):
+        @kernel(module="unique")
+        def link_forces_by_sphere(L: LinkArrays, laws: wp.array(dtype=InteractionLaw),
+                                  compaction_law: CompactionLaw, radius: wp.array(dtype=real),
+                                  u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
+                                  dt_value: wp.array(dtype=real), rotations: int,
+                                  force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3),
+                                  friction_work: wp.array(dtype=wp.float64),
+                                  b_force: wp.array(dtype=vec3), b_torque: wp.array(dtype=vec3)):
+            """One thread per sphere a over its links (a, b > a), which are contiguous since links
+            are sorted by a: a's force is summed in registers. b's share goes through atomics or,
+            with ``gather`` (compile-time), is stored per link for :func:`gather_b_ends`."""
+            ia = wp.tid()
+            start = L.first[ia]
+            end = L.first[ia + 1]
+            if start == end:
+                return
+            dt = dt_value[0]
+            f_sum = vec3()
+            t_sum = vec3()
+            dissipated = real(0.0)
+            for l in range(start, end):
+                ib = L.b[l]
+                fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt, rotations)
+                f_sum += fa
+                dissipated += work
+                if rotations != 0:
+                    t_sum += ta
+                if wp.static(gather):
+                    b_force[l] = fa
+                    if rotations != 0:
+                        b_torque[l] = tb
+                else:
+                    wp.atomic_sub(force, ib, fa)
+                    if rotations != 0:
+                        wp.atomic_add(torque, ib, tb)
+            if wp.static(gather):     # no other thread writes a's entries in this kernel
+                force[ia] = force[ia] + f_sum
+                if rotations != 0:
+                    torque[ia] = torque[ia] + t_sum
+            else:
+                wp.atomic_add(force, ia, f_sum)
+                if rotations != 0:
+                    wp.atomic_add(torque, ia, t_sum)
+            if wp.static(track_work):
+                friction_work[ia] = friction_work[ia] + wp.float64(dissipated)
+
+        return link_forces_by_sphere
+
     @kernel(module="unique")
-    def link_forces_by_sphere(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), compaction_law: CompactionLaw,
-                              radius: wp.array(dtype=real), u: wp.array(dtype=vec3),
-                              v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
-                              dt_value: wp.array(dtype=real), rotations: int,
-                              force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3),
-                              friction_work: wp.array(dtype=wp.float64)):
-        """One thread per sphere a over its links (a, b > a), which are contiguous since links are
-        sorted by a: a's force is summed in registers, only b's goes through atomics."""
-        ia = wp.tid()
-        start = L.first[ia]
-        end = L.first[ia + 1]
+    def gather_b_ends(incoming_first: wp.array(dtype=wp.int32), incoming: wp.array(dtype=wp.int32),
+                      b_force: wp.array(dtype=vec3), b_torque: wp.array(dtype=vec3), rotations: int,
+                      force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3)):
+        """One thread per sphere b: adds -F and the torque of every link whose b end it is
+        (incoming[incoming_first[b] .. incoming_first[b+1]-1], in link order), without atomics."""
+        ib = wp.tid()
+        start = incoming_first[ib]
+        end = incoming_first[ib + 1]
         if start == end:
             return
-        dt = dt_value[0]
-        f_sum = vec3()
-        t_sum = vec3()
-        dissipated = real(0.0)
-        for l in range(start, end):
-            ib = L.b[l]
-            fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt, rotations)
-            f_sum += fa
-            dissipated += work
-            wp.atomic_sub(force, ib, fa)
+        f = force[ib]
+        t = torque[ib]
+        for k in range(start, end):
+            l = incoming[k]
+            f = f - b_force[l]
             if rotations != 0:
-                t_sum += ta
-                wp.atomic_add(torque, ib, tb)
-        wp.atomic_add(force, ia, f_sum)
+                t = t + b_torque[l]
+        force[ib] = f
         if rotations != 0:
-            wp.atomic_add(torque, ia, t_sum)
-        if wp.static(track_work):
-            friction_work[ia] = friction_work[ia] + wp.float64(dissipated)
+            torque[ib] = t
 
-    return link_forces, link_forces_by_sphere
+    return link_forces, by_sphere(False), by_sphere(True), gather_b_ends

@@ -6,10 +6,10 @@ import dem_warp as dw
 from dem_warp.packings import random_packing
 
 
-def run(device, precision="float32", link_kernel="per_sphere"):
+def run(device, precision="float32", link_kernel="per_sphere", contacts=True, time_step=None):
     centers, radii = random_packing(3000, 0.025, polydispersity=0.5, seed=11)
     model = dw.Model.from_spheres(centers, radii, device=device, precision=precision)
-    sim = dw.Simulator(model, damping=0.2, link_kernel=link_kernel)
+    sim = dw.Simulator(model, damping=0.2, link_kernel=link_kernel, contacts=contacts, time_step=time_step)
     x = model.centers - model.centers.mean(axis=0)
     sim.state.v.assign(x * 1e-5 / (100 * sim.dt))   # elastic: 1e-5 strain
     sim.run(500)
@@ -24,16 +24,17 @@ def errors(sim, ref):
 
 
 @pytest.mark.gpu
+@pytest.mark.parametrize("link_kernel", ["per_sphere", "gather"])
 @pytest.mark.parametrize("precision", ["float32", "float64"])
-def test_cuda_matches_cpu(precision):
-    m_cpu, cpu = run("cpu", precision)
-    m_gpu, gpu = run("cuda", precision)
+def test_cuda_matches_cpu(precision, link_kernel):
+    m_cpu, cpu = run("cpu", precision, link_kernel)
+    m_gpu, gpu = run("cuda", precision, link_kernel)
     assert m_gpu.links.count == m_cpu.links.count
     assert m_gpu.interaction_radius == m_cpu.interaction_radius
     np.testing.assert_array_equal(m_gpu.links.a.numpy(), m_cpu.links.a.numpy())
     assert gpu.dt == pytest.approx(cpu.dt, rel=1e-6)
     du, df = errors(gpu, cpu)
-    print(f"{precision}: CUDA against CPU, u {du:.2e}, f_n {df:.2e}")
+    print(f"{precision} {link_kernel}: CUDA against CPU, u {du:.2e}, f_n {df:.2e}")
     if precision == "float64":
         # only the order of the atomic sums differs: round-off of float64
         assert du < 1e-9 and df < 1e-9
@@ -60,3 +61,15 @@ def test_float32_round_off_on_the_cpu_is_what_the_cuda_check_allows():
     assert 1e-4 < f32_f < 1e-2 and f32_u < 1e-3
     assert order32_f > 0.3 * f32_f
     assert order64_f < 1e-12
+
+
+@pytest.mark.gpu
+def test_gathered_link_forces_repeat_bit_for_bit_on_cuda():
+    """Without atomics in the link forces (and no contacts, whose b ends still use them) two CUDA
+    runs are identical; with atomics at the b ends the order of the sums, and so the round-off,
+    may change from run to run. The time step is given: the critical one sums stiffnesses with
+    atomics, so its last bit may differ between runs."""
+    dt = run("cuda", "float32", "gather", contacts=False)[1].dt
+    first, second = (run("cuda", "float32", "gather", contacts=False, time_step=dt)[1] for _ in range(2))
+    for key in ("u", "v", "w", "link_f_n", "link_shear"):
+        np.testing.assert_array_equal(getattr(first.state, key).numpy(), getattr(second.state, key).numpy())

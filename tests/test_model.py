@@ -169,8 +169,8 @@ def test_bad_run_parameters():
 
 
 def test_link_kernels_agree(cube):
-    """The per-sphere link kernel computes the same law as the per-link one (only the order of
-    the force sums differs): elastic scene (no rupture) to round-off, breaking scene in its damage.
+    """The per-sphere link kernels (atomics at the b ends, or the b ends gathered) compute the
+    same law as the per-link one (only the order of the force sums differs): elastic scene (no rupture) to round-off, breaking scene in its damage.
     Twelve links per sphere: with four, a hundred spheres hang on one link and spin freely, and
     their motion amplifies round-off far past it (5e-4 of the largest u for a 1e-8 change of dt)."""
     centers, radii = cube
@@ -178,20 +178,21 @@ def test_link_kernels_agree(cube):
     x = model.centers - model.centers.mean(axis=0)
     for rate, elastic in ((-1e-5 / 300, True), (-1e-1 / 300, False)):
         out = []
-        for kernel in ("per_link", "per_sphere"):
+        for kernel in ("per_link", "per_sphere", "gather"):
             sim = dw.Simulator(model, dw.State(model), damping=0.1, link_kernel=kernel)
             sim.state.v.assign((rate / sim.dt * x).astype(np.float32))
             sim.run(300)
             out.append(sim.state.arrays())
-        if elastic:
-            assert not (out[0]["link_state"] >= 2).any()
-            for key in ("u", "v", "w", "force", "torque", "link_shear", "link_f_n"):
-                scale = np.abs(out[0][key]).max()
-                assert np.abs(out[0][key].astype(np.float64) - out[1][key]).max() <= 1e-4 * scale, key
-        else:
-            broken = [np.count_nonzero(o["link_state"] >= 2) for o in out]
-            assert broken[0] > 0.1 * model.links.count
-            assert abs(broken[0] - broken[1]) <= 0.02 * broken[0]
+        for other in out[1:]:
+            if elastic:
+                assert not (out[0]["link_state"] >= 2).any()
+                for key in ("u", "v", "w", "force", "torque", "link_shear", "link_f_n"):
+                    scale = np.abs(out[0][key]).max()
+                    assert np.abs(out[0][key].astype(np.float64) - other[key]).max() <= 1e-4 * scale, key
+            else:
+                broken = [np.count_nonzero(o["link_state"] >= 2) for o in (out[0], other)]
+                assert broken[0] > 0.1 * model.links.count
+                assert abs(broken[0] - broken[1]) <= 0.02 * broken[0]
 
 
 def test_a_specimen_too_large_for_the_gpu_is_refused_before_allocation():
