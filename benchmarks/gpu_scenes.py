@@ -55,8 +55,8 @@ def tiled(tile: str, n: int, device: str, precision: str = "float32"):
 
 
 def cost_parts(sim, device, repeats: int = 5) -> dict:
-    """What a step is made of, timed apart after the run: the steps of one chunk (a graph
-    replay, per step), one contact rebuild with the critical time step that follows it, that time
+    """What a step is made of, timed apart after the run: each kernel of a step (launched one by
+    one), the steps of one chunk (a graph replay, per step), one contact rebuild with the critical time step that follows it, that time
     step alone, and one host check after a chunk (guard and skin test)."""
     def ms(fn):
         wp.synchronize_device(device)
@@ -65,7 +65,15 @@ def cost_parts(sim, device, repeats: int = 5) -> dict:
             fn()
         wp.synchronize_device(device)
         return 1e3 * (time.perf_counter() - t) / repeats
-    return {"graph_ms_per_step": ms(lambda: sim._launch(sim.chunk)) / sim.chunk,
+    kernels = {}
+    if wp.get_device(device).is_cuda:     # each kernel of a step, launched one by one
+        wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMSET)
+        for _ in range(repeats):
+            sim._step_kernels()
+        for r in wp.timing_end():
+            kernels[r.name] = kernels.get(r.name, 0.0) + r.elapsed / repeats
+    return {"kernels_ms_per_step": kernels,
+            "graph_ms_per_step": ms(lambda: sim._launch(sim.chunk)) / sim.chunk,
             "rebuild_ms": ms(lambda: (sim._rebuild_contacts(), sim.critical_time_step())) if sim.contacts else 0.0,
             "critical_dt_ms": ms(sim.critical_time_step),
             "check_ms": ms(lambda: sim._after_chunk(sim.chunk))}
@@ -158,6 +166,8 @@ def row(model, device, kind, steps, skin, kernel, bw):
           f"{r['rebuilds']:8d} {r['chunk']:5d} {r['graph_ms_per_step']:8.3f} {r['rebuild_ms']:10.3f} "
           f"{r['critical_dt_ms']:11.3f} {r['check_ms']:8.3f}",
           flush=True)
+    print("    kernels, ms/step: " + ", ".join(f"{name} {t:.3f}" for name, t in
+                                              sorted(r["kernels_ms_per_step"].items(), key=lambda kv: -kv[1])))
     return r
 
 

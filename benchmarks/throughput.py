@@ -24,6 +24,7 @@ import warp as wp
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import dem_warp as dw  # noqa: E402
 from dem_warp.packings import random_packing  # noqa: E402
+from dem_warp.simulator import LINK_KERNELS  # noqa: E402
 
 # bytes one step must move at least, each array read or written once (see RESULTS.md)
 SPHERE_BYTES = (4 + 4 + 4 + 4          # flags, inv_mass, inv_inertia, radius (read)
@@ -142,7 +143,7 @@ def main(argv=None):
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000, 16000])
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--json", type=Path)
-    ap.add_argument("--link-kernel", default="per_sphere", choices=["per_link", "per_sphere"])
+    ap.add_argument("--link-kernel", default="per_sphere", choices=LINK_KERNELS)
     ap.add_argument("--profile", type=int, default=0, metavar="N",
                     help="also time each kernel (no graph) over 100 steps at N spheres")
     args = ap.parse_args(argv)

@@ -103,7 +103,8 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
         """Law of link l (MODEL.md §4); updates its history and returns (force on a, torque on a,
         torque on b, energy dissipated by sliding). The force on b is the opposite of a's."""
         zero = vec3()
-        state = L.state[l]
+        old_state = L.state[l]
+        state = old_state
         du = u[ib] - u[ia]
         d0 = L.d0[l]
         d = d0 + du
@@ -163,7 +164,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
             if wp.static(track_work):
                 work = slip_work(shear, limit, L.k_s[l])
             shear = cap_shear(shear, limit)
-        if state != L.state[l]:
+        if state != old_state:
             L.state[l] = state
         L.shear[l] = shear
         L.f_n[l] = f_n
