@@ -73,7 +73,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "chunk": (50, "steps", "steps between host checks (one CUDA graph)"),
         "contact_capacity": (16, "-", "contact slots per sphere to start with (rows widen when needed)"),
         "skin": (1.0, "-", "Verlet skin, fraction of R_min"),
-        "link_kernel": ("per_sphere", "-", "'per_sphere', 'gather' or 'per_link'"),
+        "link_kernel": ("per_sphere", "-", "'per_sphere', 'per_link', 'gather' or 'per_link_gather'"),
         "precision": ("float32", "-", "'float32' or 'float64': every float on the device (MODEL.md §1)"),
     },
     "protocol": {

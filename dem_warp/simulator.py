@@ -25,7 +25,7 @@ from kernels.links import link_arrays, link_kernels
 from kernels.precision import numpy_of
 
 
-LINK_KERNELS = ("per_sphere", "gather", "per_link")
+LINK_KERNELS = ("per_sphere", "gather", "per_link", "per_link_gather")
 
 
 class Simulator:
@@ -47,11 +47,11 @@ class Simulator:
                       chunk (two chunks in a row when loads drive the specimen and dt is
                       within the critical estimate)
       link_kernel     'per_sphere' (a thread per sphere over its links, a's sum in registers, atomics
-                      at the b ends; the default), 'gather' (the same, but the b ends' share is
-                      stored per link and a second kernel sums it per sphere: no atomics, so
-                      the link forces sum in the same order on every run and device) or
-                      'per_link' (a thread per link, atomics at both ends); same law, sums in
-                      another order
+                      at the b ends; the default), 'per_link' (a thread per link, atomics at
+                      both ends), or 'gather' / 'per_link_gather' (the same two, but the shares
+                      the atomics would add are stored per link and a second kernel sums them
+                      per sphere: no atomics, so the link forces sum in the same order on every
+                      run and device); same law, sums in another order
       compaction      a :class:`~dem_warp.materials.Compaction` (MODEL.md §4) or None (off)
       track_work      sum the energy dissipated by sliding and damping and the protocol's work
                       (energy balance); off by default since it adds memory traffic to every step
@@ -126,7 +126,7 @@ class Simulator:
         # float32 positions for the hash grid (its only type), rebuilt with the contact rows
         self._x = wp.zeros(model.n_spheres, dtype=wp.vec3f, device=self.device) if contacts else None
         self.rebuilds = 0
-        self._b_ends = self._gather_arrays() if link_kernel == "gather" else self._no_gather_arrays()
+        self._shares = self._link_shares()
         s = self.state
         # second set of contact rows for rebuilds, allocated once
         self._new_rows = (wp.zeros_like(s.contact_other), wp.zeros_like(s.contact_shear),
@@ -253,21 +253,17 @@ class Simulator:
         L = m.links
         cmds = []
         if L.count:
-            per_link, per_sphere, per_sphere_store, gather = link_kernels(self.compaction is not None,
-                                                                          self.track_work, m.real)
-            inputs = [self._link_arrays(), m.laws, self._compaction_law, m.radius, s.u, s.v, s.w, s.dt, rot,
-                      s.force, s.torque, s.friction_work]
-            incoming_first, incoming, b_force, b_torque = self._b_ends
-            if self.link_kernel == "per_link":
-                cmds.append(wp.launch(per_link, L.count, inputs=inputs, device=dev, record_cmd=True).launch)
-            else:
-                kernel = per_sphere_store if self.link_kernel == "gather" else per_sphere
-                cmds.append(wp.launch(kernel, m.n_spheres, inputs=inputs + [b_force, b_torque], device=dev,
-                                      record_cmd=True).launch)
-            if self.link_kernel == "gather":
+            kernel, per_link, gather = link_kernels(self.compaction is not None, self.track_work,
+                                                    m.real)[self.link_kernel]
+            incoming_first, incoming, link_force, a_torque, b_torque = self._shares
+            cmds.append(wp.launch(kernel, L.count if per_link else m.n_spheres,
+                                  inputs=[self._link_arrays(), m.laws, self._compaction_law, m.radius, s.u, s.v,
+                                          s.w, s.dt, rot, s.force, s.torque, s.friction_work, link_force,
+                                          a_torque, b_torque], device=dev, record_cmd=True).launch)
+            if gather is not None:
                 cmds.append(wp.launch(gather, m.n_spheres,
-                                      inputs=[incoming_first, incoming, b_force, b_torque, rot, s.force, s.torque],
-                                      device=dev, record_cmd=True).launch)
+                                      inputs=[L.first, incoming_first, incoming, link_force, a_torque, b_torque,
+                                              rot, s.force, s.torque], device=dev, record_cmd=True).launch)
         if self.contacts:
             mm = m.micro_macro
             cmds.append(wp.launch(
@@ -280,22 +276,23 @@ class Simulator:
             cmds += load.force_commands(self)
         return cmds
 
-    def _gather_arrays(self) -> tuple:
-        """For link_kernel 'gather': the links of each sphere as the b end (CSR, link order) and
-        the per-link buffers of the b ends' force and torque (24 B per link in float32)."""
-        m, L = self.model, self.model.links
-        b = L.b.numpy()
-        order = np.argsort(b, kind="stable").astype(np.int32)
-        first = np.searchsorted(b[order], np.arange(m.n_spheres + 1)).astype(np.int32)
-        dev = self.device
-        count = max(L.count, 1)
+    def _link_shares(self) -> tuple:
+        """For the gather kernels: the links of each sphere as the b end (CSR, in link order) and
+        per-link buffers of the shares the atomics would add (force, torques at a and b; 24-36 B
+        per link in float32). One-element placeholders for the other kernels."""
+        m, L, dev = self.model, self.model.links, self.device
+        gather = self.link_kernel in ("gather", "per_link_gather")
+        n = max(L.count, 1) if gather else 1
+        if gather:
+            b = L.b.numpy()
+            order = np.argsort(b, kind="stable").astype(np.int32)
+            first = np.searchsorted(b[order], np.arange(m.n_spheres + 1)).astype(np.int32)
+        else:
+            order = first = np.zeros(1, np.int32)
+        a_torque = n if self.link_kernel == "per_link_gather" else 1
         return (wp.array(first, dtype=wp.int32, device=dev), wp.array(order, dtype=wp.int32, device=dev),
-                wp.zeros(count, dtype=m.vec3, device=dev), wp.zeros(count, dtype=m.vec3, device=dev))
-
-    def _no_gather_arrays(self) -> tuple:
-        m, dev = self.model, self.device
-        return (wp.zeros(1, dtype=wp.int32, device=dev), wp.zeros(1, dtype=wp.int32, device=dev),
-                wp.zeros(1, dtype=m.vec3, device=dev), wp.zeros(1, dtype=m.vec3, device=dev))
+                wp.zeros(n, dtype=m.vec3, device=dev), wp.zeros(a_torque, dtype=m.vec3, device=dev),
+                wp.zeros(n, dtype=m.vec3, device=dev))
 
     def _link_arrays(self):
         s, L = self.state, self.model.links

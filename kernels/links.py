@@ -84,9 +84,10 @@ def link_arrays(real=wp.float32):
 
 @functools.cache
 def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.float32):
-    """The link kernels (per link; per sphere with atomics at the b ends; per sphere storing
-    the b ends' share for :func:`gather_b_ends`) for one set of physics switches, in precision
-    ``real`` (kernels.precision).
+    """The link kernels for one set of physics switches, in precision ``real``
+    (kernels.precision), by the Simulator's ``link_kernel`` name: a thread per sphere or per link,
+    adding to the spheres with atomics, or storing each link's shares for a gather kernel that
+    sums them per sphere in link order (deterministic).
 
     The switches are compile-time (``wp.static``): a scene without compaction or energy
     tracking runs code that has neither, so it pays nothing for them.
@@ -170,37 +171,49 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
         L.f_n[l] = f_n
         return f_n * n - shear, -wp.cross(arm_a, shear), wp.cross(arm_b, shear), work
 
-    @kernel(module="unique")
-    def link_forces(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), compaction_law: CompactionLaw,
-                    radius: wp.array(dtype=real), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3),
-                    w: wp.array(dtype=vec3), dt_value: wp.array(dtype=real), rotations: int,
-                    force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3),
-                    friction_work: wp.array(dtype=wp.float64)):
-        """One thread per link: adds +f_n n - F_s to a and -f_n n + F_s to b (MODEL.md §1, §4)."""
-        l = wp.tid()
-        ia = L.a[l]
-        ib = L.b[l]
-        fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt_value[0], rotations)
-        wp.atomic_add(force, ia, fa)
-        wp.atomic_sub(force, ib, fa)
-        if rotations != 0:
-            wp.atomic_add(torque, ia, ta)
-            wp.atomic_add(torque, ib, tb)
-        if wp.static(track_work):
-            wp.atomic_add(friction_work, ia, wp.float64(work))
+    def per_link(store: bool):
+        @kernel(module="unique")
+        def link_forces(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), compaction_law: CompactionLaw,
+                        radius: wp.array(dtype=real), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3),
+                        w: wp.array(dtype=vec3), dt_value: wp.array(dtype=real), rotations: int,
+                        force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3),
+                        friction_work: wp.array(dtype=wp.float64), share_f: wp.array(dtype=vec3),
+                        share_ta: wp.array(dtype=vec3), share_tb: wp.array(dtype=vec3)):
+            """One thread per link: adds +f_n n - F_s to a and -f_n n + F_s to b (MODEL.md §1, §4)
+            with atomics or, with ``store`` (compile-time), stores them per link for the gather."""
+            l = wp.tid()
+            ia = L.a[l]
+            ib = L.b[l]
+            fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt_value[0],
+                                          rotations)
+            if wp.static(store):
+                share_f[l] = fa
+                if rotations != 0:
+                    share_ta[l] = ta
+                    share_tb[l] = tb
+            else:
+                wp.atomic_add(force, ia, fa)
+                wp.atomic_sub(force, ib, fa)
+                if rotations != 0:
+                    wp.atomic_add(torque, ia, ta)
+                    wp.atomic_add(torque, ib, tb)
+            if wp.static(track_work):
+                wp.atomic_add(friction_work, ia, wp.float64(work))
 
-    def by_sphere(gather: bool):
+        return link_forces
+
+    def by_sphere(store: bool):
         @kernel(module="unique")
         def link_forces_by_sphere(L: LinkArrays, laws: wp.array(dtype=InteractionLaw),
                                   compaction_law: CompactionLaw, radius: wp.array(dtype=real),
                                   u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
                                   dt_value: wp.array(dtype=real), rotations: int,
                                   force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3),
-                                  friction_work: wp.array(dtype=wp.float64),
-                                  b_force: wp.array(dtype=vec3), b_torque: wp.array(dtype=vec3)):
+                                  friction_work: wp.array(dtype=wp.float64), share_f: wp.array(dtype=vec3),
+                                  share_ta: wp.array(dtype=vec3), share_tb: wp.array(dtype=vec3)):
             """One thread per sphere a over its links (a, b > a), which are contiguous since links
             are sorted by a: a's force is summed in registers. b's share goes through atomics or,
-            with ``gather`` (compile-time), is stored per link for :func:`gather_b_ends`."""
+            with ``store`` (compile-time), is stored per link for the gather."""
             ia = wp.tid()
             start = L.first[ia]
             end = L.first[ia + 1]
@@ -217,15 +230,15 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                 dissipated += work
                 if rotations != 0:
                     t_sum += ta
-                if wp.static(gather):
-                    b_force[l] = fa
+                if wp.static(store):
+                    share_f[l] = fa
                     if rotations != 0:
-                        b_torque[l] = tb
+                        share_tb[l] = tb
                 else:
                     wp.atomic_sub(force, ib, fa)
                     if rotations != 0:
                         wp.atomic_add(torque, ib, tb)
-            if wp.static(gather):     # no other thread writes a's entries in this kernel
+            if wp.static(store):     # no other thread writes a's entries in this kernel
                 force[ia] = force[ia] + f_sum
                 if rotations != 0:
                     torque[ia] = torque[ia] + t_sum
@@ -238,26 +251,37 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
 
         return link_forces_by_sphere
 
-    @kernel(module="unique")
-    def gather_b_ends(incoming_first: wp.array(dtype=wp.int32), incoming: wp.array(dtype=wp.int32),
-                      b_force: wp.array(dtype=vec3), b_torque: wp.array(dtype=vec3), rotations: int,
-                      force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3)):
-        """One thread per sphere b: adds -F and the torque of every link whose b end it is
-        (incoming[incoming_first[b] .. incoming_first[b+1]-1], in link order), without atomics."""
-        ib = wp.tid()
-        start = incoming_first[ib]
-        end = incoming_first[ib + 1]
-        if start == end:
-            return
-        f = force[ib]
-        t = torque[ib]
-        for k in range(start, end):
-            l = incoming[k]
-            f = f - b_force[l]
+    def gather(a_ends: bool):
+        @kernel(module="unique")
+        def gather_link_forces(first: wp.array(dtype=wp.int32), incoming_first: wp.array(dtype=wp.int32),
+                               incoming: wp.array(dtype=wp.int32), share_f: wp.array(dtype=vec3),
+                               share_ta: wp.array(dtype=vec3), share_tb: wp.array(dtype=vec3), rotations: int,
+                               force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3)):
+            """One thread per sphere: adds the stored shares of its links in link order, without
+            atomics: with ``a_ends`` (compile-time) those it is the a end of (first[i] ..
+            first[i+1]-1), and those it is the b end of (incoming[incoming_first[i] ..
+            incoming_first[i+1]-1])."""
+            i = wp.tid()
+            f = vec3()
+            t = vec3()
+            if wp.static(a_ends):
+                for l in range(first[i], first[i + 1]):
+                    f += share_f[l]
+                    if rotations != 0:
+                        t += share_ta[l]
+            for k in range(incoming_first[i], incoming_first[i + 1]):
+                l = incoming[k]
+                f -= share_f[l]
+                if rotations != 0:
+                    t += share_tb[l]
+            force[i] = force[i] + f
             if rotations != 0:
-                t = t + b_torque[l]
-        force[ib] = f
-        if rotations != 0:
-            torque[ib] = t
+                torque[i] = torque[i] + t
 
-    return link_forces, by_sphere(False), by_sphere(True), gather_b_ends
+        return gather_link_forces
+
+    # name: (force kernel, one thread per link (else per sphere), the gather kernel or None)
+    return {"per_sphere": (by_sphere(False), False, None),
+            "gather": (by_sphere(True), False, gather(False)),
+            "per_link": (per_link(False), True, None),
+            "per_link_gather": (per_link(True), True, gather(True))}

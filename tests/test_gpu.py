@@ -24,7 +24,7 @@ def errors(sim, ref):
 
 
 @pytest.mark.gpu
-@pytest.mark.parametrize("link_kernel", ["per_sphere", "gather"])
+@pytest.mark.parametrize("link_kernel", ["per_sphere", "gather", "per_link_gather"])
 @pytest.mark.parametrize("precision", ["float32", "float64"])
 def test_cuda_matches_cpu(precision, link_kernel):
     m_cpu, cpu = run("cpu", precision, link_kernel)
@@ -70,6 +70,7 @@ def test_gathered_link_forces_repeat_bit_for_bit_on_cuda():
     may change from run to run. The time step is given: the critical one sums stiffnesses with
     atomics, so its last bit may differ between runs."""
     dt = run("cuda", "float32", "gather", contacts=False)[1].dt
-    first, second = (run("cuda", "float32", "gather", contacts=False, time_step=dt)[1] for _ in range(2))
-    for key in ("u", "v", "w", "link_f_n", "link_shear"):
-        np.testing.assert_array_equal(getattr(first.state, key).numpy(), getattr(second.state, key).numpy())
+    for kernel in ("gather", "per_link_gather"):
+        first, second = (run("cuda", "float32", kernel, contacts=False, time_step=dt)[1] for _ in range(2))
+        for key in ("u", "v", "w", "link_f_n", "link_shear"):
+            np.testing.assert_array_equal(getattr(first.state, key).numpy(), getattr(second.state, key).numpy())

@@ -169,8 +169,8 @@ def test_bad_run_parameters():
 
 
 def test_link_kernels_agree(cube):
-    """The per-sphere link kernels (atomics at the b ends, or the b ends gathered) compute the
-    same law as the per-link one (only the order of the force sums differs): elastic scene (no rupture) to round-off, breaking scene in its damage.
+    """The per-sphere link kernels (atomics at the b ends, or their shares gathered) and the
+    per-link one with gathered shares compute the same law as the per-link one (only the order of the force sums differs): elastic scene (no rupture) to round-off, breaking scene in its damage.
     Twelve links per sphere: with four, a hundred spheres hang on one link and spin freely, and
     their motion amplifies round-off far past it (5e-4 of the largest u for a 1e-8 change of dt)."""
     centers, radii = cube
@@ -178,7 +178,7 @@ def test_link_kernels_agree(cube):
     x = model.centers - model.centers.mean(axis=0)
     for rate, elastic in ((-1e-5 / 300, True), (-1e-1 / 300, False)):
         out = []
-        for kernel in ("per_link", "per_sphere", "gather"):
+        for kernel in ("per_link", "per_sphere", "gather", "per_link_gather"):
             sim = dw.Simulator(model, dw.State(model), damping=0.1, link_kernel=kernel)
             sim.state.v.assign((rate / sim.dt * x).astype(np.float32))
             sim.run(300)
