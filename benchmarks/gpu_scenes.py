@@ -107,8 +107,11 @@ def scene(model, device, kind, steps, skin=1.0, link_kernel="per_sphere"):
     links = model.links.count
     sphere_bytes, link_bytes = floor_bytes(precision)
     contact_bytes = 28.0 if precision == "float32" else 52.0      # partner + shear read, shear written
-    if link_kernel == "gather":    # the b ends' force and torque written, read back through an index
-        link_bytes += (4.0 + 48.0) if precision == "float32" else (4.0 + 96.0)
+    # the shares written and read back (through an index at the b ends): force and torque at b,
+    # and the torque at a when a thread per link computes them
+    shares = {"gather": 2, "per_link_gather": 3}.get(link_kernel, 0)
+    if shares:
+        link_bytes += 4.0 + 2 * shares * (12.0 if precision == "float32" else 24.0)
     floor = sphere_bytes + link_bytes * links / model.n_spheres + contact_bytes * contacts / model.n_spheres
     return {"scene": kind, "precision": precision, "n_spheres": model.n_spheres, "links_per_sphere": round(model.links_per_sphere, 2),
             "contact_candidates_per_sphere": contacts / model.n_spheres,
@@ -138,7 +141,7 @@ def main():
         sys.exit(f"--device {args.device}: this benchmark needs a visible CUDA device.")
     bw = copy_bandwidth(args.device)
     print(f"{wp.get_device(args.device).name}, copy bandwidth {bw / 1e9:.0f} GB/s")
-    print(f"{'scene':12s} {'link kernel':11s} {'prec':7s} {'skin':>4s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
+    print(f"{'scene':12s} {'link kernel':15s} {'prec':7s} {'skin':>4s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
           f"{'dev B/sph':>9s} {'floor p-s/s':>11s} {'of floor':>8s} {'rebuilds':>8s} {'chunk':>5s} "
           f"{'graph ms':>8s} {'rebuild ms':>10s} {'of it dt ms':>11s} {'check ms':>8s}")
     rows = []
@@ -159,7 +162,7 @@ def row(model, device, kind, steps, skin, kernel, bw):
     r["skin"], r["link_kernel"] = skin, kernel
     r["floor_particle_steps_per_s"] = bw / r["floor_bytes_per_particle_step"]
     r["of_floor"] = r["particle_steps_per_s"] / r["floor_particle_steps_per_s"]
-    print(f"{kind:12s} {kernel:11s} {precision:7s} {skin:4.2g} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
+    print(f"{kind:12s} {kernel:15s} {precision:7s} {skin:4.2g} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
           f"{r['revived_contacts_per_sphere']:7.2f} {r['broken_fraction']:7.3f} "
           f"{r['ms_per_step']:8.3f} {r['particle_steps_per_s']:10.3e} {r['array_bytes_per_sphere']:6.0f} "
           f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f} "
