@@ -26,6 +26,7 @@ from kernels.precision import numpy_of
 
 
 LINK_KERNELS = ("per_sphere", "gather", "per_link", "per_link_gather")
+GATHERED = ("gather", "per_link_gather")
 
 
 class Simulator:
@@ -233,9 +234,11 @@ class Simulator:
         """The launches of one step, recorded once (Warp ``record_cmd``): replaying them costs
         no argument packing, which is most of a small CPU step."""
         m, s = self.model, self.state
-        cmds: list[Callable[[], None]] = [s.force.zero_]
-        if self.rotations:
-            cmds.append(s.torque.zero_)
+        cmds: list[Callable[[], None]] = []
+        if not (m.links.count and self.link_kernel in GATHERED):    # those write the first force of a step
+            cmds.append(s.force.zero_)
+            if self.rotations:
+                cmds.append(s.torque.zero_)
         cmds += self._force_commands()
         cmds.append(wp.launch(leapfrog_kernel(self.track_work, m.real), m.n_spheres,
                               inputs=[m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, self.damping, s.dt,
@@ -281,7 +284,7 @@ class Simulator:
         per-link buffers of the shares the atomics would add (force, torques at a and b; 24-36 B
         per link in float32). One-element placeholders for the other kernels."""
         m, L, dev = self.model, self.model.links, self.device
-        gather = self.link_kernel in ("gather", "per_link_gather")
+        gather = self.link_kernel in GATHERED
         n = max(L.count, 1) if gather else 1
         if gather:
             b = L.b.numpy()

@@ -213,12 +213,14 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                                   share_ta: wp.array(dtype=vec3), share_tb: wp.array(dtype=vec3)):
             """One thread per sphere a over its links (a, b > a), which are contiguous since links
             are sorted by a: a's force is summed in registers. b's share goes through atomics or,
-            with ``store`` (compile-time), is stored per link for the gather."""
+            with ``store`` (compile-time), is stored per link for the gather, and a's sum is
+            written, not added: the step's forces start from it."""
             ia = wp.tid()
             start = L.first[ia]
             end = L.first[ia + 1]
-            if start == end:
-                return
+            if not wp.static(store):
+                if start == end:
+                    return
             dt = dt_value[0]
             f_sum = vec3()
             t_sum = vec3()
@@ -238,10 +240,10 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                     wp.atomic_sub(force, ib, fa)
                     if rotations != 0:
                         wp.atomic_add(torque, ib, tb)
-            if wp.static(store):     # no other thread writes a's entries in this kernel
-                force[ia] = force[ia] + f_sum
+            if wp.static(store):     # the first force of the step on every sphere: no memset before
+                force[ia] = f_sum
                 if rotations != 0:
-                    torque[ia] = torque[ia] + t_sum
+                    torque[ia] = t_sum
             else:
                 wp.atomic_add(force, ia, f_sum)
                 if rotations != 0:
@@ -257,10 +259,11 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                                incoming: wp.array(dtype=wp.int32), share_f: wp.array(dtype=vec3),
                                share_ta: wp.array(dtype=vec3), share_tb: wp.array(dtype=vec3), rotations: int,
                                force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3)):
-            """One thread per sphere: adds the stored shares of its links in link order, without
+            """One thread per sphere: sums the stored shares of its links in link order, without
             atomics: with ``a_ends`` (compile-time) those it is the a end of (first[i] ..
             first[i+1]-1), and those it is the b end of (incoming[incoming_first[i] ..
-            incoming_first[i+1]-1])."""
+            incoming_first[i+1]-1]). With ``a_ends`` the sum is the step's first force on the
+            sphere and is written; without, it is added to a's sum from the per-sphere kernel."""
             i = wp.tid()
             f = vec3()
             t = vec3()
@@ -274,9 +277,14 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                 f -= share_f[l]
                 if rotations != 0:
                     t += share_tb[l]
-            force[i] = force[i] + f
-            if rotations != 0:
-                torque[i] = torque[i] + t
+            if wp.static(a_ends):
+                force[i] = f
+                if rotations != 0:
+                    torque[i] = t
+            else:
+                force[i] = force[i] + f
+                if rotations != 0:
+                    torque[i] = torque[i] + t
 
         return gather_link_forces
 

@@ -134,10 +134,12 @@ def test_tension_between_glued_platens_peaks_and_softens(cube):
     assert np.all(np.diff(curve["axial_strain"]) <= 0)
 
 
-def test_energy_balance_closes_in_compression(cube):
-    """W_ext = E_el + E_kin + damping + friction + softening within 1 % of W_ext, past the peak."""
+@pytest.mark.parametrize("link_kernel", ["per_sphere", "gather"])
+def test_energy_balance_closes_in_compression(cube, link_kernel):
+    """W_ext = E_el + E_kin + damping + friction + softening within 1 % of W_ext, past the peak;
+    also with the link shares gathered (friction work summed per sphere, no memset of forces)."""
     p = Protocol(strain_rate=20.0, max_strain=0.008, peak_drop=0.8)
-    curve, summary, _ = run_protocol(concrete_model(cube), p, track_work=True)
+    curve, summary, _ = run_protocol(concrete_model(cube), p, track_work=True, link_kernel=link_kernel)
     w = curve["energy_external_work"][-1]
     assert w > 0 and curve["energy_softening"][-1] > 0
     assert abs(curve["energy_residual"][-1]) < 0.01 * w
