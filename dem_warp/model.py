@@ -89,6 +89,21 @@ def check_device_memory(n: int, device, links_per_sphere: float = 12.0, contact_
             f"a smaller contact_capacity, or a larger GPU.")
 
 
+def check_share_memory(n_links: int, n_spheres: int, link_kernel: str, precision: str, device) -> None:
+    """Refuses, before allocation, the per-link shares of a gathered link kernel (force and
+    torque at b, and the torque at a for 'per_link_gather', plus the index of the b ends) where
+    the GPU's free memory cannot hold them."""
+    if not device.is_cuda:
+        return
+    vectors = 3 if link_kernel == "per_link_gather" else 2
+    need = n_links * (4 + vectors * 3 * (8 if precision == "float64" else 4)) + 4 * (n_spheres + 1)
+    free = float(getattr(device, "free_memory", device.total_memory))
+    if need > free:
+        raise MemoryError(f"link_kernel = {link_kernel!r} needs {need / 2**30:.2f} GiB more on {device.alias} for "
+                          f"the shares of {n_links:,} links; {free / 2**30:.2f} GiB are free. Use link_kernel = "
+                          f"'per_sphere' (no extra memory) or fewer spheres.")
+
+
 @dataclass
 class Links:
     """Link arrays on the device (SoA). State-dependent link arrays are in :class:`State`."""

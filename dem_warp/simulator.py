@@ -15,6 +15,7 @@ import warp as wp
 
 from dem_warp.guard import ContactCapacityError, check_run_parameters, diagnose
 from dem_warp.linking import grid_dims
+from dem_warp.model import check_share_memory
 from dem_warp.state import State
 from kernels.compaction import compaction_law
 from kernels.constants import STATUS_CONTACT_OVERFLOW, STATUS_NONFINITE
@@ -286,6 +287,8 @@ class Simulator:
         m, L, dev = self.model, self.model.links, self.device
         gather = self.link_kernel in GATHERED
         n = max(L.count, 1) if gather else 1
+        if gather:      # refused before allocation, like a Model too large
+            check_share_memory(L.count, m.n_spheres, self.link_kernel, m.precision, dev)
         if gather:
             b = L.b.numpy()
             order = np.argsort(b, kind="stable").astype(np.int32)

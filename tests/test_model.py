@@ -206,3 +206,17 @@ def test_a_specimen_too_large_for_the_gpu_is_refused_before_allocation():
     with pytest.raises(MemoryError, match=r"20,000,000 spheres need about .* GiB on cuda:0 .* 8.0 GiB are free"):
         check_device_memory(20_000_000, gpu)
     check_device_memory(10**9, SimpleNamespace(is_cuda=False))   # host memory is not checked here
+
+
+def test_the_shares_of_a_gathered_link_kernel_are_refused_where_they_cannot_fit():
+    from types import SimpleNamespace
+    from dem_warp.model import check_share_memory
+    gpu = SimpleNamespace(is_cuda=True, free_memory=1 << 30, total_memory=1 << 33, alias="cuda:0")
+    # 2 vec3 and an index per link in float32 (28 B), 3 vec3 and an index in float64 (76 B)
+    check_share_memory(10**7, 2 * 10**6, "gather", "float32", gpu)            # 0.27 GiB
+    check_share_memory(10**7, 2 * 10**6, "per_link_gather", "float64", gpu)   # 0.72 GiB
+    with pytest.raises(MemoryError, match=r"'gather' needs 1\.05 GiB more on cuda:0 .* 1\.00 GiB are free"):
+        check_share_memory(4 * 10**7, 2 * 10**6, "gather", "float32", gpu)
+    with pytest.raises(MemoryError, match="'per_link_gather' needs 1.07 GiB"):
+        check_share_memory(15 * 10**6, 2 * 10**6, "per_link_gather", "float64", gpu)
+    check_share_memory(10**12, 1, "gather", "float32", SimpleNamespace(is_cuda=False))
