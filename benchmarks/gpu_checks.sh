@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The GPU checks of the code in one go, each under its own time limit, results under $OUT:
-#   OUT=dir TILE=specimen_fine_one_phase.h5 [SKINS="1.0"] [KERNELS="per_sphere gather per_link_gather"] [BASE=tree] \
+#   OUT=dir TILE=specimen_fine_one_phase.h5 [SKINS="1.0"] [KERNELS="per_sphere per_link_gather"] [BASE=tree] \
 #     bash benchmarks/gpu_checks.sh
 # First CUDA against the CPU in both precisions for each link kernel, a gathered run repeated bit
 # for bit (tests/test_gpu.py) and the block reductions against numpy (tests/test_reductions.py).
@@ -10,7 +10,7 @@
 # benchmarks/throughput.py, unpacked), runs the post-peak scene at 1.5M on the same GPU.
 set -uo pipefail
 out=$(cd "${OUT:-.}" && pwd); tile=${TILE:?TILE: a specimen file (.h5) or .npz cube to tile}
-skins=${SKINS:-1.0}; kernels=${KERNELS:-per_sphere gather per_link_gather}
+skins=${SKINS:-1.0}; kernels=${KERNELS:-per_sphere per_link_gather}
 scenes() {   # time limit (s), json file, then gpu_scenes.py arguments
   local limit=$1 json=$2; shift 2
   timeout "$limit" python3 benchmarks/gpu_scenes.py --tile "$tile" --steps 500 --link-kernel $kernels \

@@ -12,7 +12,9 @@ broken-link fraction in the timed state, time per step, particle-steps/s, device
 contact search), and the memory-traffic floor (bytes each step must move at the measured copy
 bandwidth; contacts counted at 16 B read + 12 B written per touching pair), then the contact
 rebuilds within the timed steps and the chunk (steps between host checks) at the end, and the
-parts of a step timed apart: a graph replay per step, one contact rebuild, one host check.
+parts of a step timed apart: a graph replay per step, one contact rebuild, one host check, and
+each kernel of a step. ``--link-kernel`` compares link kernels on the same model (default
+'auto': the Simulator's choice for the device).
 """
 from __future__ import annotations
 
@@ -79,10 +81,11 @@ def cost_parts(sim, device, repeats: int = 5) -> dict:
             "check_ms": ms(lambda: sim._after_chunk(sim.chunk))}
 
 
-def scene(model, device, kind, steps, skin=1.0, link_kernel="per_sphere"):
+def scene(model, device, kind, steps, skin=1.0, link_kernel="auto"):
     precision = model.precision
     free0 = free_memory(device)
     sim = dw.Simulator(model, damping=0.2, skin=skin, link_kernel=link_kernel)
+    link_kernel = sim.link_kernel       # 'auto' resolved
     glued = GluedPlatens(model)
     sim.add_load(glued)
     half = 0.5 * glued.height0
@@ -105,13 +108,8 @@ def scene(model, device, kind, steps, skin=1.0, link_kernel="per_sphere"):
     states = np.bincount(sim.state.link_state.numpy(), minlength=4)
     contacts = int(sim.state.contact_count.numpy().sum())
     links = model.links.count
-    sphere_bytes, link_bytes = floor_bytes(precision)
+    sphere_bytes, link_bytes = floor_bytes(precision, link_kernel)
     contact_bytes = 28.0 if precision == "float32" else 52.0      # partner + shear read, shear written
-    # the shares written and read back (through an index at the b ends): force and torque at b,
-    # and the torque at a when a thread per link computes them
-    shares = {"gather": 2, "per_link_gather": 3}.get(link_kernel, 0)
-    if shares:
-        link_bytes += 4.0 + 2 * shares * (12.0 if precision == "float32" else 24.0)
     floor = sphere_bytes + link_bytes * links / model.n_spheres + contact_bytes * contacts / model.n_spheres
     return {"scene": kind, "precision": precision, "n_spheres": model.n_spheres, "links_per_sphere": round(model.links_per_sphere, 2),
             "contact_candidates_per_sphere": contacts / model.n_spheres,
@@ -120,7 +118,7 @@ def scene(model, device, kind, steps, skin=1.0, link_kernel="per_sphere"):
             "ms_per_step": 1e3 * wall / steps, "particle_steps_per_s": model.n_spheres * steps / wall,
             "array_bytes_per_sphere": array_bytes(model, model.links, sim.state) / model.n_spheres,
             "device_bytes_per_sphere": used / model.n_spheres if used > 0 else float("nan"),
-            "floor_bytes_per_particle_step": floor, "rebuilds": rebuilds, "chunk": chunk,
+            "floor_bytes_per_particle_step": floor, "rebuilds": rebuilds, "chunk": chunk, "link_kernel": link_kernel,
             **parts}
 
 
@@ -133,7 +131,7 @@ def main():
     ap.add_argument("--precision", nargs="+", default=["float32"], choices=["float32", "float64"])
     ap.add_argument("--scenes", nargs="+", default=["tension", "compression"], choices=["tension", "compression"])
     ap.add_argument("--skin", type=float, nargs="+", default=[1.0], help="Verlet skins (x R_min) to compare")
-    ap.add_argument("--link-kernel", nargs="+", default=["per_sphere"], choices=LINK_KERNELS,
+    ap.add_argument("--link-kernel", nargs="+", default=["auto"], choices=LINK_KERNELS,
                     help="link kernels to compare")
     ap.add_argument("--json")
     args = ap.parse_args()
@@ -159,10 +157,10 @@ def main():
 def row(model, device, kind, steps, skin, kernel, bw):
     precision = model.precision
     r = scene(model, device, kind, steps, skin, kernel)
-    r["skin"], r["link_kernel"] = skin, kernel
+    r["skin"] = skin
     r["floor_particle_steps_per_s"] = bw / r["floor_bytes_per_particle_step"]
     r["of_floor"] = r["particle_steps_per_s"] / r["floor_particle_steps_per_s"]
-    print(f"{kind:12s} {kernel:15s} {precision:7s} {skin:4.2g} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
+    print(f"{kind:12s} {r['link_kernel']:15s} {precision:7s} {skin:4.2g} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
           f"{r['revived_contacts_per_sphere']:7.2f} {r['broken_fraction']:7.3f} "
           f"{r['ms_per_step']:8.3f} {r['particle_steps_per_s']:10.3e} {r['array_bytes_per_sphere']:6.0f} "
           f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f} "

@@ -37,11 +37,18 @@ LINK_BYTES = (4 + 4 + 12 + 4 + 4 + 4 + 4 + 4   # a, b, d0, d_eq, k_n, k_s, s_int
 SPHERE_INT_BYTES, LINK_INT_BYTES = 8, 4 + 4 + 4 + 2 * 4
 
 
-def floor_bytes(precision: str = "float32") -> tuple[float, float]:
-    """(sphere, link) bytes one step must move at least, in a run of this precision."""
+def floor_bytes(precision: str = "float32", link_kernel: str = "per_sphere") -> tuple[float, float]:
+    """(sphere, link) bytes one step must move at least, in a run of this precision with this
+    (resolved) link kernel: a gathered one writes its shares and reads them back, through an
+    index at the b ends (force and torque at b, and the torque at a for a thread per link)."""
+    real = 8 if precision == "float64" else 4
+    sphere, link = SPHERE_BYTES, LINK_BYTES
     if precision == "float64":
-        return 2 * SPHERE_BYTES - SPHERE_INT_BYTES, 2 * LINK_BYTES - LINK_INT_BYTES
-    return SPHERE_BYTES, LINK_BYTES
+        sphere, link = 2 * SPHERE_BYTES - SPHERE_INT_BYTES, 2 * LINK_BYTES - LINK_INT_BYTES
+    shares = {"gather": 2, "per_link_gather": 3}.get(link_kernel, 0)
+    if shares:
+        link += 4 + 2 * shares * 3 * real
+    return sphere, link
 
 
 def array_bytes(*objs) -> int:
@@ -88,7 +95,7 @@ def excite(sim, seed=1):
     sim.state.v.assign(v)
 
 
-def measure(n: int, device: str, steps: int, link_kernel: str = "per_sphere") -> dict:
+def measure(n: int, device: str, steps: int, link_kernel: str = "auto") -> dict:
     model, t_build = build(n, device)
     sim = dw.Simulator(model, damping=0.2, contacts=True, rotations=True, contact_capacity=16,
                        link_kernel=link_kernel)
@@ -100,6 +107,7 @@ def measure(n: int, device: str, steps: int, link_kernel: str = "per_sphere") ->
     wp.synchronize_device(device)
     elapsed = time.perf_counter() - t
     states = np.bincount(sim.state.link_state.numpy(), minlength=4)
+    sphere_bytes, link_bytes = floor_bytes(model.precision, sim.link_kernel)
     return {
         "n_spheres": model.n_spheres, "n_links": model.links.count,
         "links_per_sphere": round(model.links_per_sphere, 3), "steps": steps, "wall_s": elapsed,
@@ -107,11 +115,12 @@ def measure(n: int, device: str, steps: int, link_kernel: str = "per_sphere") ->
         "contact_candidates": int(sim.state.contact_count.numpy().sum()), "rebuilds": sim.rebuilds,
         "broken_fraction": float(states[2:].sum() / max(1, model.links.count)),
         "bytes_per_sphere": array_bytes(model, model.links, sim.state) / model.n_spheres,
-        "floor_bytes_per_particle_step": SPHERE_BYTES + LINK_BYTES * model.links.count / model.n_spheres,
+        "floor_bytes_per_particle_step": sphere_bytes + link_bytes * model.links.count / model.n_spheres,
+        "link_kernel": sim.link_kernel,
     }
 
 
-def profile(n: int, device: str, steps: int = 100, link_kernel: str = "per_sphere") -> list[tuple[str, float]]:
+def profile(n: int, device: str, steps: int = 100, link_kernel: str = "auto") -> list[tuple[str, float]]:
     model, _ = build(n, device)
     sim = dw.Simulator(model, damping=0.2, contacts=True, use_graph=False, link_kernel=link_kernel)
     excite(sim)
@@ -143,7 +152,7 @@ def main(argv=None):
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000, 16000])
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--json", type=Path)
-    ap.add_argument("--link-kernel", default="per_sphere", choices=LINK_KERNELS)
+    ap.add_argument("--link-kernel", default="auto", choices=LINK_KERNELS)
     ap.add_argument("--profile", type=int, default=0, metavar="N",
                     help="also time each kernel (no graph) over 100 steps at N spheres")
     args = ap.parse_args(argv)

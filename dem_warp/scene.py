@@ -73,7 +73,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "chunk": (50, "steps", "steps between host checks (one CUDA graph)"),
         "contact_capacity": (16, "-", "contact slots per sphere to start with (rows widen when needed)"),
         "skin": (1.0, "-", "Verlet skin, fraction of R_min"),
-        "link_kernel": ("per_sphere", "-", "'per_sphere', 'per_link', 'gather' or 'per_link_gather'"),
+        "link_kernel": ("auto", "-", "'auto' (per_link_gather on CUDA, per_sphere on CPU), 'per_sphere', 'per_link', "
+                                     "'gather' or 'per_link_gather'"),
         "precision": ("float32", "-", "'float32' or 'float64': every float on the device (MODEL.md §1)"),
     },
     "protocol": {
@@ -217,7 +218,8 @@ def load_scene(path) -> tuple[dict, str]:
 def scene_hash(scene: dict) -> str:
     """Fingerprint of everything that changes a run's curve (the output section aside)."""
     core = {k: v for k, v in scene.items() if k != "output"}
-    core["solver"] = {k: v for k, v in core["solver"].items() if k != "device"}
+    # the device and the link kernel change only the order of sums: a run resumes on either
+    core["solver"] = {k: v for k, v in core["solver"].items() if k not in ("device", "link_kernel")}
     return hashlib.sha256(json.dumps(core, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 

@@ -26,7 +26,7 @@ from kernels.links import link_arrays, link_kernels
 from kernels.precision import numpy_of
 
 
-LINK_KERNELS = ("per_sphere", "gather", "per_link", "per_link_gather")
+LINK_KERNELS = ("auto", "per_sphere", "per_link", "gather", "per_link_gather")
 GATHERED = ("gather", "per_link_gather")
 
 
@@ -49,11 +49,12 @@ class Simulator:
                       chunk (two chunks in a row when loads drive the specimen and dt is
                       within the critical estimate)
       link_kernel     'per_sphere' (a thread per sphere over its links, a's sum in registers, atomics
-                      at the b ends; the default), 'per_link' (a thread per link, atomics at
-                      both ends), or 'gather' / 'per_link_gather' (the same two, but the shares
-                      the atomics would add are stored per link and a second kernel sums them
-                      per sphere: no atomics, so the link forces sum in the same order on every
-                      run and device); same law, sums in another order
+                      at the b ends), 'per_link' (a thread per link, atomics at both ends), or
+                      'gather' / 'per_link_gather' (the same two, but the shares the atomics
+                      would add are stored per link and a second kernel sums them per sphere:
+                      no atomics, so the link forces sum in the same order on every run); same
+                      law, sums in another order. 'auto' (default): 'per_link_gather' on CUDA
+                      (2x the others there), 'per_sphere' on the CPU (the fastest there)
       compaction      a :class:`~dem_warp.materials.Compaction` (MODEL.md §4) or None (off)
       track_work      sum the energy dissipated by sliding and damping and the protocol's work
                       (energy balance); off by default since it adds memory traffic to every step
@@ -69,7 +70,7 @@ class Simulator:
                  contact_interaction_radius: float = 1.0, skin: float = 1.0, contact_capacity: int = 16,
                  max_contact_capacity: int | None = None,
                  chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True,
-                 link_kernel: str = "per_sphere", compaction=None, track_work: bool = False):
+                 link_kernel: str = "auto", compaction=None, track_work: bool = False):
         check_run_parameters(safety_factor, damping, time_step, chunk, skin, contact_interaction_radius)
         if link_kernel not in LINK_KERNELS:
             raise ValueError(f"link_kernel = {link_kernel!r} must be one of {', '.join(map(repr, LINK_KERNELS))}.")
@@ -79,6 +80,8 @@ class Simulator:
             raise ValueError(f"max_contact_capacity = {max_contact_capacity} is below contact_capacity = "
                              f"{contact_capacity}.")
         self.max_contact_capacity = int(max_contact_capacity)
+        if link_kernel == "auto":
+            link_kernel = "per_link_gather" if model.device.is_cuda else "per_sphere"
         self.link_kernel = link_kernel
         self.model = model
         self._np_real = numpy_of(model.real)

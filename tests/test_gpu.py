@@ -74,3 +74,10 @@ def test_gathered_link_forces_repeat_bit_for_bit_on_cuda():
         first, second = (run("cuda", "float32", kernel, contacts=False, time_step=dt)[1] for _ in range(2))
         for key in ("u", "v", "w", "link_f_n", "link_shear"):
             np.testing.assert_array_equal(getattr(first.state, key).numpy(), getattr(second.state, key).numpy())
+
+
+@pytest.mark.gpu
+def test_auto_link_kernel_gathers_per_link_on_cuda():
+    centers, radii = random_packing(300, 0.01, polydispersity=0.5, seed=3)
+    model = dw.Model.from_spheres(centers, radii, device="cuda")
+    assert dw.Simulator(model).link_kernel == "per_link_gather"

@@ -208,6 +208,15 @@ def test_a_specimen_too_large_for_the_gpu_is_refused_before_allocation():
     check_device_memory(10**9, SimpleNamespace(is_cuda=False))   # host memory is not checked here
 
 
+def test_auto_link_kernel_is_the_per_sphere_one_on_the_cpu(cube):
+    centers, radii = cube
+    model = dw.Model.from_spheres(centers[:200], radii[:200])
+    assert dw.Simulator(model).link_kernel == "per_sphere"
+    assert dw.Simulator(model, link_kernel="per_link_gather").link_kernel == "per_link_gather"
+    with pytest.raises(ValueError, match="link_kernel = 'atomic' must be one of 'auto', 'per_sphere'"):
+        dw.Simulator(model, link_kernel="atomic")
+
+
 def test_the_shares_of_a_gathered_link_kernel_are_refused_where_they_cannot_fit():
     from types import SimpleNamespace
     from dem_warp.model import check_share_memory
