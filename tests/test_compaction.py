@@ -12,13 +12,17 @@ from test_protocols import cube, run_protocol  # noqa: F401  (fixture)
 def pair_force(sim, u_b):
     set_kinematics(sim.state, u=[[0, 0, 0], [u_b, 0, 0]], v=np.zeros((2, 3)))
     sim.evaluate_forces()
-    return float(sim.state.link_f_n.numpy()[0]), float(sim.state.link_slip.numpy()[0])
+    f_n = float(sim.state.link_f_n.numpy()[0])
+    force = sim.state.force.numpy()        # b lies along +x from a: f_n pulls a to +x, b to -x
+    assert force[0, 0] == pytest.approx(f_n, rel=1e-6) and force[1, 0] == pytest.approx(-f_n, rel=1e-6)
+    return f_n, float(sim.state.link_slip.numpy()[0])
 
 
-def test_slider_and_nonlinear_spring_follow_the_law():
+@pytest.mark.parametrize("link_kernel", ["per_sphere", "per_link_gather"])
+def test_slider_and_nonlinear_spring_follow_the_law(link_kernel):
     law = Compaction(eps_max=0.005, eps_jeu=0.02, a=3.0, b=50.0, c=0.1)
     model = pair_model()
-    sim = dw.Simulator(model, compaction=law, contacts=False, time_step=1e-9)
+    sim = dw.Simulator(model, compaction=law, contacts=False, time_step=1e-9, link_kernel=link_kernel)
     k_n = float(model.links.k_n.numpy()[0])
     d_eq = float(model.links.d_eq.numpy()[0])
     # elastic below eps_max

@@ -134,7 +134,7 @@ def test_tension_between_glued_platens_peaks_and_softens(cube):
     assert np.all(np.diff(curve["axial_strain"]) <= 0)
 
 
-@pytest.mark.parametrize("link_kernel", ["per_sphere", "gather"])
+@pytest.mark.parametrize("link_kernel", ["per_sphere", "gather", "per_link_gather"])
 def test_energy_balance_closes_in_compression(cube, link_kernel):
     """W_ext = E_el + E_kin + damping + friction + softening within 1 % of W_ext, past the peak;
     also with the link shares gathered (friction work summed per sphere, no memset of forces)."""
