@@ -71,7 +71,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "damping": (0.4, "-", "Cundall local damping, in [0, 1)"),
         "time_step": (0.0, "s", "fixed dt instead of the p rule (0: p rule)"),
         "chunk": (50, "steps", "steps between host checks (one CUDA graph)"),
-        "contact_capacity": (16, "-", "contact slots per sphere to start with (rows widen when needed)"),
+        "contact_capacity": (8, "-", "contact slots per sphere to start with (rows widen when needed)"),
         "skin": (1.0, "-", "Verlet skin, fraction of R_min"),
         "link_kernel": ("auto", "-", "'auto' (per_link_gather on CUDA, per_sphere on CPU), 'per_sphere', 'per_link', "
                                      "'gather' or 'per_link_gather'"),
@@ -218,8 +218,10 @@ def load_scene(path) -> tuple[dict, str]:
 def scene_hash(scene: dict) -> str:
     """Fingerprint of everything that changes a run's curve (the output section aside)."""
     core = {k: v for k, v in scene.items() if k != "output"}
-    # the device and the link kernel change only the order of sums: a run resumes on either
-    core["solver"] = {k: v for k, v in core["solver"].items() if k not in ("device", "link_kernel")}
+    # the device and the link kernel change only the order of sums, and the rows widen to what the
+    # contacts need: a run resumes with any of them
+    core["solver"] = {k: v for k, v in core["solver"].items()
+                      if k not in ("device", "link_kernel", "contact_capacity")}
     return hashlib.sha256(json.dumps(core, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 

@@ -15,7 +15,7 @@ import warp as wp
 
 from dem_warp.guard import ContactCapacityError, check_run_parameters, diagnose
 from dem_warp.linking import grid_dims
-from dem_warp.model import check_share_memory
+from dem_warp.model import check_row_memory, check_share_memory
 from dem_warp.state import State
 from kernels.compaction import compaction_law
 from kernels.constants import STATUS_CONTACT_OVERFLOW, STATUS_NONFINITE
@@ -67,7 +67,7 @@ class Simulator:
 
     def __init__(self, model, state: State | None = None, *, safety_factor: float = 0.5, damping: float = 0.2,
                  time_step: float | None = None, contacts: bool = True, rotations: bool = True,
-                 contact_interaction_radius: float = 1.0, skin: float = 1.0, contact_capacity: int = 16,
+                 contact_interaction_radius: float = 1.0, skin: float = 1.0, contact_capacity: int = 8,
                  max_contact_capacity: int | None = None,
                  chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True,
                  link_kernel: str = "auto", compaction=None, track_work: bool = False):
@@ -228,6 +228,8 @@ class Simulator:
     def _widen_contact_rows(self, capacity: int) -> None:
         """More slots in every contact row; the recorded step refers to the old arrays."""
         s = self.state
+        if capacity > s.contact_capacity:
+            check_row_memory(self.model.n_spheres, s.contact_capacity, capacity, self.model.precision, self.device)
         s.grow_contact_rows(capacity)     # nothing to do when a restore has widened them already
         self._new_rows = (wp.zeros_like(s.contact_other), wp.zeros_like(s.contact_shear),
                           wp.zeros_like(s.contact_count))

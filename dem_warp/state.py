@@ -25,7 +25,7 @@ class State:
     damping and done by the protocol on driven degrees of freedom.
     """
 
-    def __init__(self, model, contact_capacity: int = 16, *, compaction: bool = False, track_work: bool = False):
+    def __init__(self, model, contact_capacity: int = 8, *, compaction: bool = False, track_work: bool = False):
         if not (isinstance(contact_capacity, int) and contact_capacity >= 1):
             raise ValueError(f"contact_capacity = {contact_capacity} must be an integer >= 1.")
         dev = model.device

@@ -198,9 +198,11 @@ def test_link_kernels_agree(cube):
 def test_a_specimen_too_large_for_the_gpu_is_refused_before_allocation():
     from types import SimpleNamespace
     from dem_warp.model import check_device_memory, device_bytes_per_sphere
-    # the layout's Model + State + links part is what throughput.py measured on the GPU (822 B)
+    # the layout's Model + State + links part is what throughput.py measured on the GPU (822 B,
+    # per-sphere kernel, 16 slots); the per-link gather adds its shares, 40 B per link
     search = 12 + 8 + 4 + 16 * 16
-    assert device_bytes_per_sphere(12.0, 16) - search == pytest.approx(822, abs=5)
+    assert device_bytes_per_sphere(12.0, 16, link_kernel="per_sphere") - search == pytest.approx(822, abs=5)
+    assert device_bytes_per_sphere(12.0, 16) - device_bytes_per_sphere(12.0, 16, link_kernel="per_sphere") == 6 * 40
     gpu = SimpleNamespace(is_cuda=True, alias="cuda:0", free_memory=8 * 2**30, total_memory=80 * 2**30)
     check_device_memory(5_000_000, gpu)                         # ~6.4 GiB fits in 8 GiB free
     with pytest.raises(MemoryError, match=r"20,000,000 spheres need about .* GiB on cuda:0 .* 8.0 GiB are free"):
@@ -229,3 +231,14 @@ def test_the_shares_of_a_gathered_link_kernel_are_refused_where_they_cannot_fit(
     with pytest.raises(MemoryError, match="'per_link_gather' needs 1.07 GiB"):
         check_share_memory(15 * 10**6, 2 * 10**6, "per_link_gather", "float64", gpu)
     check_share_memory(10**12, 1, "gather", "float32", SimpleNamespace(is_cuda=False))
+
+
+
+def test_rows_widened_past_the_gpu_memory_are_refused_before_allocation():
+    from types import SimpleNamespace
+    from dem_warp.model import check_row_memory
+    gpu = SimpleNamespace(is_cuda=True, free_memory=1 << 30, total_memory=1 << 33, alias="cuda:0")
+    check_row_memory(10**6, 8, 32, "float32", gpu)          # 2 sets x 32 slots x 16 B: 0.95 GiB
+    with pytest.raises(MemoryError, match=r"need 40 slots per sphere \(rows of 8 now\): 1\.19 GiB on cuda:0"):
+        check_row_memory(10**6, 8, 40, "float32", gpu)
+    check_row_memory(10**9, 8, 64, "float64", SimpleNamespace(is_cuda=False))
