@@ -24,6 +24,7 @@ import warp as wp
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import dem_warp as dw  # noqa: E402
 from dem_warp.packings import random_packing  # noqa: E402
+from dem_warp.model import share_bytes_per_link  # noqa: E402
 from dem_warp.simulator import LINK_KERNELS  # noqa: E402
 
 # bytes one step must move at least, each array read or written once (see RESULTS.md)
@@ -41,13 +42,12 @@ def floor_bytes(precision: str = "float32", link_kernel: str = "per_sphere") -> 
     """(sphere, link) bytes one step must move at least, in a run of this precision with this
     (resolved) link kernel: a gathered one writes its shares and reads them back, through an
     index at the b ends (force and torque at b, and the torque at a for a thread per link)."""
-    real = 8 if precision == "float64" else 4
     sphere, link = SPHERE_BYTES, LINK_BYTES
     if precision == "float64":
         sphere, link = 2 * SPHERE_BYTES - SPHERE_INT_BYTES, 2 * LINK_BYTES - LINK_INT_BYTES
-    shares = {"gather": 2, "per_link_gather": 3}.get(link_kernel, 0)
-    if shares:
-        link += 4 + 2 * shares * 3 * real
+    shares = share_bytes_per_link(link_kernel, precision)
+    if shares:      # the vectors written and read back, the index read
+        link += 2 * (shares - 4) + 4
     return sphere, link
 
 

@@ -59,6 +59,13 @@ def _check_inputs(centers: np.ndarray, radii: np.ndarray, phase: np.ndarray, n_m
                          f"got range [{phase.min()}, {phase.max()}].")
 
 
+def share_bytes_per_link(link_kernel: str, precision: str = "float32") -> int:
+    """Device memory per link of a gathered link kernel's shares: force and torque at b, the
+    torque at a for 'per_link_gather', and the link's place in the CSR of b ends; 0 otherwise."""
+    vectors = {"gather": 2, "per_link_gather": 3}.get(link_kernel, 0)
+    return vectors * 3 * (8 if precision == "float64" else 4) + 4 if vectors else 0
+
+
 def device_bytes_per_sphere(links_per_sphere: float = 12.0, contact_capacity: int = 8,
                             precision: str = "float32", link_kernel: str = "per_link_gather") -> float:
     """Device memory of one sphere in a run, B: Model, State, contact rows (two sets), the
@@ -66,8 +73,7 @@ def device_bytes_per_sphere(links_per_sphere: float = 12.0, contact_capacity: in
     the shares of a gathered link kernel (by default the one CUDA runs).
     A float64 run doubles every float array (the hash grid keeps float32 positions)."""
     f = 2 if precision == "float64" else 1
-    shares = {"gather": 2, "per_link_gather": 3}.get(link_kernel, 0) * 12 * f
-    shares = shares + 4 if shares else 0
+    shares = share_bytes_per_link(link_kernel, precision)
     sphere = 24 * f + 20 + 4                        # x0, radius, masses, inertias; phase, flags, offsets
     state = (60 + 24) * f + 4 + (4 + 12 * f) * contact_capacity     # u v w force torque, u_build u_chunk, rows
     search = 12 + 8 + 4 + (4 + 12 * f) * contact_capacity            # positions, grid, rebuild rows
@@ -115,8 +121,7 @@ def check_share_memory(n_links: int, n_spheres: int, link_kernel: str, precision
     the GPU's free memory cannot hold them."""
     if not device.is_cuda:
         return
-    vectors = 3 if link_kernel == "per_link_gather" else 2
-    need = n_links * (4 + vectors * 3 * (8 if precision == "float64" else 4)) + 4 * (n_spheres + 1)
+    need = n_links * share_bytes_per_link(link_kernel, precision) + 4 * (n_spheres + 1)
     free = free_bytes(device)
     if need > free:
         raise MemoryError(f"link_kernel = {link_kernel!r} needs {need / 2**30:.2f} GiB more on {device.alias} for "
