@@ -264,15 +264,15 @@ class Simulator:
         if L.count:
             kernel, per_link, gather = link_kernels(self.compaction is not None, self.track_work,
                                                     m.real)[self.link_kernel]
-            incoming_first, incoming, link_force, a_torque, b_torque = self._shares
+            incoming_first, incoming, share_f, share_ta, share_tb = self._shares
             cmds.append(wp.launch(kernel, L.count if per_link else m.n_spheres,
                                   inputs=[self._link_arrays(), m.laws, self._compaction_law, m.radius, s.u, s.v,
-                                          s.w, s.dt, rot, s.force, s.torque, s.friction_work, link_force,
-                                          a_torque, b_torque], device=dev, record_cmd=True).launch)
+                                          s.w, s.dt, rot, s.force, s.torque, s.friction_work, share_f, share_ta,
+                                          share_tb], device=dev, record_cmd=True).launch)
             if gather is not None:
                 cmds.append(wp.launch(gather, m.n_spheres,
-                                      inputs=[L.first, incoming_first, incoming, link_force, a_torque, b_torque,
-                                              rot, s.force, s.torque], device=dev, record_cmd=True).launch)
+                                      inputs=[L.first, incoming_first, incoming, share_f, share_ta, share_tb, rot,
+                                              s.force, s.torque], device=dev, record_cmd=True).launch)
         if self.contacts:
             mm = m.micro_macro
             cmds.append(wp.launch(
@@ -292,17 +292,16 @@ class Simulator:
         m, L, dev = self.model, self.model.links, self.device
         gather = self.link_kernel in GATHERED
         n = max(L.count, 1) if gather else 1
-        if gather:      # refused before allocation, like a Model too large
-            check_share_memory(L.count, m.n_spheres, self.link_kernel, m.precision, dev)
         if gather:
+            check_share_memory(L.count, m.n_spheres, self.link_kernel, m.precision, dev)   # before allocation
             b = L.b.numpy()
             order = np.argsort(b, kind="stable").astype(np.int32)
             first = np.searchsorted(b[order], np.arange(m.n_spheres + 1)).astype(np.int32)
         else:
             order = first = np.zeros(1, np.int32)
-        a_torque = n if self.link_kernel == "per_link_gather" else 1
+        at_a = n if self.link_kernel == "per_link_gather" else 1     # the torque at a
         return (wp.array(first, dtype=wp.int32, device=dev), wp.array(order, dtype=wp.int32, device=dev),
-                wp.zeros(n, dtype=m.vec3, device=dev), wp.zeros(a_torque, dtype=m.vec3, device=dev),
+                wp.zeros(n, dtype=m.vec3, device=dev), wp.zeros(at_a, dtype=m.vec3, device=dev),
                 wp.zeros(n, dtype=m.vec3, device=dev))
 
     def _link_arrays(self):
