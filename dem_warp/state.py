@@ -7,6 +7,14 @@ import warp as wp
 from kernels.constants import STATUS_SIZE
 
 
+def widened_rows(values: np.ndarray, old: int, capacity: int) -> np.ndarray:
+    """Flat contact rows of ``old`` slots per sphere given ``capacity`` slots, the new ones empty."""
+    n = len(values) // old
+    wider = np.zeros((n, capacity) + values.shape[1:], dtype=values.dtype)
+    wider[:, :old] = values.reshape((n, old) + values.shape[1:])
+    return wider.reshape((n * capacity,) + values.shape[1:])
+
+
 class State:
     ARRAYS = ("u", "v", "w", "force", "torque", "link_state", "link_shear", "link_u_max", "link_f_n", "link_slip",
               "contact_other", "contact_shear", "contact_count", "u_build", "u_chunk", "dt", "status",
@@ -67,12 +75,8 @@ class State:
         old = self.contact_capacity
         if capacity <= old:
             return
-        n = self.contact_count.shape[0]
         for name in ("contact_other", "contact_shear"):
-            values = getattr(self, name).numpy()
-            wider = np.zeros((n, capacity) + values.shape[1:], dtype=values.dtype)
-            wider[:, :old] = values.reshape((n, old) + values.shape[1:])
-            setattr(self, name, wp.array(wider.reshape((n * capacity,) + values.shape[1:]),
+            setattr(self, name, wp.array(widened_rows(getattr(self, name).numpy(), old, capacity),
                                          dtype=getattr(self, name).dtype, device=self.device))
         self.contact_capacity = capacity
 
@@ -87,10 +91,14 @@ class State:
 
     def restore(self, arrays: dict) -> None:
         """Inverse of :meth:`arrays` (checkpoints): every array must match in shape, except the
-        contact rows, which widen to a checkpoint's wider rows."""
+        contact rows: the wider of the checkpoint's and the run's is kept (empty slots added)."""
         n = self.contact_count.shape[0]
         if n:
-            self.grow_contact_rows(len(arrays["contact_other"]) // n)
+            saved = len(arrays["contact_other"]) // n
+            self.grow_contact_rows(saved)
+            if saved < self.contact_capacity:
+                arrays = {**arrays, **{k: widened_rows(np.asarray(arrays[k]), saved, self.contact_capacity)
+                                       for k in ("contact_other", "contact_shear")}}
         for k in self.ARRAYS:
             target = getattr(self, k)
             value = np.asarray(arrays[k])

@@ -121,6 +121,14 @@ def test_contact_rows_widen_when_a_rebuild_needs_more_slots(tmp_path):
         sim.run(200)
     assert np.array_equal(resumed.state.u.numpy(), wide.state.u.numpy())
     assert np.array_equal(narrow.state.u.numpy(), wide.state.u.numpy())
+    # and into a run with wider rows than the checkpoint's: the run's width is kept
+    save_checkpoint(tmp_path / "c.h5", narrow, NoCurve(), "scene")
+    wider = squeezed(64)
+    restore_checkpoint(tmp_path / "c.h5", wider, NoCurve(), "scene")
+    assert wider.state.contact_capacity == 64
+    for sim in (wider, wide):
+        sim.run(200)
+    assert np.array_equal(wider.state.u.numpy(), wide.state.u.numpy())
 
 
 @pytest.mark.parametrize("radii, message", [
