@@ -178,7 +178,9 @@ def test_bad_run_parameters():
 
 def test_link_kernels_agree(cube):
     """The per-sphere link kernels (atomics at the b ends, or their shares gathered) and the
-    per-link one with gathered shares compute the same law as the per-link one (only the order of the force sums differs): elastic scene (no rupture) to round-off, breaking scene in its damage.
+    per-link one with gathered shares compute the same law as the per-link one (only the order
+    of the force sums differs): elastic scene (no rupture) to round-off, breaking scene in its
+    damage.
     Twelve links per sphere: with four, a hundred spheres hang on one link and spin freely, and
     their motion amplifies round-off far past it (5e-4 of the largest u for a 1e-8 change of dt)."""
     centers, radii = cube
