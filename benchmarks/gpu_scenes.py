@@ -32,6 +32,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import dem_warp as dw  # noqa: E402
 from dem_warp.loading import GluedPlatens  # noqa: E402
 from dem_warp.simulator import LINK_KERNELS  # noqa: E402
+from dem_warp.job import resolve_device  # noqa: E402
+from dem_warp.scene import SceneError  # noqa: E402
 from throughput import array_bytes, build, copy_bandwidth, floor_bytes  # noqa: E402
 
 
@@ -135,8 +137,12 @@ def main():
                     help="link kernels to compare")
     ap.add_argument("--json")
     args = ap.parse_args()
-    if not args.device.startswith("cuda") or wp.get_cuda_device_count() == 0:
-        sys.exit(f"--device {args.device}: this benchmark needs a visible CUDA device.")
+    try:
+        args.device = resolve_device(args.device)
+    except SceneError as err:
+        sys.exit(str(err))
+    if not args.device.startswith("cuda"):
+        sys.exit(f"--device {args.device}: this benchmark needs a CUDA device.")
     bw = copy_bandwidth(args.device)
     print(f"{wp.get_device(args.device).name}, copy bandwidth {bw / 1e9:.0f} GB/s")
     print(f"{'scene':12s} {'link kernel':15s} {'prec':7s} {'skin':>4s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "

@@ -30,6 +30,8 @@ from dem_warp.measure import Measurement  # noqa: E402
 from dem_warp.packings import random_packing  # noqa: E402
 from dem_warp.protocols import Protocol, Runner  # noqa: E402
 from dem_warp.specimen import concrete_model  # noqa: E402
+from dem_warp.job import resolve_device  # noqa: E402
+from dem_warp.scene import SceneError  # noqa: E402
 
 SCENES = {
     "uniaxial compression": (Protocol(strain_rate=20.0, max_strain=0.006, peak_drop=0.7), None),
@@ -109,8 +111,10 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--json")
     args = ap.parse_args()
-    if args.device.startswith("cuda") and wp.get_cuda_device_count() == 0:
-        sys.exit(f"--device {args.device}: no CUDA device is visible here.")
+    try:
+        args.device = resolve_device(args.device)
+    except SceneError as err:
+        sys.exit(str(err))
     out = {"device": wp.get_device(args.device).name, "agreement": [], "throughput": []}
     if args.agreement:
         out["agreement"] = agreement(args.device, args.specimen)

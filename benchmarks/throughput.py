@@ -26,6 +26,8 @@ import dem_warp as dw  # noqa: E402
 from dem_warp.packings import random_packing  # noqa: E402
 from dem_warp.model import share_bytes_per_link  # noqa: E402
 from dem_warp.simulator import LINK_KERNELS  # noqa: E402
+from dem_warp.job import resolve_device  # noqa: E402
+from dem_warp.scene import SceneError  # noqa: E402
 
 # bytes one step must move at least, each array read or written once (see RESULTS.md)
 SPHERE_BYTES = (4 + 4 + 4 + 4          # flags, inv_mass, inv_inertia, radius (read)
@@ -156,8 +158,10 @@ def main(argv=None):
     ap.add_argument("--profile", type=int, default=0, metavar="N",
                     help="also time each kernel (no graph) over 100 steps at N spheres")
     args = ap.parse_args(argv)
-    if args.device.startswith("cuda") and wp.get_cuda_device_count() == 0:
-        sys.exit(f"device '{args.device}' does not exist here: no CUDA device is visible.")
+    try:
+        args.device = resolve_device(args.device)
+    except SceneError as err:
+        sys.exit(str(err))
     device = wp.get_device(args.device)
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()

@@ -7,6 +7,7 @@ Outputs in ``out_dir``: ``result.h5`` (README, "Result file"), ``curve.csv``, th
 """
 from __future__ import annotations
 
+import re
 import shutil
 import time
 from pathlib import Path
@@ -24,12 +25,21 @@ from dem_warp.simulator import Simulator
 from dem_warp.specimen import Specimen, concrete_model
 
 def resolve_device(name: str) -> str:
+    """'cpu', 'cuda', 'cuda:N' or 'auto' (CUDA where one is visible) -> a Warp device name;
+    a device this host does not have is refused with what it has."""
+    count = wp.get_cuda_device_count()
     if name == "auto":
-        return "cuda" if wp.get_cuda_device_count() > 0 else "cpu"
-    if name.startswith("cuda") and wp.get_cuda_device_count() == 0:
-        raise SceneError(f"device {name!r}: no CUDA device is visible here; use 'cpu' or 'auto'.")
-    if not (name == "cpu" or name.startswith("cuda")):
+        return "cuda" if count > 0 else "cpu"
+    if name == "cpu":
+        return name
+    found = re.fullmatch(r"cuda(?::(\d+))?", name)
+    if found is None:
         raise SceneError(f"device {name!r} must be 'cpu', 'cuda', 'cuda:N' or 'auto'.")
+    if count == 0:
+        raise SceneError(f"device {name!r} does not exist here: no CUDA device is visible; use 'cpu' or 'auto'.")
+    if int(found.group(1) or 0) >= count:
+        raise SceneError(f"device {name!r} does not exist here: {count} CUDA device(s) visible, "
+                         f"cuda:0 to cuda:{count - 1}.")
     return name
 
 

@@ -148,6 +148,9 @@ def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, schedule
                              "check the address (tcp://HOST:PORT) and that the scheduler runs. Nothing was run; "
                              f"finished tasks in {out_dir} are kept.") from None
     else:
+        if device is not None:
+            from dem_warp.job import resolve_device
+            resolve_device(device)      # a device this host lacks: refused before any worker starts
         gpus = wp.get_cuda_device_count()
         n = workers or (gpus if gpus and device in (None, "cuda", "auto") else max(1, (os.cpu_count() or 1)))
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)

@@ -190,3 +190,30 @@ def test_packaged_scenes_parse():
         with resources.as_file(resources.files("dem_warp").joinpath("scenes", name)) as path:
             scene, _ = load_scene(path)
         assert scene["protocol"]["kind"]
+
+
+def test_a_device_this_host_lacks_is_refused_with_what_it_has(monkeypatch):
+    import warp as wp
+    from dem_warp.job import resolve_device
+    assert resolve_device("cpu") == "cpu"
+    with pytest.raises(SceneError, match="device 'gpu' must be 'cpu', 'cuda', 'cuda:N' or 'auto'"):
+        resolve_device("gpu")
+    monkeypatch.setattr(wp, "get_cuda_device_count", lambda: 0)
+    assert resolve_device("auto") == "cpu"
+    with pytest.raises(SceneError, match="device 'cuda:1' does not exist here: no CUDA device is visible"):
+        resolve_device("cuda:1")
+    monkeypatch.setattr(wp, "get_cuda_device_count", lambda: 2)
+    assert resolve_device("auto") == "cuda"
+    assert resolve_device("cuda:1") == "cuda:1"
+    with pytest.raises(SceneError, match=r"'cuda:2' does not exist here: 2 CUDA device\(s\) visible, cuda:0 to cuda:1"):
+        resolve_device("cuda:2")
+
+
+def test_a_benchmark_on_a_device_that_does_not_exist_says_so():
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    try:
+        import throughput
+    finally:
+        sys.path.pop(0)
+    with pytest.raises(SystemExit, match="device 'cuda:64' does not exist here"):
+        throughput.main(["--device", "cuda:64", "--sizes", "100"])

@@ -96,3 +96,10 @@ def test_an_unreachable_scheduler_is_a_clear_error_and_nothing_is_lost(tmp_path)
     with pytest.raises(SceneError, match="cannot reach the dask scheduler at 'tcp://127.0.0.1:9'"):
         run_sweep(tomllib.loads(BASE), [{}], out, scheduler="tcp://127.0.0.1:9", connect_timeout=2.0)
     assert (out / "task000_kept" / "result.h5").read_bytes() == b"finished earlier"
+
+
+def test_a_sweep_on_a_device_this_host_lacks_is_refused_before_any_worker_starts(tmp_path):
+    import tomllib
+    with pytest.raises(SceneError, match="device 'cuda:64' does not exist here"):
+        run_sweep(tomllib.loads(BASE), [{}], tmp_path / "out", device="cuda:64")
+    assert not any((tmp_path / "out").iterdir())
