@@ -167,13 +167,23 @@ class Simulator:
                                wp.zeros(n, dtype=m.vec3, device=self.device),
                                wp.zeros(1, dtype=m.real, device=self.device))
         k_t, k_r, out = self._stiffness
-        k_t.zero_()
-        k_r.zero_()
         L = m.links
-        if L.count:
-            factor = 1.0 if self.compaction is None else self.compaction.tangent_factor
-            wp.launch(D.link_stiffness, n, inputs=[L.first, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius,
-                                                   s.u, factor, k_t, k_r], device=self.device)
+        factor = 1.0 if self.compaction is None else self.compaction.tangent_factor
+        if L.count and self.link_kernel == "per_link_gather":
+            # a thread per link into the step's share buffers (rewritten by the next step), then a
+            # gather that writes each sphere's sum: no atomics, so dt repeats bit for bit
+            incoming_first, incoming, share_t, share_ra, share_rb = self._shares
+            wp.launch(D.link_stiffness_shares, L.count,
+                      inputs=[L.a, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius, s.u, factor, share_t, share_ra,
+                              share_rb], device=self.device)
+            wp.launch(D.link_stiffness_gather, n, inputs=[L.first, incoming_first, incoming, share_t, share_ra,
+                                                          share_rb, k_t, k_r], device=self.device)
+        else:
+            k_t.zero_()
+            k_r.zero_()
+            if L.count:
+                wp.launch(D.link_stiffness, n, inputs=[L.first, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius,
+                                                       s.u, factor, k_t, k_r], device=self.device)
         if self.contacts:
             mm = m.micro_macro
             wp.launch(D.contact_stiffness, n,

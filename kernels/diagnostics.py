@@ -168,6 +168,51 @@ def diagnostic_kernels(real=wp.float32):
         wp.atomic_add(k_r, ia, kr_a)
 
     @kernel(module=module)
+    def link_stiffness_shares(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
+                              link_d0: wp.array(dtype=vec3), link_k_n: wp.array(dtype=real),
+                              link_k_s: wp.array(dtype=real), link_state: wp.array(dtype=wp.int32),
+                              radius: wp.array(dtype=real), u: wp.array(dtype=vec3), normal_factor: real,
+                              share_t: wp.array(dtype=vec3), share_ra: wp.array(dtype=vec3),
+                              share_rb: wp.array(dtype=vec3)):
+        """One thread per link: the translational stiffness (the same at both ends) and the
+        rotational one at each end, stored for :func:`link_stiffness_gather` (zero if broken)."""
+        l = wp.tid()
+        t = vec3()
+        ra = vec3()
+        rb = vec3()
+        if link_state[l] != BROKEN:
+            ia = link_a[l]
+            ib = link_b[l]
+            n, arm_a, arm_b = contact_arms(link_d0[l] + u[ib] - u[ia], radius[ia], radius[ib])
+            k_n = normal_factor * link_k_n[l]
+            k_s = link_k_s[l]
+            t, ra = pair_stiffness(n, arm_a, k_n, k_s)
+            t, rb = pair_stiffness(n, arm_b, k_n, k_s)
+        share_t[l] = t
+        share_ra[l] = ra
+        share_rb[l] = rb
+
+    @kernel(module=module)
+    def link_stiffness_gather(first: wp.array(dtype=wp.int32), incoming_first: wp.array(dtype=wp.int32),
+                              incoming: wp.array(dtype=wp.int32), share_t: wp.array(dtype=vec3),
+                              share_ra: wp.array(dtype=vec3), share_rb: wp.array(dtype=vec3),
+                              k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3)):
+        """One thread per sphere: writes the sum of its links' stiffness shares, as the a end then
+        as the b end, in link order: no atomics, the same sum on every run."""
+        i = wp.tid()
+        t = vec3()
+        r = vec3()
+        for l in range(first[i], first[i + 1]):
+            t += share_t[l]
+            r += share_ra[l]
+        for k in range(incoming_first[i], incoming_first[i + 1]):
+            l = incoming[k]
+            t += share_t[l]
+            r += share_rb[l]
+        k_t[i] = t
+        k_r[i] = r
+
+    @kernel(module=module)
     def contact_stiffness(capacity: int, contact_other: wp.array(dtype=wp.int32),
                           contact_count: wp.array(dtype=wp.int32), x0: wp.array(dtype=vec3),
                           u: wp.array(dtype=vec3), radius: wp.array(dtype=real),
@@ -299,7 +344,8 @@ def diagnostic_kernels(real=wp.float32):
         out[l] = stretch(link_d0[l], link_d_eq[l], du, link_d0[l] + du) / link_d_eq[l]
 
     return SimpleNamespace(kinetic_energy=kinetic_energy, momentum=momentum, link_elastic_energy=link_elastic_energy,
-                           link_stiffness=link_stiffness, contact_stiffness=contact_stiffness,
+                           link_stiffness=link_stiffness, link_stiffness_shares=link_stiffness_shares,
+                           link_stiffness_gather=link_stiffness_gather, contact_stiffness=contact_stiffness,
                            critical_time_step=critical_time_step, link_pair_stiffness=link_pair_stiffness,
                            max_displacements=max_displacements, largest_length=largest_length,
                            motion_moments=motion_moments, nonaffine_motion=nonaffine_motion,

@@ -80,12 +80,14 @@ def test_safety_factor_outside_range_is_refused(p):
         dw.Simulator(model, safety_factor=p)
 
 
-def test_critical_time_step_of_a_pair():
-    """Two spheres, one link along x: sqrt(m / K_n) is the smallest of the six directions."""
+@pytest.mark.parametrize("link_kernel", ["per_sphere", "per_link_gather"])
+def test_critical_time_step_of_a_pair(link_kernel):
+    """Two spheres, one link along x: sqrt(m / K_n) is the smallest of the six directions (with
+    atomics at the b end, or a thread per link and a gather)."""
     centers = np.array([[0.0, 0, 0], [2 * R, 0, 0]])
     model = dw.Model.from_spheres(centers, np.array([R, R]), interaction_radius=1.01, sort=False,
                                   compactness=0.5)
-    sim = dw.Simulator(model, contacts=False)
+    sim = dw.Simulator(model, contacts=False, link_kernel=link_kernel)
     m = dw.MORTAR.density / 0.5 * 4 / 3 * np.pi * R ** 3
     k_n, k_s = float(model.links.k_n.numpy()[0]), float(model.links.k_s.numpy()[0])
     inertia = 0.4 * m * R ** 2

@@ -67,11 +67,14 @@ def test_float32_round_off_on_the_cpu_is_what_the_cuda_check_allows():
 def test_gathered_link_forces_repeat_bit_for_bit_on_cuda():
     """Without atomics in the link forces (and no contacts, whose b ends still use them) two CUDA
     runs are identical; with atomics at the b ends the order of the sums, and so the round-off,
-    may change from run to run. The time step is given: the critical one sums stiffnesses with
-    atomics, so its last bit may differ between runs."""
-    dt = run("cuda", "float32", "gather", contacts=False)[1].dt
-    for kernel in ("gather", "per_link_gather"):
-        first, second = (run("cuda", "float32", kernel, contacts=False, time_step=dt)[1] for _ in range(2))
+    may change from run to run. per_link_gather also sums the critical time step's stiffnesses
+    without atomics, so it repeats with the time step it computes; gather still sums them with
+    atomics, so it is given that time step."""
+    first, second = (run("cuda", "float32", "per_link_gather", contacts=False)[1] for _ in range(2))
+    assert first.dt_critical == second.dt_critical
+    runs = {"per_link_gather": (first, second)}
+    runs["gather"] = tuple(run("cuda", "float32", "gather", contacts=False, time_step=first.dt)[1] for _ in range(2))
+    for first, second in runs.values():
         for key in ("u", "v", "w", "link_f_n", "link_shear"):
             np.testing.assert_array_equal(getattr(first.state, key).numpy(), getattr(second.state, key).numpy())
 

@@ -205,6 +205,33 @@ def test_link_kernels_agree(cube):
                 assert abs(broken[0] - broken[1]) <= 0.02 * broken[0]
 
 
+@pytest.mark.parametrize("precision, tol", [("float32", 2e-6), ("float64", 1e-13)])
+def test_the_gathered_critical_time_step_is_the_per_sphere_one(cube, precision, tol):
+    """A thread per link and a gather (no atomics) give each sphere the stiffness the per-sphere
+    kernel gives it, to round-off, and so the same critical time step, on a squeezed cube with
+    broken links and touching contacts; compaction scales K_n the same way in both."""
+    from dem_warp.materials import Compaction
+    centers, radii = cube
+    model = dw.Model.from_spheres(centers[:600], radii[:600], links_per_sphere=12.0, precision=precision)
+    x = model.centers - model.centers.mean(axis=0)
+    sim = dw.Simulator(model, dw.State(model, compaction=True), damping=0.1)
+    sim.state.v.assign((-0.1 / 300 / sim.dt * x).astype(sim._np_real))
+    sim.run(300)
+    assert np.count_nonzero(sim.state.link_state.numpy() >= 2) > 0.1 * model.links.count
+    assert int(sim.state.contact_count.numpy().sum()) > 0
+    k_t = {}
+    for compaction in (None, Compaction()):
+        sims = [dw.Simulator(model, sim.state, link_kernel=kernel, compaction=compaction)
+                for kernel in ("per_sphere", "per_link_gather")]
+        dts = [one.critical_time_step() for one in sims]
+        assert dts[1] == pytest.approx(dts[0], rel=tol, abs=0)
+        (kt, kr), (kt_g, kr_g) = ([a.numpy().astype(np.float64) for a in one._stiffness[:2]] for one in sims)
+        np.testing.assert_allclose(kt_g, kt, rtol=tol, atol=tol * np.abs(kt).max())
+        np.testing.assert_allclose(kr_g, kr, rtol=tol, atol=tol * np.abs(kr).max())
+        k_t[compaction is None] = kt
+    assert k_t[False].sum() > 1.5 * k_t[True].sum()        # compaction's stiffer tangent was counted
+
+
 def test_a_specimen_too_large_for_the_gpu_is_refused_before_allocation():
     from types import SimpleNamespace
     from dem_warp.model import check_device_memory, device_bytes_per_sphere
