@@ -20,8 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from throughput import build, measure  # noqa: E402
+from dem_warp.bench import build, measure  # noqa: E402
 
 
 def main(argv=None):

@@ -27,14 +27,12 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import dem_warp as dw  # noqa: E402
+import dem_warp as dw
 from dem_warp.loading import GluedPlatens  # noqa: E402
 from dem_warp.simulator import LINK_KERNELS  # noqa: E402
 from dem_warp.job import resolve_device  # noqa: E402
 from dem_warp.scene import SceneError  # noqa: E402
-from throughput import array_bytes, build, copy_bandwidth, floor_bytes  # noqa: E402
+from dem_warp.bench import array_bytes, build, copy_bandwidth, floor_bytes  # noqa: E402
 
 
 def free_memory(device) -> int:
@@ -70,17 +68,18 @@ def cost_parts(sim, device, repeats: int = 5) -> dict:
         wp.synchronize_device(device)
         return 1e3 * (time.perf_counter() - t) / repeats
     kernels = {}
+    parts = sim.parts()
     if wp.get_device(device).is_cuda:     # each kernel of a step, launched one by one
         wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMSET)
         for _ in range(repeats):
-            sim._step_kernels()
+            parts["step"]()
         for r in wp.timing_end():
             kernels[r.name] = kernels.get(r.name, 0.0) + r.elapsed / repeats
     return {"kernels_ms_per_step": kernels,
-            "graph_ms_per_step": ms(lambda: sim._launch(sim.chunk)) / sim.chunk,
-            "rebuild_ms": ms(lambda: (sim._rebuild_contacts(), sim.critical_time_step())) if sim.contacts else 0.0,
-            "critical_dt_ms": ms(sim.critical_time_step),
-            "check_ms": ms(lambda: sim._after_chunk(sim.chunk))}
+            "graph_ms_per_step": ms(parts["chunk"]) / sim.chunk,
+            "rebuild_ms": ms(parts["rebuild"]) if "rebuild" in parts else 0.0,
+            "critical_dt_ms": ms(parts["time_step"]),
+            "check_ms": ms(parts["check"])}
 
 
 def scene(model, device, kind, steps, skin=1.0, link_kernel="auto"):
@@ -90,13 +89,12 @@ def scene(model, device, kind, steps, skin=1.0, link_kernel="auto"):
     link_kernel = sim.link_kernel       # 'auto' resolved
     glued = GluedPlatens(model)
     sim.add_load(glued)
-    half = 0.5 * glued.height0
     if kind == "tension":
-        glued.drive(sim, 2.0 * half)
+        glued.drive_axial(sim, -2.0)          # pulled apart at 2 /s
         sim.run(2 * sim.chunk)
     else:
         rate = 0.01 / (2000 * sim.dt)
-        glued.drive(sim, -rate * half)
+        glued.drive_axial(sim, rate)
         sim.run(2000)
     wp.synchronize_device(device)
     used = free0 - free_memory(device)

@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from dem_warp.build import build_specimen  # noqa: E402
 
 R_MIN, R_MAX = 0.369e-3, 1.108e-3

@@ -26,14 +26,12 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from stability_map import run  # noqa: E402
+from dem_warp.bench import run_at_fraction as run  # noqa: E402
 
 from dem_warp.build import build_specimen  # noqa: E402
 from dem_warp.protocols import Protocol  # noqa: E402

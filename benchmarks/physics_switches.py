@@ -12,20 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import dem_warp as dw  # noqa: E402
-from dem_warp.build import build_specimen  # noqa: E402
-from dem_warp.loading import GluedPlatens, Walls  # noqa: E402
-from dem_warp.materials import Compaction  # noqa: E402
-from dem_warp.measure import Measurement  # noqa: E402
-from dem_warp.protocols import Protocol, Runner  # noqa: E402
-from dem_warp.specimen import concrete_model  # noqa: E402
+import dem_warp as dw
+from dem_warp.build import build_specimen
+from dem_warp.concrete import concrete_model
+from dem_warp.materials import Compaction
+from dem_warp.protocol import Protocol
 
 SCENES = {
     "tension": (Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=2e-3, peak_drop=0.5),
@@ -46,10 +42,8 @@ VARIANTS = {
 def run(spec, protocol, switches, dt):
     switches = dict(switches)
     model = concrete_model(spec, precision=switches.pop("precision", "float32"))
-    sim = dw.Simulator(model, damping=0.4, time_step=dt, **switches)
-    frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
-    sim.add_load(frame)
-    runner = Runner(sim, protocol, frame, Measurement(sim, frame), record_every=200, track_energy=False)
+    run = dw.make_run(model, protocol, record_every=200, track_energy=False, damping=0.4, time_step=dt, **switches)
+    sim, runner = run.sim, run.runner
     t = time.perf_counter()
     runner.run()
     wall = time.perf_counter() - t

@@ -22,14 +22,12 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import dem_warp as dw  # noqa: E402
 from dem_warp.loading import GluedPlatens, Walls  # noqa: E402
 from dem_warp.materials import Compaction  # noqa: E402
-from dem_warp.measure import Measurement  # noqa: E402
 from dem_warp.packings import random_packing  # noqa: E402
-from dem_warp.protocols import Protocol, Runner  # noqa: E402
-from dem_warp.specimen import concrete_model  # noqa: E402
+from dem_warp.protocol import Protocol  # noqa: E402
+from dem_warp.concrete import concrete_model  # noqa: E402
 from dem_warp.job import resolve_device  # noqa: E402
 from dem_warp.scene import SceneError  # noqa: E402
 
@@ -43,10 +41,7 @@ SCENES = {
 
 def run_scene_on(spec, protocol, compaction, device):
     model = concrete_model(spec, device=device)
-    sim = dw.Simulator(model, damping=0.4, compaction=compaction)
-    frame = Walls(model)
-    sim.add_load(frame)
-    runner = Runner(sim, protocol, frame, Measurement(sim, frame), record_every=200)
+    runner = dw.make_run(model, protocol, record_every=200, damping=0.4, compaction=compaction).runner
     t = time.perf_counter()
     runner.run()
     wall = time.perf_counter() - t
@@ -82,7 +77,7 @@ def throughput(device, n, steps) -> list[dict]:
         sim = dw.Simulator(model, damping=0.4)
         if load == "glued platens":      # the same compression with no wall kernels: the baseline
             glued = GluedPlatens(model)
-            glued.drive(sim, -1.0 * 0.5 * glued.height0)
+            glued.drive_axial(sim, 1.0)
         else:
             frame = Walls(model)
             sim.add_load(frame)

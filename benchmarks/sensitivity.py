@@ -11,10 +11,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from dem_warp.build import small_cube  # noqa: E402
 from dem_warp.identify import Tester  # noqa: E402
 from dem_warp.materials import MORTAR  # noqa: E402

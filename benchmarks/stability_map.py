@@ -20,41 +20,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import dem_warp as dw  # noqa: E402
+from dem_warp.bench import run_at_fraction as run  # noqa: E402
 from dem_warp.build import small_cube  # noqa: E402
-from dem_warp.loading import GluedPlatens, Walls  # noqa: E402
+from dem_warp.loading import GluedPlatens  # noqa: E402
 from dem_warp.materials import MORTAR, Compaction  # noqa: E402
 from dem_warp.measure import Measurement  # noqa: E402
 from dem_warp.protocols import Protocol, Runner  # noqa: E402
-from dem_warp.specimen import concrete_model  # noqa: E402
-
-
-def run(spec, protocol, p=0.5, damping=0.4, mortar=MORTAR, compaction=None, record_every=100,
-        precision="float32"):
-    model = concrete_model(spec, mortar=mortar, precision=precision)
-    sim = dw.Simulator(model, damping=damping, compaction=compaction)
-    frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
-    sim.add_load(frame)
-    sim.time_step = p * sim.dt_critical      # fixed: contact rebuilds must not lower it back
-    sim.set_time_step(sim.time_step)
-    runner = Runner(sim, protocol, frame, Measurement(sim, frame), record_every=record_every)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            summary = runner.run()
-            outcome = "stable"
-        except dw.DivergenceError as err:
-            summary, outcome = {}, "diverged: " + err.cause.split(":")[0]
-    c = {k: np.asarray(v) for k, v in runner.curve.items()}
-    summary["warned"] = [str(w.message).split(":")[0] for w in caught if w.category is dw.QuasiStaticWarning]
-    return outcome, c, summary, sim
+from dem_warp.concrete import concrete_model  # noqa: E402
 
 
 def tension_after_rigid_motion(spec, precision, offset, strain=2e-6, steps=3000):

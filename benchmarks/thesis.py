@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_warp.materials import ROCK
+from dem_warp.materials import PACKING_MICRO_MACRO, ROCK, THESIS_MICRO_MACRO
 from dem_warp.sweep import run_serial, run_sweep
 
 SIZES = {"coarse": 0.91, "fine": 0.51, "large": 0.36}
@@ -142,15 +142,237 @@ def run(args) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
+# variants: the readings of the text that MODEL.md §9 leaves open, side by side on one specimen
+
+# name -> scene overrides (dotted keys) on top of each test's own. "written" is the law as
+# MODEL.md §4 writes it, with the thesis' micro-macro constants; every other variant changes one
+# thing of it, or two ("micro_macro+..."); "default" is the scene defaults (the chosen model)
+WRITTEN = {"model.alpha": THESIS_MICRO_MACRO.alpha, "model.beta": THESIS_MICRO_MACRO.beta,
+           "model.gamma": THESIS_MICRO_MACRO.gamma, "physics.softening_shear": "kept", "physics.shear_rupture": False}
+_MM = {"model.alpha": PACKING_MICRO_MACRO.alpha, "model.beta": PACKING_MICRO_MACRO.beta,
+       "model.gamma": PACKING_MICRO_MACRO.gamma}
+_ONE = {"cohesion_scaled": {"physics.softening_shear": "cohesion_scaled"},
+        "scaled": {"physics.softening_shear": "scaled"},
+        "cohesion_lost": {"physics.softening_shear": "cohesion_lost"},
+        "shear_rupture": {"physics.shear_rupture": True},
+        "damping_0": {"solver.damping": 0.0}, "damping_0.02": {"solver.damping": 0.02},
+        "damping_0.1": {"solver.damping": 0.1}, "rate_1": {"protocol.strain_rate": 1.0},
+        "links_10": {"model.links_per_sphere": 10.0}, "links_14": {"model.links_per_sphere": 14.0},
+        "micro_macro": _MM}
+VARIANTS = {"written": dict(WRITTEN), **{name: {**WRITTEN, **o} for name, o in _ONE.items()},
+            **{f"micro_macro+{name}": {**WRITTEN, **_MM, **_ONE[name]}
+               for name in ("cohesion_lost", "shear_rupture", "damping_0.02")},
+            "default": {}}
+# (material, test) pairs of the experiment matrix
+MATRIX = [("mortar", "tension"), ("mortar", "compression"), ("rock", "tension"), ("rock", "compression"),
+          ("concrete", "tension"), ("concrete", "compression")]
+
+
+def link_geometry(job) -> tuple[np.ndarray, np.ndarray]:
+    """Mid-points (m) and unit normals of every link in the current configuration."""
+    m, s = job.model, job.sim.state
+    a, b = m.link_pairs()
+    x = m.centers + s.u.numpy().astype(np.float64)
+    d = x[b] - x[a]
+    return 0.5 * (x[a] + x[b]), d / np.linalg.norm(d, axis=1)[:, None]
+
+
+def band_fraction(z: np.ndarray, width: float) -> tuple[float, float]:
+    """Largest share of the points ``z`` in one window of ``width`` (a crack band), and its
+    centre: about width / height for damage spread through the specimen, near 1 for one crack."""
+    if len(z) == 0:
+        return 0.0, float("nan")
+    z = np.sort(z)
+    hi = np.searchsorted(z, z + width, side="right")
+    i = int(np.argmax(hi - np.arange(len(z))))
+    return float((hi[i] - i) / len(z)), float(z[i] + 0.5 * width)
+
+
+def run_variant(material: str, test: str, variant: str, spec_file: Path, device: str | None,
+                links_out: Path | None = None) -> dict:
+    """One test of the matrix: peak, strains, and where the softening and broken links are at the
+    peak and at the end (MODEL.md §6; issue 'localisation')."""
+    import time
+
+    from dem_warp.job import Job, resolve_device
+    from dem_warp.specimen import Specimen
+    from dem_warp.sweep import apply_overrides
+    from dem_warp.scene import scene_from_dict
+    from dem_warp.kernels.constants import BROKEN, SOFTENING
+    raw = apply_overrides(base_scene(material, spec_file), {**overrides_of(test, 0.0), **VARIANTS[variant]})
+    scene = scene_from_dict(raw, spec_file.parent)
+    job = Job(scene, Specimen.load(spec_file), resolve_device(device or "auto"))
+    state_at_peak = {}
+
+    def on_record(run, point):
+        if run.rs.peak_index == len(run.curve["step"]) - 1:      # a new peak: keep the link states
+            state_at_peak["state"] = job.sim.state.link_state.numpy().copy()
+            state_at_peak["z"] = link_geometry(job)[0][:, 2]
+    job.runner.on_record = on_record
+    t0 = time.perf_counter()
+    summary = job.runner.run()
+    wall = time.perf_counter() - t0
+    c = {k: np.asarray(v) for k, v in job.runner.curve.items()}
+    load = c["phase"] == c["phase"].max()
+    i = int(np.argmax(np.abs(c["axial_stress"] - c["lateral_stress"]) * load))
+    mid, normal = link_geometry(job)
+    final = job.sim.state.link_state.numpy()
+    broken = final >= int(BROKEN)
+    height = float(job.model.centers[:, 2].max() - job.model.centers[:, 2].min())
+    width = 4.0 * job.model.r_max
+    band, where = band_fraction(mid[broken, 2], width)
+    peak_state = state_at_peak.get("state", final)
+    if links_out is not None:     # where the links are, and their states at the peak and at the end
+        np.savez_compressed(links_out, mid=mid.astype(np.float32), origin=job.model.origin, state_peak=peak_state,
+                            state_final=final, normal=normal.astype(np.float32))
+    row = {"material": material, "test": test, "variant": variant, "n_spheres": job.model.n_spheres,
+           "device": str(job.model.device), "peak": float(abs(summary.get("peak_axial_stress", np.nan))),
+           "strain_at_peak": float(abs(c["axial_strain"][i] - c["axial_strain"][int(np.argmax(load)) - 1]
+                                       if np.argmax(load) > 0 else abs(c["axial_strain"][i]))),
+           "gauge_strain_at_peak": float(abs(c["gauge_axial_strain"][i])),
+           "softening_at_peak": float(np.mean(peak_state == int(SOFTENING))),
+           "broken_at_peak": float(np.mean(peak_state >= int(BROKEN))),
+           "broken_final": float(np.mean(broken)), "band_fraction": band, "band_z": where - job.model.origin[2],
+           "band_width_over_height": width / height,
+           "mean_abs_nz_broken": float(np.mean(np.abs(normal[broken, 2]))) if broken.any() else float("nan"),
+           "stop": (summary.get("stops") or [""])[-1], "steps": job.sim.state.step, "wall_s": wall,
+           "links_per_sphere": float(job.model.links_per_sphere)}
+    return row
+
+
+def variants(args) -> None:
+    files = specimen_files(args.out, args.size)
+    table = args.json or args.out / f"variants_{args.size}.json"
+    rows = json.loads(table.read_text()) if table.exists() else []
+    done = {(r["material"], r["test"], r["variant"]) for r in rows}
+    pairs = [p for p in MATRIX if p[0] in args.only and p[1] in args.tests]
+    for variant in args.variants:
+        for material, test in pairs:
+            if (material, test, variant) in done:
+                continue
+            spec = files["concrete" if material == "concrete" else "one_phase"]
+            links = table.parent / f"links_{args.size}_{material}_{test}_{variant}.npz" if args.save_links else None
+            try:
+                row = run_variant(material, test, variant, spec, args.device, links)
+            except Exception as err:          # noqa: BLE001 - a failing variant is a row of the table
+                row = {"material": material, "test": test, "variant": variant, "error": f"{type(err).__name__}: {err}"}
+            rows.append(row)
+            table.write_text(json.dumps(rows, indent=1))
+            print(format_variant(row), flush=True)
+
+
+def variants_table(rows: list[dict]) -> str:
+    """Markdown: one line per variant, one column per (material, test) of the matrix: the peak
+    (MPa), its platen strain (%), and for tension the band fraction of the broken links."""
+    pairs = [p for p in MATRIX if any((r["material"], r["test"]) == p for r in rows)]
+    names = [v for v in VARIANTS if any(r["variant"] == v for r in rows)]
+    head = "| reading | " + " | ".join(f"{m} {t}" for m, t in pairs) + " | tension / compression (mortar) |"
+    lines = [head, "|---|" + "---:|" * (len(pairs) + 1)]
+    for v in names:
+        cells, got = [], {}
+        for m, t in pairs:
+            r = next((r for r in rows if (r["material"], r["test"], r["variant"]) == (m, t, v)), None)
+            if r is None or "error" in r:
+                cells.append("-" if r is None else "error")
+                continue
+            got[(m, t)] = r["peak"]
+            extra = f", band {r['band_fraction']:.2f}" if t == "tension" else ""
+            limit = " (no peak)" if "strain limit" in r.get("stop", "") else ""
+            cells.append(f"{r['peak'] / 1e6:.1f} at {100 * r['strain_at_peak']:.3f} %{extra}{limit}")
+        ratio = (f"{got[('mortar', 'tension')] / got[('mortar', 'compression')]:.3f}"
+                 if ("mortar", "tension") in got and ("mortar", "compression") in got else "-")
+        lines.append(f"| {v} | " + " | ".join(cells) + f" | {ratio} |")
+    return "\n".join(lines)
+
+
+def variants_report(args) -> None:
+    rows = []
+    for table in args.json:
+        rows += json.loads(table.read_text())
+    seen, unique = set(), []
+    for r in rows:          # a later table wins
+        key = (r["material"], r["test"], r["variant"])
+        if key in seen:
+            unique = [u for u in unique if (u["material"], u["test"], u["variant"]) != key]
+        seen.add(key)
+        unique.append(r)
+    print(variants_table(unique))
+
+
+def localisation_figure(args) -> None:
+    """Where the softening and broken links of tension tests are, at the peak and at the end
+    (side view x-z, and the broken links' share per height): one row per links file."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from dem_warp.kernels.constants import BROKEN, SOFTENING
+    fig, axes = plt.subplots(len(args.links), 3, figsize=(11, 3.4 * len(args.links)), squeeze=False)
+    for row, path in zip(axes, args.links):
+        d = np.load(path)
+        mid = (d["mid"] - d["origin"]) * 1e3           # mm from the centre
+        label = path.stem.replace("links_", "")
+        for ax, key, when in ((row[0], "state_peak", "at the peak"), (row[1], "state_final", "at the end")):
+            state = d[key]
+            soft, broken = state == int(SOFTENING), state >= int(BROKEN)
+            ax.scatter(mid[soft, 0], mid[soft, 2], s=1, c="tab:orange", alpha=0.4, label=f"softening ({soft.mean():.3f})")
+            ax.scatter(mid[broken, 0], mid[broken, 2], s=2, c="k", label=f"broken ({broken.mean():.4f})")
+            ax.set_title(f"{label}: {when}", fontsize=9)
+            ax.set_xlabel("x (mm)")
+            ax.set_ylabel("z (mm), load along z")
+            ax.set_aspect("equal")
+            ax.legend(fontsize=7, loc="upper right", markerscale=4)
+        broken = d["state_final"] >= int(BROKEN)
+        bins = np.linspace(mid[:, 2].min(), mid[:, 2].max(), 26)
+        row[2].hist(mid[broken, 2], bins=bins, orientation="horizontal", color="k")
+        row[2].set_xlabel("broken links at the end, per 1 mm of height")
+        row[2].set_ylabel("z (mm)")
+        row[2].set_title("where the crack is", fontsize=9)
+    fig.tight_layout()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    print(args.out)
+
+
+def micro_macro(args) -> None:
+    """alpha, beta, gamma identified on this project's packing (MODEL.md §4; thesis §3.2.1)."""
+    import time
+
+    from dem_warp.identify import identify_micro_macro
+    from dem_warp.job import resolve_device
+    from dem_warp.materials import MORTAR
+    from dem_warp.specimen import Specimen
+    spec = Specimen.load(specimen_files(args.out, args.size)["one_phase"])
+    t = time.perf_counter()
+    fit = identify_micro_macro(spec, MORTAR, strain_rate=args.rate, device=resolve_device(args.device or "auto"))
+    print(f"{args.size}: {len(spec.radius)} spheres, strain rate {args.rate:g} /s, {time.perf_counter() - t:.1f} s")
+    print(fit.format())
+    mm = fit.micro_macro
+    out = args.out / f"micro_macro_{args.size}.json"
+    out.write_text(json.dumps({"alpha": mm.alpha, "beta": mm.beta, "gamma": mm.gamma, "rows": fit.rows,
+                               "strain_rate": args.rate, "n_spheres": len(spec.radius)}, indent=1))
+
+
+def format_variant(r: dict) -> str:
+    if "error" in r:
+        return f"{r['variant']:<16} {r['material']:<9} {r['test']:<12} ERROR {r['error']}"
+    return (f"{r['variant']:<16} {r['material']:<9} {r['test']:<12} peak {r['peak'] / 1e6:8.2f} MPa at "
+            f"{100 * r['strain_at_peak']:.4f} % (gauge {100 * r['gauge_strain_at_peak']:.4f} %)  "
+            f"soft@peak {r['softening_at_peak']:.3f} broken@peak {r['broken_at_peak']:.4f} "
+            f"final {r['broken_final']:.3f} band {r['band_fraction']:.2f} |nz| {r['mean_abs_nz_broken']:.2f}  "
+            f"{r['n_spheres']} sph {r['steps']} steps {r['wall_s']:.1f} s  {r['stop'][:40]}")
+
+
+# ---------------------------------------------------------------------------------------------
 # report: figures like the thesis' 25-35, and the comparison table
 
 # quantity -> (experiment quoted by the thesis, the thesis' simulation); MODEL.md §8
 THESIS = {
-    ("rock", "tension"): ("about 23 MPa", "about 23 MPa (fitted)"),
+    ("rock", "tension"): ("about 23 MPa", "\"a proper peak\" (no value; 23 MPa is our inference)"),
     ("rock", "compression"): ("-", "about 40 MPa above the experiment"),
     ("rock", "triaxial 50 MPa"): ("-", "curve followed, peak about 120 MPa short"),
     ("mortar", "tension"): ("about 9 MPa", "about 9 MPa"),
-    ("mortar", "compression"): ("about 60 MPa, elastic to about 30 MPa", "about 60 MPa, brittle"),
+    ("mortar", "compression"): ("about 60 MPa, elastic to about 30 MPa, brittle",
+                                "between the two experimental curves, post-peak \"not so far\""),
     ("mortar", "triaxial 60 MPa"): ("-", "reproduced"),
     ("mortar", "triaxial 120 MPa"): ("-", "reproduced, peak slightly high"),
     ("mortar", "triaxial 300 MPa"): ("-", "reproduced, peak slightly high"),
@@ -369,6 +591,27 @@ def main(argv=None) -> None:
     r.add_argument("--workers", type=int, default=None, help="dask workers (1: serial, no dask)")
     r.add_argument("--checkpoint-every", type=int, default=0,
                    help="curve points between checkpoints: a run killed midway continues when run again")
+    v = sub.add_parser("variants", help="the readings MODEL.md §9 leaves open, side by side (a JSON table)")
+    v.add_argument("--out", type=Path, required=True)
+    v.add_argument("--size", default="coarse", choices=list(SIZES))
+    v.add_argument("--variants", type=lambda s: s.split(","), default=list(VARIANTS))
+    v.add_argument("--only", type=lambda s: s.split(","), default=["mortar", "rock", "concrete"])
+    v.add_argument("--tests", type=lambda s: s.split(","), default=["tension", "compression"])
+    v.add_argument("--device", default=None)
+    v.add_argument("--save-links", action="store_true", help="also write each run's link positions and states "
+                   "(peak and end) beside the table, for the localisation figure")
+    v.add_argument("--json", type=Path, default=None, help="table file (default OUT/variants_SIZE.json); rows "
+                   "already in it are not run again")
+    vr = sub.add_parser("variants-report", help="the variant tables as one markdown table")
+    vr.add_argument("--json", type=Path, nargs="+", required=True)
+    lf = sub.add_parser("localisation", help="figure: softening and broken links of tension tests")
+    lf.add_argument("--links", type=Path, nargs="+", required=True, help="links_*.npz of 'variants --save-links'")
+    lf.add_argument("--out", type=Path, default=Path("benchmarks/results/thesis_localisation.png"))
+    mm = sub.add_parser("micro-macro", help="alpha, beta, gamma identified on the packing (elastic tests)")
+    mm.add_argument("--out", type=Path, required=True)
+    mm.add_argument("--size", default="coarse", choices=list(SIZES))
+    mm.add_argument("--rate", type=float, default=1.0, help="strain rate of the elastic tests, 1/s")
+    mm.add_argument("--device", default=None)
     p = sub.add_parser("report")
     p.add_argument("--out", type=Path, nargs="+", required=True, help="result roots (a later one wins)")
     p.add_argument("--compare", type=Path, nargs=2, metavar=("ROOT_A", "ROOT_B"),
@@ -376,7 +619,8 @@ def main(argv=None) -> None:
     p.add_argument("--docs", type=Path, default=None, help="page whose table (between markers) is replaced")
     p.add_argument("--figures", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
-    {"build": build, "run": run, "report": report}[args.cmd](args)
+    {"build": build, "run": run, "variants": variants, "variants-report": variants_report, "localisation": localisation_figure, "micro-macro": micro_macro,
+     "report": report}[args.cmd](args)
 
 
 if __name__ == "__main__":

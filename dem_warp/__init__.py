@@ -4,16 +4,44 @@ The model follows ``MODEL.md`` (Verga 2010 thesis, Hentz 2003 micro-macro relati
 cohesive links within an interaction radius, Mohr-Coulomb sliding, tension softening,
 frictional contacts after rupture, explicit 6-DOF integration.
 """
-import warp as wp
+import importlib
+import importlib.abc
+import importlib.util
+import sys
+from pathlib import Path
 
-wp.config.log_level = wp.LOG_WARNING  # no banner or module-load lines in users' output
+
+class _SourceKernels(importlib.abc.MetaPathFinder):
+    """The Warp code lives in the top-level folder ``kernels/`` of a source checkout and installs
+    as ``dem_warp/kernels``; run from a checkout, ``dem_warp.kernels`` is that folder (found on
+    import, so that importing the package imports no Warp)."""
+
+    source = Path(__file__).resolve().parent.parent / "kernels" / "__init__.py"
+
+    def find_spec(self, name, path, target=None):
+        if name != "dem_warp.kernels" or not self.source.is_file():
+            return None
+        return importlib.util.spec_from_file_location(name, self.source,
+                                                      submodule_search_locations=[str(self.source.parent)])
+
+
+if not (Path(__file__).resolve().parent / "kernels").is_dir():
+    sys.meta_path.append(_SourceKernels())
 
 from dem_warp.guard import ContactCapacityError, DivergenceError, QuasiStaticWarning  # noqa: E402
-from dem_warp.materials import MORTAR, ROCK, Material, MicroMacro  # noqa: E402
-from dem_warp.model import Model  # noqa: E402
-from dem_warp.simulator import Simulator  # noqa: E402
-from dem_warp.state import State  # noqa: E402
+from dem_warp.materials import MORTAR, ROCK, LinkLaw, Material, MicroMacro  # noqa: E402
 
-__all__ = ["Model", "State", "Simulator", "Material", "MicroMacro", "MORTAR", "ROCK", "DivergenceError",
-           "ContactCapacityError", "QuasiStaticWarning"]
+# the classes that need Warp load on first use, so that reading a scene or a file imports no Warp
+_LAZY = {"Model": "dem_warp.model", "Simulator": "dem_warp.simulator", "State": "dem_warp.state",
+         "make_run": "dem_warp.run"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'dem_warp' has no attribute {name!r}")
+
+
+__all__ = ["Model", "State", "Simulator", "make_run", "Material", "MicroMacro", "LinkLaw", "MORTAR", "ROCK",
+           "DivergenceError", "ContactCapacityError", "QuasiStaticWarning"]
 __version__ = "0.1.0"

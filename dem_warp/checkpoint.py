@@ -17,8 +17,6 @@ import numpy as np
 from dem_warp.results import atomic_path
 
 FORMAT = "dem-warp-checkpoint"
-SIM_SCALARS = ("dt", "dt_critical", "_chunk", "_chunk_max", "_slow_chunks", "_last_energy", "_growth_strikes",
-               "rebuilds", "_need_rebuild", "_last_fit")
 
 
 def save_checkpoint(path, sim, runner, scene_fingerprint: str, extra: dict | None = None) -> None:
@@ -27,21 +25,19 @@ def save_checkpoint(path, sim, runner, scene_fingerprint: str, extra: dict | Non
     with h5py.File(tmp, "w") as f:
         f.attrs["format"] = FORMAT
         f.attrs["scene_hash"] = scene_fingerprint
-        f.attrs["step"] = sim.state.step
-        f.attrs["time"] = sim.state.time
-        f.attrs["sim"] = json.dumps({k: getattr(sim, k) for k in SIM_SCALARS})
+        d = sim.state_dict()
+        f.attrs["step"] = d["step"]
+        f.attrs["time"] = d["time"]
+        f.attrs["sim"] = json.dumps(d["scalars"])
         f.attrs["runner"] = json.dumps(runner.runner_state())
         f.attrs["extra"] = json.dumps(extra or {})
         g = f.create_group("state")
-        for k, v in sim.state.arrays().items():
+        for k, v in d["arrays"].items():
             g.create_dataset(k, data=v)
         w = f.create_group("loads")
         for i, load in enumerate(sim.loads):
-            if hasattr(load, "arrays"):
-                for k, v in load.arrays().items():
-                    w.create_dataset(f"{i}/{k}", data=v)
-            if hasattr(load, "speed"):
-                w.attrs[f"{i}/speed"] = load.speed
+            for k, v in load.state_dict().items():
+                w.create_dataset(f"{i}/{k}", data=v)
         c = f.create_group("curve")
         for k, v in runner.curve.items():
             c.create_dataset(k, data=np.asarray(v))
@@ -66,21 +62,15 @@ def restore_checkpoint(path, sim, runner, scene_fingerprint: str) -> dict:
             raise ValueError(f"checkpoint {path} was written by a different scene (fingerprint "
                              f"{f.attrs['scene_hash']}, this scene {scene_fingerprint}); resume only with the scene "
                              "that started the run.")
-        sim.state.restore({k: f["state"][k][()] for k in f["state"]})
-        sim.state.step = int(f.attrs["step"])
-        sim.state.time = float(f.attrs["time"])
-        for k, v in json.loads(f.attrs["sim"]).items():
-            setattr(sim, k, tuple(v) if isinstance(v, list) else v)
-        sim.restored()
-        sim.set_time_step(sim.dt)
+        missing = [k for k in sim.state.ARRAYS if k not in f["state"]]
+        if missing:
+            raise ValueError(f"checkpoint {path} lacks the state arrays {', '.join(missing)}.")
+        sim.load_state_dict({"arrays": {k: f["state"][k][()] for k in sim.state.ARRAYS},
+                             "step": f.attrs["step"], "time": f.attrs["time"], "scalars": json.loads(f.attrs["sim"])})
         for i, load in enumerate(sim.loads):
-            if hasattr(load, "restore"):
-                load.restore({k: f["loads"][f"{i}/{k}"][()] for k in _load_keys(f["loads"], i)})
-            if f"{i}/speed" in f["loads"].attrs:
-                load.speed = float(f["loads"].attrs[f"{i}/speed"])
+            load.load_state_dict({k: f["loads"][f"{i}/{k}"][()] for k in _load_keys(f["loads"], i)})
         curve = {k: f["curve"][k][()].tolist() for k in f["curve"]}
         runner.restore(curve, json.loads(f.attrs["runner"]))
-        sim.invalidate_graph()
         return json.loads(f.attrs["extra"])
 
 

@@ -1,4 +1,4 @@
-"""Command line: ``dem-warp run | specimen | plot | info | sweep | identify``."""
+"""Command line: ``dem-warp run | scenes | specimen | convert | plot | info | sweep | identify``."""
 from __future__ import annotations
 
 import argparse
@@ -6,12 +6,32 @@ import sys
 from pathlib import Path
 
 
-def main(argv=None) -> int:
+def version_text() -> str:
+    """dem-warp's version and that of the Warp it runs on (read without importing Warp)."""
+    from importlib.metadata import PackageNotFoundError, version
+    import dem_warp
+    try:
+        warp = version("warp-lang")
+    except PackageNotFoundError:
+        warp = "not installed"
+    return f"dem-warp {dem_warp.__version__} (warp-lang {warp}, Python {sys.version.split()[0]})"
+
+
+FORMATS = ("dem-warp", "yade", "liggghts")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``dem-warp`` command's parser: every subcommand and option, each with its help."""
     ap = argparse.ArgumentParser(prog="dem-warp", description="Mesoscale DEM of concrete on NVIDIA Warp.")
+    ap.add_argument("--version", action="version", version=version_text(), help="print the version and exit")
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene (TOML); with no scene, the built-in demo: mortar (thesis "
                                      "Table 4) in simple compression on a thesis-like cube")
-    run.add_argument("scene", nargs="?", type=Path, help="scene file, .toml (default: the built-in demo)")
+    run.add_argument("scene", nargs="?", help="scene file (.toml), or the name of a built-in scene "
+                                              "('dem-warp scenes' lists them; default: demo)")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                     help="override a scene key (repeatable), e.g. --set protocol.strain_rate=2.0; "
+                          "validated like the file")
     run.add_argument("--device", help="cpu, cuda, cuda:N or auto (default: the scene's, else auto)")
     run.add_argument("--out", type=Path, help="result directory (default ./dem-warp-<scene name>)")
     run.add_argument("--overwrite", action="store_true", help="replace the run in an existing result directory")
@@ -19,7 +39,7 @@ def main(argv=None) -> int:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     spec = sub.add_parser("specimen", help="build a specimen: gmsh mesh, Jerier packing; writes HDF5")
     spec.add_argument("--scene", type=Path, help="take the [specimen] section of this scene (other options ignored)")
-    spec.add_argument("--shape", choices=["box", "cylinder"], default="box")
+    spec.add_argument("--shape", choices=["box", "cylinder"], default="box", help="specimen shape, axis z (box)")
     spec.add_argument("--size", type=float, default=0.025, help="box side or cylinder diameter, m (0.025)")
     spec.add_argument("--height", type=float, help="box or cylinder height, m (default: --size; cylinder 2x)")
     spec.add_argument("--rmin", type=float, default=0.369e-3, help="R_min, m (0.369e-3)")
@@ -34,19 +54,34 @@ def main(argv=None) -> int:
     spec.add_argument("--volume-out", help="write the synthetic volume here (.tif, .npy or .h5)")
     spec.add_argument("--vtk", help="also write the spheres as VTK points (.vtu/.vtp) for ParaView")
     spec.add_argument("--slice-png", help="also write a slice view (PNG) through the middle")
-    spec.add_argument("--seed", type=int, default=0)
+    spec.add_argument("--seed", type=int, default=0, help="seed of the packing and of the synthetic volume (0)")
     spec.add_argument("--out", type=Path, required=True, help="specimen file, .h5")
     plot = sub.add_parser("plot", help="PNG plots of a result file")
-    plot.add_argument("result", type=Path)
+    plot.add_argument("result", type=Path, help="result file (result.h5 of 'dem-warp run')")
     plot.add_argument("--out", type=Path, help="folder of the plots (default: beside the result)")
     info = sub.add_parser("info", help="summarise a specimen or result file")
-    info.add_argument("file", type=Path)
+    info.add_argument("file", type=Path, help="a dem-warp specimen or result file (.h5)")
+    info.add_argument("--json", action="store_true", help="print the summary as JSON (SI units), for machines")
+    scenes = sub.add_parser("scenes", help="list the built-in scenes, or copy one out to edit")
+    scenes.add_argument("--copy", nargs="+", metavar=("NAME", "DIR"), help="write scene NAME to DIR (default: here) "
+                                                                       "as NAME.toml")
+    conv = sub.add_parser("convert", help="convert a specimen between dem-warp (.h5) and the sphere text formats of "
+                                          "YADE (x y z r) and LIGGGHTS (read_data)")
+    conv.add_argument("input", type=Path, help="specimen to read (.h5, .txt / .dat / .yade, .data / .lmp)")
+    conv.add_argument("output", type=Path, help="file to write; its format from --to or its suffix")
+    conv.add_argument("--from", dest="source", choices=FORMATS, help="format of the input (default: from its suffix)")
+    conv.add_argument("--to", dest="target", choices=FORMATS, help="format of the output (default: from its suffix)")
+    conv.add_argument("--density", type=float, default=2187.0, help="density written to LIGGGHTS atoms, kg/m3 "
+                                                                    "(default: the thesis' mortar, 2187)")
+    conv.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     sw = sub.add_parser("sweep", help="run the variants of a scene as tasks on dask.distributed")
     sw.add_argument("sweep", type=Path, help="sweep file, .toml ([sweep] scene, [sweep.grid], [[sweep.variants]])")
     sw.add_argument("--out", type=Path, help="sweep directory (default ./dem-warp-sweep-<name>)")
     sw.add_argument("--scheduler", help="address of an existing dask scheduler (default: a LocalCluster)")
     sw.add_argument("--workers", type=int, help="LocalCluster workers (default: one per GPU, else per core)")
     sw.add_argument("--device", help="device of every task (default: each worker's GPU, else cpu)")
+    sw.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="override a key of the base scene (repeatable), validated like the file")
     idf = sub.add_parser("identify", help="identify E, nu, T, C0 from macroscopic targets (MODEL.md §7)")
     idf.add_argument("--specimen", type=Path, required=True, help="specimen file the parameters are for (.h5)")
     idf.add_argument("--small", type=Path, help="a smaller specimen to identify on first (.h5)")
@@ -60,9 +95,13 @@ def main(argv=None) -> int:
     idf.add_argument("--triaxial", type=float, nargs=2, metavar=("CONFINEMENT", "PEAK"),
                      help="a triaxial peak axial stress at a confinement, Pa")
     idf.add_argument("--strain-rate", type=float, default=20.0, help="strain rate of the tests, 1/s (20)")
-    idf.add_argument("--device", default="cpu")
+    idf.add_argument("--device", default="cpu", help="cpu or cuda (cpu)")
     idf.add_argument("--out", type=Path, help="also write the report as JSON")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
     if args.command == "identify":
         return _identify(args)
     if args.command == "sweep":
@@ -73,20 +112,18 @@ def main(argv=None) -> int:
         return _plot(args)
     if args.command == "info":
         return _info(args)
+    if args.command == "scenes":
+        return _scenes(args)
+    if args.command == "convert":
+        return _convert(args)
     return _run(args)
 
 
 def _run(args) -> int:
     from dem_warp.job import run_scene
-    from dem_warp.scene import SceneError, load_scene
+    from dem_warp.scene import SceneError
     try:
-        if args.scene is None:
-            from dem_warp.demo import demo_scene
-            scene, text = demo_scene()
-            name = "demo"
-        else:
-            scene, text = load_scene(args.scene)
-            name = args.scene.stem
+        scene, text, name = scene_of_argument(args.scene, args.overrides)
         out = args.out or Path(f"dem-warp-{name}")
         summary = run_scene(scene, out, scene_text=text, device=args.device, overwrite=args.overwrite,
                             resume=args.resume, progress=not args.quiet)
@@ -102,6 +139,83 @@ def _run(args) -> int:
     print("files:")
     for f in summary["files"]:
         print(f"  {f}")
+    return 0
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """{'section.key': value} of ``--set`` items; a value is read as TOML (a number, true, a
+    quoted string), else taken as a string."""
+    import tomllib
+    from dem_warp.scene import SceneError
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or "." not in key.strip():
+            raise SceneError(f"--set {item!r}: write SECTION.KEY=VALUE, e.g. --set protocol.strain_rate=2.0.")
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = value.strip()
+    return out
+
+
+def scene_of_argument(scene, overrides: list[str]) -> tuple[dict, str, str]:
+    """(validated scene, its text, its name) of ``dem-warp run``'s argument: a file, or a built-in
+    scene by name (none: the demo), with the ``--set`` overrides applied and validated."""
+    import tomllib
+    from dem_warp.demo import builtin_scenes, scene_text
+    from dem_warp.scene import SceneError, scene_from_dict
+    from dem_warp.sweep import apply_overrides
+    name = scene or "demo"
+    path = Path(name)
+    if path.suffix != ".toml" and not path.exists() and name in builtin_scenes():
+        text, base_dir = scene_text(name), None
+    else:
+        if not path.exists():
+            raise SceneError(f"scene file {path} does not exist (built-in scenes: {', '.join(builtin_scenes())}).")
+        if path.is_dir():
+            raise SceneError(f"{path} is a directory, not a scene file (.toml).")
+        text, base_dir, name = path.read_text(), path.parent, path.stem
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{path}: not valid TOML: {err}") from None
+    extra = parse_overrides(overrides)
+    if extra:
+        data = apply_overrides(data, extra)
+        text += "\n# --set " + " --set ".join(overrides) + "\n"
+    return scene_from_dict(data, base_dir), text, name
+
+
+def _scenes(args) -> int:
+    from dem_warp.demo import builtin_scenes, scene_text
+    if not args.copy:
+        for name, first_line in builtin_scenes().items():
+            print(f"{name:<12} {first_line}")
+        print("run one with 'dem-warp run NAME'; copy one out to edit with 'dem-warp scenes --copy NAME [DIR]'")
+        return 0
+    name, where = args.copy[0], Path(args.copy[1]) if len(args.copy) > 1 else Path(".")
+    if name not in builtin_scenes():
+        sys.exit(f"dem-warp scenes: no built-in scene {name!r} (there are: {', '.join(builtin_scenes())}).")
+    if len(args.copy) > 2:
+        sys.exit("dem-warp scenes: --copy takes NAME and at most one DIR.")
+    where.mkdir(parents=True, exist_ok=True)
+    target = where / f"{name}.toml"
+    if target.exists():
+        sys.exit(f"dem-warp scenes: {target} exists; it is left as it is.")
+    target.write_text(scene_text(name))
+    print(target)
+    return 0
+
+
+def _convert(args) -> int:
+    from dem_warp.convert import convert
+    try:
+        written = convert(args.input, args.output, args.source, args.target, density=args.density,
+                          overwrite=args.overwrite)
+    except (ValueError, FileNotFoundError, FileExistsError) as err:
+        sys.exit(f"dem-warp convert: {err}")
+    print(f"{written} spheres written to {args.output}")
     return 0
 
 
@@ -148,6 +262,9 @@ def _sweep(args) -> int:
     from dem_warp.sweep import load_sweep, run_sweep
     try:
         base, tasks, base_dir = load_sweep(args.sweep)
+        if args.overrides:
+            from dem_warp.sweep import apply_overrides
+            base = apply_overrides(base, parse_overrides(args.overrides))
     except SceneError as err:
         sys.exit(f"dem-warp sweep: {err}")
     out = args.out or Path(f"dem-warp-sweep-{args.sweep.stem}")
@@ -178,33 +295,68 @@ def _plot(args) -> int:
     return 0
 
 
+def engineering(key: str, value) -> str:
+    """A value as a person reads it: stresses in MPa, strains in %, moduli in GPa, times in s."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return str(value)
+    if "stress" in key or "deviator" in key or key.endswith("strength"):
+        return f"{value / 1e6:.2f} MPa"
+    if "strain" in key:
+        return f"{100 * value:.4g} %"
+    if "modulus" in key or key == "young":
+        return f"{value / 1e9:.2f} GPa"
+    if key.endswith("_s") or key == "dt":
+        return f"{value:.4g} s"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
 def _info(args) -> int:
+    import json
     import h5py
     path = args.file
     if not path.exists():
         sys.exit(f"dem-warp info: {path} does not exist.")
-    with h5py.File(path, "r") as f:
-        kind = f.attrs.get("format")
+    try:
+        with h5py.File(path, "r") as f:
+            kind = f.attrs.get("format")
+    except OSError:
+        sys.exit(f"dem-warp info: {path} is not an HDF5 file (a dem-warp specimen or result).")
     if kind == "dem-warp-result":
         from dem_warp.results import read_result
+        from dem_warp.sweep import derived_quantities
         r = read_result(path)
         a, c = r["attrs"], r["curve"]
-        print(f"result of a {a['protocol']} test: {a['n_spheres']} spheres, {a['n_links']} links "
-              f"({a['links_per_sphere']:.2f} per sphere), dt = {a['dt']:.3e} s, {a.get('steps', '?')} steps on "
-              f"{a['device']}, {a['wall_time_s']:.1f} s")
+        derived = derived_quantities(r)
+        if args.json:
+            print(json.dumps({"file": str(path), "format": kind, "attrs": a, "summary": r["summary"],
+                              "derived": derived, "points": len(c["step"])}, default=float, indent=1))
+            return 0
+        print(f"result of a {a['protocol']} test: {a['n_spheres']:,} spheres, {a['n_links']:,} links "
+              f"({a['links_per_sphere']:.2f} per sphere), dt = {a['dt']:.3e} s, {a.get('steps', '?'):,} steps on "
+              f"{a.get('device_name', a['device'])}, {a['wall_time_s']:.1f} s")
         i = int(abs(c["axial_stress"] - c["lateral_stress"]).argmax())
-        print(f"{len(c['step'])} curve points; largest |deviator| {abs(c['axial_stress'][i] - c['lateral_stress'][i]) / 1e6:.2f} "
-              f"MPa at axial strain {c['axial_strain'][i]:.3e}; final broken-link fraction "
-              f"{c['broken_link_fraction'][-1]:.3f}")
-        for k, v in r["summary"].items():
-            print(f"  {k}: {v}")
+        print(f"{len(c['step'])} curve points; largest |deviator| "
+              f"{abs(c['axial_stress'][i] - c['lateral_stress'][i]) / 1e6:.2f} MPa at axial strain "
+              f"{100 * c['axial_strain'][i]:.4g} %; final broken-link fraction {c['broken_link_fraction'][-1]:.3f}")
+        for k, v in {**r["summary"], **{k: v for k, v in derived.items() if k not in r["summary"]}}.items():
+            shown = "; ".join(v) if isinstance(v, list) else engineering(k, v)
+            print(f"  {k}: {shown or '-'}")
     elif kind == "dem-warp-specimen":
         from dem_warp.report import format_report, packing_report
-        from dem_warp.specimen import Specimen
+        from dem_warp.specimen import PHASE_NAMES, Specimen
         spec = Specimen.load(path)
-        print(f"specimen ({spec.shape}), domain {spec.domain_min.tolist()} .. {spec.domain_max.tolist()} m")
+        counts = {name: int((spec.phase == k).sum()) for k, name in PHASE_NAMES.items()}
+        if args.json:
+            print(json.dumps({"file": str(path), "format": kind, "shape": spec.shape, "n_spheres": len(spec.radius),
+                              "domain_min": spec.domain_min.tolist(), "domain_max": spec.domain_max.tolist(),
+                              "radius_min": float(spec.radius.min()), "radius_max": float(spec.radius.max()),
+                              "phases": counts}, indent=1))
+            return 0
+        lo, hi = spec.domain_min * 1e3, spec.domain_max * 1e3
+        print(f"specimen ({spec.shape}), {len(spec.radius):,} spheres, domain "
+              f"{' x '.join(f'{d:.2f}' for d in hi - lo)} mm, R {spec.radius.min() * 1e3:.3f} to "
+              f"{spec.radius.max() * 1e3:.3f} mm")
         print(format_report(packing_report(spec.center, spec.radius, spec.domain(), None)))
-        counts = {name: int((spec.phase == k).sum()) for k, name in enumerate(("mortar", "aggregate", "pore"))}
         print(f"phases (spheres): {counts}")
     else:
         sys.exit(f"dem-warp info: {path} is neither a dem-warp specimen nor a result (format = {kind!r}).")

@@ -11,6 +11,16 @@ from importlib import resources
 from dem_warp.scene import scene_from_dict
 
 
+def builtin_scenes() -> dict[str, str]:
+    """The packaged scenes (``dem_warp/scenes/*.toml``), each with the first line of its comment."""
+    out = {}
+    for entry in sorted(resources.files("dem_warp").joinpath("scenes").iterdir(), key=lambda e: e.name):
+        if entry.name.endswith(".toml"):
+            first = next((line.lstrip("# ").strip() for line in entry.read_text().splitlines() if line.strip()), "")
+            out[entry.name[:-5]] = first
+    return out
+
+
 def scene_text(name: str = "demo") -> str:
     """Text of a packaged scene (``dem_warp/scenes/NAME.toml``)."""
     return resources.files("dem_warp").joinpath("scenes", f"{name}.toml").read_text()

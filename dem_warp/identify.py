@@ -18,14 +18,12 @@ import time
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
-from scipy.optimize import brentq
+from scipy.optimize import brentq, least_squares
 
-import dem_warp as dw
-from dem_warp.loading import GluedPlatens, Walls
 from dem_warp.materials import MORTAR, Material, MicroMacro
-from dem_warp.measure import Measurement
-from dem_warp.protocols import Protocol, Runner
-from dem_warp.specimen import concrete_model
+from dem_warp.protocols import Protocol
+from dem_warp.run import make_run
+from dem_warp.concrete import concrete_model
 
 
 @dataclass
@@ -93,8 +91,11 @@ class Tester:
     """Macroscopic tests of one specimen (no files): elastic, tension, compression, triaxial."""
 
     def __init__(self, specimen, name: str, strain_rate: float = 20.0, damping: float = 0.4, device: str = "cpu",
-                 record_every: int = 100, tension_rate: float | None = None):
+                 record_every: int = 100, tension_rate: float | None = None, model_options: dict | None = None,
+                 solver: dict | None = None):
         self.specimen, self.name = specimen, name
+        # keyword arguments of concrete_model (micro_macro, rock, ...) and of the Simulator (law, ...)
+        self.model_options, self.solver = dict(model_options or {}), dict(solver or {})
         self.strain_rate, self.damping, self.device, self.record_every = strain_rate, damping, device, record_every
         self.tension_rate = tension_rate or strain_rate      # a brittle tension peak comes early: load it slower
         self.runs: list[Run] = []
@@ -119,12 +120,9 @@ class Tester:
             mat = material
             protocol = Protocol(kind="triaxial_compression", confinement=float(test.split(":")[1]),
                                 stress_rate=1e12, strain_rate=self.strain_rate, max_strain=0.05, peak_drop=0.9)
-        model = concrete_model(self.specimen, mortar=mat, device=self.device)
-        sim = dw.Simulator(model, damping=self.damping)
-        frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
-        sim.add_load(frame)
-        runner = Runner(sim, protocol, frame, Measurement(sim, frame), record_every=self.record_every,
-                        track_energy=False)
+        model = concrete_model(self.specimen, mortar=mat, device=self.device, **self.model_options)
+        runner = make_run(model, protocol, record_every=self.record_every, track_energy=False,
+                          **{"damping": self.damping, **self.solver}).runner
         summary = runner.run()
         c = {k: np.asarray(v) for k, v in runner.curve.items()}
         load = c["phase"] == c["phase"].max()
@@ -242,6 +240,7 @@ def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 
     """One specimen: returns the identified material and the relative residual of each target."""
     mat = start
     residuals = {}
+    micro_macro = tester.model_options.get("micro_macro", micro_macro)
     if targets.poisson is not None:
         # nu: macro nu depends on micro nu only (K_s / K_n); brentq on the micro nu
         nu_max = 1.0 / micro_macro.alpha - 1e-4
@@ -314,20 +313,24 @@ def confirm(tester: Tester, targets: Targets, mat: Material) -> dict:
 
 def identify(specimen, targets: Targets, start: Material = MORTAR, *, small=None, tol: float = 0.03,
              strain_rate: float = 20.0, device: str = "cpu", record_every: int = 100,
-             tension_rate: float | None = None) -> Report:
+             tension_rate: float | None = None, model_options: dict | None = None,
+             solver: dict | None = None) -> Report:
     """Identifies the local parameters (on ``small`` first when given, then confirmed on
     ``specimen``, and the identification rerun there from the small specimen's values, E first
     corrected by the measured ratio, if any target is still off by more than ``tol``).
     ``record_every``: steps between curve points (a strain target needs them dense);
-    ``tension_rate``: strain rate of the tension tests (default ``strain_rate``)."""
+    ``tension_rate``: strain rate of the tension tests (default ``strain_rate``);
+    ``model_options`` and ``solver``: keyword arguments of the model (micro-macro constants, the
+    rock) and of the simulator (the law's readings, damping) of every test run."""
+    kw = {"device": device, "record_every": record_every, "tension_rate": tension_rate,
+          "model_options": model_options, "solver": solver}
     first = Tester(small if small is not None else specimen, "small" if small is not None else "full", strain_rate,
-                   device=device, record_every=record_every, tension_rate=tension_rate)
+                   **kw)
     mat, residuals = identify_on(first, targets, start, tol)
     runs = list(first.runs)
     confirmed = {}
     if small is not None:
-        full = Tester(specimen, "full", strain_rate, device=device, record_every=record_every,
-                      tension_rate=tension_rate)
+        full = Tester(specimen, "full", strain_rate, **kw)
         confirmed = confirm(full, targets, mat)
         if any(abs(v) > tol for v in confirmed.values()):
             again = replace(mat, young=mat.young / (1.0 + confirmed["young"])) if "young" in confirmed else mat
@@ -335,3 +338,76 @@ def identify(specimen, targets: Targets, start: Material = MORTAR, *, small=None
             confirmed = confirm(full, targets, mat)
         runs += full.runs
     return Report(mat, residuals, runs, confirmed, tol)
+
+
+@dataclass
+class MicroMacroFit:
+    """alpha, beta, gamma identified on one packing (MODEL.md §4, "micro-macro constants"), with
+    the elastic tests they come from: micro nu, r = K_s / K_n, the interior modulus over
+    K_n D_eq / S_int (g) and the interior Poisson ratio, each measured by the gauges."""
+    micro_macro: MicroMacro
+    rows: list
+
+    def format(self) -> str:
+        mm = self.micro_macro
+        lines = [f"alpha = {mm.alpha:.4f}, beta = {mm.beta:.4f}, gamma = {mm.gamma:.4f}"]
+        for r in self.rows:
+            lines.append(f"  micro nu {r['micro_poisson']:.3f}: r = K_s/K_n {r['r']:.4f}, interior E / micro E "
+                         f"{r['young_ratio']:.4f}, interior nu {r['poisson']:.4f}, g {r['g']:.4f} "
+                         f"({r['seconds']:.1f} s)")
+        return "\n".join(lines)
+
+
+def elastic_interior(specimen, material: Material, micro_macro: MicroMacro = MicroMacro(), *,
+                     strain_rate: float = 1.0, max_strain: float = 2e-4, damping: float = 0.4,
+                     device: str = "cpu", record_every: int = 100) -> dict:
+    """Interior modulus and Poisson ratio (gauges, MODEL.md §6) of a simple compression between
+    frictionless walls with the strengths out of reach: the elastic response of the packing."""
+    mat = material.with_(tensile_strength=1e3 * material.tensile_strength, cohesion=1e3 * material.cohesion)
+    model = concrete_model(specimen, mortar=mat, device=device, micro_macro=micro_macro)
+    protocol = Protocol(strain_rate=strain_rate, max_strain=max_strain, peak_drop=0.0)
+    run = make_run(model, protocol, record_every=record_every, track_energy=False, damping=damping)
+    run.runner.run()
+    c = {k: np.asarray(v) for k, v in run.runner.curve.items()}
+    gauge, stress, lateral = c["gauge_axial_strain"], c["axial_stress"], c["lateral_strain"]
+    load = c["phase"] == c["phase"].max()
+    keep = load & (stress > 0.3 * stress[load].max())
+    return {"young": float(np.polyfit(gauge[keep], stress[keep], 1)[0]),
+            "poisson": float(-np.polyfit(gauge[keep], lateral[keep], 1)[0]),
+            "platen_young": float(np.polyfit(c["axial_strain"][keep], stress[keep], 1)[0])}
+
+
+def identify_micro_macro(specimen, material: Material = MORTAR, poissons=(0.02, 0.1, 0.2), *,
+                         start: MicroMacro = MicroMacro(), **kw) -> MicroMacroFit:
+    """alpha, beta, gamma of Hentz's relation for one packing, so that the interior modulus and
+    Poisson ratio equal the micro E and nu (as the relation intends; thesis §3.2.1).
+
+    Each elastic test (micro nu in ``poissons``, constants ``start``) fixes r = K_s / K_n and
+    K_n D_eq / S_int = E kappa; it measures g = E_int / (E kappa) and nu_int. Hentz's form is
+    g = (beta + gamma r) / (alpha + r) and nu_int = (1 - r) / (alpha + r); the three constants are
+    fitted to both by least squares on their relative misfits (the Poisson ratio's with a floor of
+    0.05, as a disordered packing keeps nu_int > 0 at r = 1, which the form cannot give). The
+    response is linear in E, so E itself is any value; the defaults span the thesis' rock (0.02)
+    and mortar (0.1)."""
+    rows = []
+    for nu in poissons:
+        t = time.perf_counter()
+        mm = start
+        kappa = (1 + mm.alpha) / (mm.beta * (1 + nu) + mm.gamma * (1 - mm.alpha * nu))
+        r = (1 - mm.alpha * nu) / (1 + nu)
+        out = elastic_interior(specimen, material.with_(poisson=float(nu)), mm, **kw)
+        rows.append({"micro_poisson": float(nu), "r": r, "kappa": kappa, "young_ratio": out["young"] / material.young,
+                     "g": out["young"] / (material.young * kappa), "poisson": out["poisson"],
+                     "platen_young_ratio": out["platen_young"] / material.young,
+                     "seconds": time.perf_counter() - t})
+    r = np.array([row["r"] for row in rows])
+    nu_int = np.array([row["poisson"] for row in rows])
+    g = np.array([row["g"] for row in rows])
+
+    def misfit(p):      # relative misfit of the modulus and of the Poisson ratio (floor 0.05)
+        a, b, c = p
+        return np.concatenate([(b + c * r) / (a + r) / g - 1.0, ((1 - r) / (a + r) - nu_int) / np.maximum(nu_int, 0.05)])
+    alpha, beta, gamma = least_squares(misfit, [start.alpha, start.beta, start.gamma],
+                                       bounds=([0.5, 0.0, 0.0], [50.0, 50.0, 50.0])).x
+    alpha, beta, gamma = float(alpha), float(beta), float(gamma)
+    return MicroMacroFit(MicroMacro(alpha, float(beta), float(gamma)), rows)

@@ -16,13 +16,11 @@ import numpy as np
 import warp as wp
 
 from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
-from dem_warp.loading import GluedPlatens, Walls
-from dem_warp.measure import Measurement
-from dem_warp.protocols import Runner
 from dem_warp.results import VtkSeries, plot_result, write_csv, write_result
-from dem_warp.scene import SceneError, compaction_of, materials_of, protocol_of, scene_hash
-from dem_warp.simulator import Simulator
-from dem_warp.specimen import Specimen, concrete_model
+from dem_warp.scene import SceneError, materials_of, micro_macro_of, protocol_of, scene_hash, simulator_options
+from dem_warp.run import make_run
+from dem_warp.concrete import concrete_model
+from dem_warp.specimen import Specimen
 
 def resolve_device(name: str) -> str:
     """'cpu', 'cuda', 'cuda:N' or 'auto' (CUDA where one is visible) -> a Warp device name;
@@ -88,27 +86,18 @@ class Job:
         self.device = device
         mortar, rock = materials_of(scene)
         mo = scene["model"]
-        kw = {"links_per_sphere": mo["links_per_sphere"], "precision": scene["solver"]["precision"]}
+        kw = {"links_per_sphere": mo["links_per_sphere"], "precision": scene["solver"]["precision"],
+              "micro_macro": micro_macro_of(scene)}
         if mo["interaction_radius"] > 0:
             kw["interaction_radius"] = mo["interaction_radius"]
         self.model = concrete_model(specimen, mortar, rock, mo["interface_factor"], scene["specimen"]["keep_pores"],
                                     device=device, **kw)
-        ph, so = scene["physics"], scene["solver"]
         self.protocol = protocol_of(scene)
-        self.protocol.check()
-        self.sim = Simulator(self.model, safety_factor=so["safety_factor"], damping=so["damping"],
-                             time_step=so["time_step"] or None, contacts=ph["contacts"], rotations=ph["rotations"],
-                             contact_interaction_radius=ph["contact_interaction_radius"], skin=so["skin"],
-                             contact_capacity=so["contact_capacity"], chunk=so["chunk"],
-                             link_kernel=so["link_kernel"], compaction=compaction_of(scene),
-                             track_work=ph["track_energy"])
         shape = specimen.shape if specimen.shape in ("box", "cylinder") else "box"
-        self.shape = shape
-        self.frame = GluedPlatens(self.model) if self.protocol.needs_glued_platens else Walls(self.model, shape)
-        self.sim.add_load(self.frame)
-        self.measurement = Measurement(self.sim, self.frame, shape)
-        self.runner = Runner(self.sim, self.protocol, self.frame, self.measurement,
-                             record_every=scene["output"]["record_every"])
+        run = make_run(self.model, self.protocol, shape=shape, record_every=scene["output"]["record_every"],
+                       **simulator_options(scene))
+        self.shape, self.sim, self.frame, self.measurement, self.runner = (shape, run.sim, run.frame, run.measurement,
+                                                                           run.runner)
 
 
 def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None = None, overwrite: bool = False,
@@ -140,9 +129,8 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
     t0 = time.perf_counter()
     bar = None
     if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=job.protocol.estimated_steps(sim.dt), unit="step", desc=job.protocol.kind, dynamic_ncols=True,
-                   initial=sim.state.step, mininterval=1.0)
+        from dem_warp.progress import progress_bar
+        bar = progress_bar(job.protocol.estimated_steps(sim.dt), sim.state.step, job.protocol.kind)
     state = {"points": 0}
 
     def on_record(run, point):
@@ -180,7 +168,7 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
              "steps": sim.state.step, "interaction_radius": float(m.interaction_radius), "shape": job.shape,
              "scene_hash": fingerprint, "specimen_spheres": len(specimen.radius)}
     curve = {k: np.asarray(v) for k, v in runner.curve.items()}
-    write_result(out_dir / "result.h5", curve, attrs, summary, scene_text)
+    write_result(out_dir / "result.h5", curve, attrs, summary, scene_text, [p.name for p in runner.phases])
     write_csv(out_dir / "curve.csv", curve)
     files = [out_dir / "result.h5", out_dir / "curve.csv"]
     if out["plots"]:

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from kernels import links as K
-from kernels.constants import STATUS_PAIR_ERROR, STATUS_SIZE
+from dem_warp.kernels import links as K
+from dem_warp.kernels.constants import STATUS_PAIR_ERROR, STATUS_SIZE
 
 
 @dataclass

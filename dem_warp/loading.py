@@ -1,20 +1,24 @@
 """Loading devices: rigid walls and platens with a servo, a membrane, glued platens (MODEL.md §6).
 
-:class:`Walls` holds the six walls of a box specimen, or the two platens and the membrane of a
-cylinder; each wall is strain-controlled (moves at a velocity), stress-controlled (servo) or
-off. :class:`GluedPlatens` drives the top and bottom layers of spheres (tension needs platens
-that can pull; a wall cannot). The axial direction is z.
+Every device implements :class:`LoadingDevice`, the one interface the protocols, the
+measurement and the checkpoints use. :class:`Walls` holds the six walls of a box specimen, or
+the two platens and the membrane of a cylinder; each wall is strain-controlled (moves at a
+velocity), stress-controlled (servo) or off. :class:`GluedPlatens` drives the top and bottom
+layers of spheres (tension needs platens that can pull; a wall cannot). The axial direction is
+z; strain rates and stresses are compression positive.
 """
 from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import warp as wp
 
 from dem_warp.simulator import Simulator
-from kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z
-from kernels.diagnostics import diagnostic_kernels
-from kernels.precision import numpy_of
-from kernels.walls import (RADIAL, SHAPE_BOX, SHAPE_CYLINDER, WALL_OFF, WALL_PRESSURE, WALL_STRESS, WALL_VELOCITY,
+from dem_warp.kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z
+from dem_warp.kernels.diagnostics import diagnostic_kernels
+from dem_warp.kernels.precision import numpy_of
+from dem_warp.kernels.walls import (RADIAL, SHAPE_BOX, SHAPE_CYLINDER, WALL_OFF, WALL_PRESSURE, WALL_STRESS, WALL_VELOCITY,
                            WallSet, wall_kernels)
 
 MODES = {"off": int(WALL_OFF), "strain": int(WALL_VELOCITY), "stress": int(WALL_STRESS),
@@ -22,6 +26,33 @@ MODES = {"off": int(WALL_OFF), "strain": int(WALL_VELOCITY), "stress": int(WALL_
 FIELDS_F64 = ("pos0", "disp", "vel", "target", "target_rate", "target_final", "ratio", "gain", "max_speed", "force",
               "stiffness", "reaction", "stress", "target_now", "area", "work", "radius")
 FIELDS_I32 = ("axis", "side", "mode", "source")
+
+
+@runtime_checkable
+class LoadingDevice(Protocol):
+    """What a run needs of a loading device (walls, glued platens, or a future periodic cell).
+
+    Compression positive throughout: ``drive_axial(sim, rate)`` with rate > 0 shortens the
+    specimen along z. The step calls ``force_commands`` after the interaction forces and
+    ``update_commands`` after the integration (recorded launches); the critical time step adds
+    ``add_stiffness``. ``measure`` gives the curve point's axial strain and stresses;
+    ``state_dict`` / ``load_state_dict`` are what a checkpoint keeps.
+    """
+
+    axes: list[str]          # axes the device can drive: 'z' and 'x', 'y' or 'radial'
+    can_pull: bool           # tension is possible (glued); walls lose contact instead
+    height0: float           # initial height between the axial platens, m
+
+    def drive_axial(self, sim, strain_rate: float) -> None: ...
+    def control(self, axis, mode: str, **kw) -> None: ...
+    def measure(self, sim, extensions: dict, axial_area: float) -> dict: ...
+    def force_commands(self, sim) -> list: ...
+    def update_commands(self, sim) -> list: ...
+    def add_stiffness(self, sim, k_t) -> None: ...
+    def elastic_energy(self, sim) -> float: ...
+    def external_work(self) -> float: ...
+    def state_dict(self) -> dict: ...
+    def load_state_dict(self, arrays: dict) -> None: ...
 
 
 def mirror_stiffness(model) -> np.ndarray:
@@ -87,7 +118,22 @@ class Walls:
                              wp.array(weight.astype(numpy_of(model.real)), dtype=model.real, device=dev))
             self.membrane_ids = ids
 
+    can_pull = False
+
+    @property
+    def axes(self) -> list[str]:
+        return ["z", "radial"] if self.shape == "cylinder" else ["x", "y", "z"]
+
+    @property
+    def height0(self) -> float:
+        return self.span(2)[1]
+
     # configuration (host) --------------------------------------------------------------------
+    def drive_axial(self, sim, strain_rate: float) -> None:
+        """The platens z move together at ``strain_rate`` of the initial height (compression
+        positive; negative pulls them apart)."""
+        self.control("z", "strain", speed=strain_rate * 0.5 * self.height0)
+
     def walls_of(self, axis: int | str) -> list[int]:
         code = {"x": 0, "y": 1, "z": 2, "radial": int(RADIAL), "lateral": -1}.get(axis, axis)
         if code == -1:
@@ -165,6 +211,35 @@ class Walls:
             for k in ("disp", "radius"):
                 getattr(self.W, k).assign(h[k])
 
+    def measure(self, sim, extensions: dict, axial_area: float) -> dict:
+        """Axial strain between the platens, mean stress on each axis' active walls; the walls
+        that are off follow the specimen's faces (the gauges' ``extensions``) first."""
+        self.follow_specimen({k: v for k, v in extensions.items() if k != 2})
+        h = self.host
+        current, initial = self.span(2)
+        point = {"axial_strain": -(current - initial) / initial,
+                 "axial_stress": float(np.mean(h["stress"][self.walls_of(2)]))}
+        active = [w for w in self.walls_of("lateral") if h["mode"][w] != 0]
+        point["lateral_stress"] = float(np.mean(h["stress"][active])) if active else 0.0
+        if self.shape == "box":
+            for axis, name in ((0, "x"), (1, "y")):
+                ws = [w for w in self.walls_of(axis) if h["mode"][w] != 0]
+                point[f"lateral_stress_{name}"] = float(np.mean(h["stress"][ws])) if ws else 0.0
+                # strain between the walls (or the faces they follow when off)
+                current, initial = self.span(axis)
+                point[f"wall_strain_{name}"] = -(current - initial) / initial
+        return point
+
+    def stresses_reached(self, axes, target: float, tolerance: float) -> bool:
+        """The stress ramps of ``axes`` are done and every wall is within ``tolerance`` of ``target``."""
+        h = self.pull()
+        walls = [w for axis in axes for w in self.walls_of(axis)]
+        ramp_done = bool(np.all(np.abs(h["target"][walls] - target) <= 1e-9 * target))
+        return ramp_done and bool(np.all(np.abs(h["stress"][walls] - target) <= tolerance * target))
+
+    def external_work(self) -> float:
+        return float(self.pull()["work"].sum())
+
     # the step -------------------------------------------------------------------------------
     def force_commands(self, sim: Simulator) -> list:
         m, s = sim.model, sim.state
@@ -205,12 +280,17 @@ class Walls:
                   device=m.device)
         return float(out.numpy()[0])
 
-    def arrays(self) -> dict:
+    def state_dict(self) -> dict:
+        """Every wall field (the servo's state included), for a checkpoint."""
         return {f"walls/{k}": v.copy() for k, v in self.pull().items()}
 
-    def restore(self, arrays: dict) -> None:
+    def load_state_dict(self, arrays: dict) -> None:
         for k in FIELDS_F64 + FIELDS_I32:
-            self.host[k] = np.asarray(arrays[f"walls/{k}"]).copy()
+            value = np.asarray(arrays[f"walls/{k}"])
+            if value.shape != self.host[k].shape:
+                raise ValueError(f"checkpoint field walls/{k} has shape {value.shape}, these walls need "
+                                 f"{self.host[k].shape}.")
+            self.host[k] = value.astype(self.host[k].dtype).copy()
         self.push()
 
 
@@ -236,6 +316,18 @@ class GluedPlatens:
         self.bottom_ids = wp.array(self.bottom.astype(np.int32), dtype=wp.int32, device=model.device)
         self._sum = wp.zeros(3, dtype=wp.float64, device=model.device)
         self.speed = 0.0
+
+    axes = ["z"]
+    can_pull = True
+
+    def drive_axial(self, sim, strain_rate: float) -> None:
+        """The platens move together at ``strain_rate`` of the initial height (compression
+        positive; negative pulls them apart)."""
+        self.drive(sim, -strain_rate * 0.5 * self.height0)
+
+    def control(self, axis, mode: str, **kw) -> None:
+        raise ValueError(f"glued platens drive the axial strain only (drive_axial); axis {axis!r} mode {mode!r} "
+                         "needs walls.")
 
     def drive(self, sim: Simulator, speed: float, affine: bool = True) -> None:
         """Platens move apart at ``speed`` each (m/s; negative: towards each other). ``affine``
@@ -264,6 +356,13 @@ class GluedPlatens:
         u = sim.state.u.numpy()
         return self.height0 + float(u[self.top, 2].mean() - u[self.bottom, 2].mean())
 
+    def measure(self, sim, extensions: dict, axial_area: float) -> dict:
+        """Axial strain from the platens' distance, stress from the top platen's reaction over
+        the current area (``axial_area``); the sides are free."""
+        height = self.height(sim)
+        return {"axial_strain": -(height - self.height0) / self.height0,
+                "axial_stress": self.reaction(sim) / axial_area, "lateral_stress": 0.0}
+
     def force_commands(self, sim):
         return []
 
@@ -272,3 +371,15 @@ class GluedPlatens:
 
     def add_stiffness(self, sim, k_t):
         return None
+
+    def elastic_energy(self, sim) -> float:
+        return 0.0
+
+    def external_work(self) -> float:
+        return 0.0           # the work on driven spheres is the State's driver_work
+
+    def state_dict(self) -> dict:
+        return {"speed": np.array([self.speed])}
+
+    def load_state_dict(self, arrays: dict) -> None:
+        self.speed = float(np.asarray(arrays["speed"]).ravel()[0])

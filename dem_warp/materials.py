@@ -4,20 +4,22 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from dem_warp.params import SOFTENING_SHEAR, ModelOptions, Physics, param
+
 
 @dataclass(frozen=True)
 class Material:
     """Local (micro) parameters of one phase. SI units, angles in degrees."""
 
     name: str
-    young: float                  # E, Pa (micro value fed to the micro-macro relation)
-    poisson: float                # nu
-    density: float                # rho, kg/m3 (mass is corrected by compactness, MODEL.md §5)
-    cohesion: float               # C0, Pa
-    tensile_strength: float       # T, Pa
-    softening: float              # zeta; 0 is brittle
-    internal_friction_angle: float  # phi_i, degrees
-    contact_friction_angle: float   # phi_c, degrees
+    young: float = param(unit="Pa", doc="micro Young's modulus E")
+    poisson: float = param(unit="-", doc="micro Poisson ratio nu (<= 1/alpha)")
+    density: float = param(unit="kg/m3", doc="density rho (mass corrected by compactness)")
+    cohesion: float = param(unit="Pa", doc="cohesion C0")
+    tensile_strength: float = param(unit="Pa", doc="tensile strength T")
+    softening: float = param(unit="-", doc="softening zeta (0: brittle)")
+    internal_friction_angle: float = param(unit="deg", doc="internal friction angle phi_i")
+    contact_friction_angle: float = param(unit="deg", doc="contact friction angle phi_c")
 
     def with_(self, **changes) -> "Material":
         return replace(self, **changes)
@@ -32,11 +34,13 @@ ROCK = Material("rock", 58e9, 0.02, 2630.0, 210e6, 63e6, 1e-4, 60.0, 60.0)
 
 @dataclass(frozen=True)
 class MicroMacro:
-    """Constants of the Hentz micro-macro relation (thesis eq. 3.15, Rousseau 2009)."""
+    """Constants of the Hentz micro-macro relation (thesis eq. 3.15). The defaults (declared with
+    the scene keys in dem_warp.params) are the thesis' own, from Rousseau (2009); those
+    identified on this project's packings are :data:`PACKING_MICRO_MACRO`."""
 
-    alpha: float = 3.7
-    beta: float = 2.198
-    gamma: float = 3.79
+    alpha: float = ModelOptions.alpha
+    beta: float = ModelOptions.beta
+    gamma: float = ModelOptions.gamma
 
     def check(self, poisson: float, what: str) -> None:
         if not (poisson <= 1.0 / self.alpha):
@@ -47,6 +51,44 @@ class MicroMacro:
         if poisson <= -1.0:
             raise ValueError(f"{what}: Poisson ratio nu = {poisson} must be > -1.")
 
+
+# the constants the thesis uses (Rousseau 2009, identified on Sdec's packings): the default
+THESIS_MICRO_MACRO = MicroMacro()
+# alpha, beta, gamma identified on this project's Jerier packings (elastic tests, interior gauges:
+# dem_warp.identify.identify_micro_macro; docs/THESIS.md): with them the interior modulus and
+# Poisson ratio of a packing tuned to 12 links per sphere are the micro E and nu; the thesis'
+# constants give 1.38-1.41 x E there, and about E between frictionless platens, as the thesis
+# measures it. Selectable ([model] alpha, beta, gamma), not the default: docs/THESIS.md.
+PACKING_MICRO_MACRO = MicroMacro(alpha=2.850, beta=2.399, gamma=4.329)
+
+
+@dataclass(frozen=True)
+class LinkLaw:
+    """The readings of the cohesive link law that the thesis leaves open (MODEL.md §4, §9),
+    compile-time switches of the link kernels. The default (declared with the scene keys in
+    dem_warp.params) is the reading the experiments of docs/THESIS.md support: a softening link
+    loses its cohesion, so that C0 does not move the tension peak (thesis §4.1);
+    :data:`WRITTEN_LAW` is the law exactly as the thesis writes it.
+
+      softening_shear  shear of a softening link: 'kept' (full K_s and C0), 'cohesion_scaled' (C0
+                       times the remaining normal capacity f_env(u_max) / (S_int T)), 'scaled'
+                       (C0 and K_s times it), 'cohesion_lost' (C0 = 0 once the link softens)
+      shear_rupture    a link whose shear reaches the Mohr-Coulomb limit breaks (then a
+                       frictional contact where it touches) instead of sliding on the limit
+    """
+
+    softening_shear: str = Physics.softening_shear
+    shear_rupture: bool = Physics.shear_rupture
+
+    def check(self) -> None:
+        if self.softening_shear not in SOFTENING_SHEAR:
+            raise ValueError(f"softening_shear = {self.softening_shear!r} must be one of "
+                             f"{', '.join(map(repr, SOFTENING_SHEAR))}.")
+
+
+# the cohesive law exactly as the thesis writes it (eq. 3.18-3.21): full K_s and C0 while a link
+# softens, rupture in tension only
+WRITTEN_LAW = LinkLaw(softening_shear="kept", shear_rupture=False)
 
 @dataclass(frozen=True)
 class LawRow:
@@ -122,12 +164,12 @@ class Compaction:
     rising from 0.1 K_n to 3.1 K_n) and are meant to be identified on a hydrostatic test.
     """
 
-    eps_max: float = 0.005     # compressive link strain where the slider slips
-    eps_jeu: float = 0.02      # compressive link strain where the nonlinear spring engages
-    a: float = 3.0             # slope at the end of compaction is (a + c) K_n
-    b: float = 50.0            # curvature of the stiffening
-    c: float = 0.1             # slope at the start of compaction, in units of K_n
-    shear_cap: float = 300e6   # C1, Pa: |F_s| <= S_int C1
+    eps_max: float = param(0.005, "-", "compressive link strain where the slider slips")
+    eps_jeu: float = param(0.02, "-", "compressive link strain where the nonlinear spring engages")
+    a: float = param(3.0, "-", "stiffening amplitude: end slope (a + c) K_n")
+    b: float = param(50.0, "-", "curvature of the stiffening")
+    c: float = param(0.1, "-", "slope at the start of compaction, in K_n")
+    shear_cap: float = param(300e6, "Pa", "shear cap C1: |F_s| <= S_int C1")
 
     def check(self) -> None:
         if not (self.eps_max > 0.0):

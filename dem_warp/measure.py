@@ -13,9 +13,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from dem_warp.loading import Walls
-from kernels.diagnostics import reduction_launch
-from kernels.measurement import (GAUGE_AXIAL, GAUGE_RADIAL, GAUGE_SUMS, GAUGE_X, GAUGE_Y, broken_by_law,
+from dem_warp.kernels.diagnostics import reduction_launch
+from dem_warp.kernels.measurement import (GAUGE_AXIAL, GAUGE_RADIAL, GAUGE_SUMS, GAUGE_X, GAUGE_Y, broken_by_law,
                                  measurement_kernels, sum_float64)
 
 
@@ -137,7 +136,7 @@ def energy_terms(sim, loads) -> dict[str, float]:
     if L.count:
         wp.launch(measurement_kernels(m.real).link_energies, L.count,
                   inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws, s.link_state, s.link_shear,
-                          s.link_f_n, s.link_u_max, s.link_slip, int(comp), sim._compaction_law, s.u, out], device=dev)
+                          s.link_f_n, s.link_u_max, s.link_slip, int(comp), sim.compaction_law, s.u, out], device=dev)
     e_links, d_soft, d_slider = (float(x) for x in out.numpy())
     e_contacts = 0.0
     if sim.contacts:
@@ -148,10 +147,10 @@ def energy_terms(sim, loads) -> dict[str, float]:
                           m.phase, m.n_phases, m.pair_law, m.laws, sim.contact_radius, mm.alpha, mm.beta, mm.gamma,
                           tmp], device=dev)
         e_contacts = float(tmp.numpy()[0])
-    e_walls = sum(load.elastic_energy(sim) for load in loads if isinstance(load, Walls))
+    e_walls = sum(load.elastic_energy(sim) for load in loads)
     terms = {"elastic": e_links + e_contacts + e_walls, "kinetic": sim.kinetic_energy(),
              "softening": d_soft, "slider": d_slider}
-    w_walls = sum(float(load.pull()["work"].sum()) for load in loads if isinstance(load, Walls))
+    w_walls = sum(load.external_work() for load in loads)
     if sim.track_work:
         def total(a):
             tmp = wp.zeros(1, dtype=wp.float64, device=dev)
@@ -193,29 +192,7 @@ class Measurement:
                        "lateral_strain": -0.5 * (ext[0] + ext[1])}
             area_factor = (1.0 + ext[0]) * (1.0 + ext[1])
             axial_area = self.extent0[0] * self.extent0[1]
-        if isinstance(frame, Walls):
-            # pulls the walls from the device, then moves the free lateral ones onto the faces
-            frame.follow_specimen({k: v for k, v in ext.items() if k != 2})
-            h = frame.host
-            current, initial = frame.span(2)
-            point["axial_strain"] = -(current - initial) / initial
-            z = frame.walls_of(2)
-            point["axial_stress"] = float(np.mean(h["stress"][z]))
-            lat = frame.walls_of("lateral")
-            active = [w for w in lat if h["mode"][w] != 0]
-            point["lateral_stress"] = float(np.mean(h["stress"][active])) if active else 0.0
-            if self.shape == "box":
-                for axis, name in ((0, "x"), (1, "y")):
-                    ws = [w for w in frame.walls_of(axis) if h["mode"][w] != 0]
-                    point[f"lateral_stress_{name}"] = float(np.mean(h["stress"][ws])) if ws else 0.0
-                    # strain between the walls (or the faces they follow when off)
-                    current, initial = frame.span(axis)
-                    point[f"wall_strain_{name}"] = -(current - initial) / initial
-        else:
-            height = frame.height(sim)
-            point["axial_strain"] = -(height - frame.height0) / frame.height0
-            point["axial_stress"] = frame.reaction(sim) / (axial_area * area_factor)
-            point["lateral_stress"] = 0.0
+        point.update(frame.measure(sim, ext, axial_area * area_factor))
         point.update(lateral)
         point["gauge_axial_strain"] = -ext[2]
         if self.shape == "cylinder":

@@ -16,9 +16,9 @@ import warp as wp
 
 from dem_warp.linking import find_links
 from dem_warp.materials import MORTAR, Material, MicroMacro, interface_law, law_table, validate_material
-from kernels.diagnostics import diagnostic_kernels
-from kernels.laws import interaction_law
-from kernels.precision import numpy_of, real_of, vec3_of
+from dem_warp.kernels.diagnostics import diagnostic_kernels
+from dem_warp.kernels.laws import interaction_law
+from dem_warp.kernels.precision import numpy_of, real_of, vec3_of
 
 
 def morton_order(centers: np.ndarray, bits: int = 10) -> np.ndarray:

@@ -22,11 +22,31 @@ CURVE_REQUIRED = ("step", "time", "axial_strain", "axial_stress", "lateral_strai
 ATTRS_REQUIRED = ("protocol", "n_spheres", "n_links", "links_per_sphere", "dt", "device", "precision", "wall_time_s")
 
 
+def unit_of(column: str) -> str:
+    """SI unit of a curve column ('1' where dimensionless): stresses Pa, energies J, time s."""
+    if column == "time":
+        return "s"
+    if "stress" in column:
+        return "Pa"
+    if column.startswith("energy_"):
+        return "J"
+    return "1"
+
+
+def csv_header(column: str) -> str:
+    """The CSV name of a column: its unit after an underscore where it has one (``axial_stress_Pa``,
+    ``time_s``); dimensionless columns keep their name. pandas and spreadsheets read it as is."""
+    unit = unit_of(column)
+    return column if unit == "1" else f"{column}_{unit}"
+
+
 def atomic_path(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
-def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, scene_text: str = "") -> None:
+def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, scene_text: str = "",
+                 phase_names: list[str] | None = None) -> None:
+    """``phase_names``: the protocol's phases, the legend of ``curve/phase``."""
     path = Path(path)
     missing = [k for k in CURVE_REQUIRED if k not in curve]
     if missing:
@@ -45,7 +65,10 @@ def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, sc
             f.attrs[k] = v
         g = f.create_group("curve")
         for k, v in curve.items():
-            g.create_dataset(k, data=np.asarray(v))
+            d = g.create_dataset(k, data=np.asarray(v))
+            d.attrs["units"] = unit_of(k)
+        if phase_names and "phase" in g:
+            g["phase"].attrs["legend"] = json.dumps(dict(enumerate(phase_names)))
         s = f.create_group("summary")
         for k, v in (summary or {}).items():
             s.attrs[k] = json.dumps(v) if isinstance(v, (list, dict)) else v
@@ -81,7 +104,7 @@ def write_csv(path, curve: dict) -> None:
     keys = list(curve)
     with open(tmp, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(keys)
+        w.writerow([csv_header(k) for k in keys])
         w.writerows(zip(*(curve[k] for k in keys)))
     os.replace(tmp, path)
 
@@ -162,3 +185,31 @@ class VtkSeries:
         tmp = atomic_path(path)
         ET.ElementTree(root).write(tmp)
         os.replace(tmp, path)
+
+
+# the file format as docs/REFERENCE.md shows it (dem_warp.reference)
+FILE_TABLE = """\
+| path | meaning |
+|---|---|
+| attribute `format`, `version` | `dem-warp-result`, 1 |
+| attributes `protocol`, `n_spheres`, `n_links`, `links_per_sphere`, `dt` (s), `device`, `device_name` (e.g. the GPU model), `precision`, `wall_time_s` | the run |
+| attributes `steps`, `interaction_radius`, `shape`, `scene_hash`, `specimen_spheres` | more about the run |
+| `curve/step`, `curve/time` (s) | when each point was taken |
+| `curve/axial_strain`, `curve/axial_stress` (Pa) | from the platens |
+| `curve/gauge_axial_strain` | axial strain of the gauge spheres inside (middle half of the height) |
+| `curve/lateral_strain`, `curve/lateral_stress` (Pa) | gauge strain (mean of x and y, or radial), mean lateral wall stress |
+| `curve/volumetric_strain`, `curve/broken_link_fraction` | |
+| `curve/lateral_strain_x`, `_y`, `wall_strain_x`, `_y`, `lateral_stress_x`, `_y` | per axis (boxes) |
+| `curve/broken_<law>` | broken fraction per link type (`mortar`, `rock`, `mortar_rock`, `between_aggregates`) |
+| `curve/energy_<term>`, `curve/kinetic_ratio`, `curve/phase` | energies (J), quasi-static indicator, protocol phase (index) |
+| attribute `units` of every `curve/*` dataset | its SI unit: `Pa`, `s`, `J`, or `1` (dimensionless) |
+| attribute `legend` of `curve/phase` | JSON: phase index -> the protocol phase's name (e.g. `{"0": "seating", "1": "compression"}`) |
+| `summary` (attributes) | stop reasons, peak stress and strains |
+| `scene` | the scene text |
+
+All curve datasets have the same length; SI units, compression positive. `curve.csv` has
+the same columns, in the same order; a column with a unit carries it after an underscore
+(`axial_stress_Pa`, `lateral_stress_Pa`, `time_s`, `energy_kinetic_J`), dimensionless ones keep
+their names (`axial_strain`, `phase`): `pandas.read_csv` and spreadsheets read the header as is.
+Files written before the `units` and `legend` attributes existed read the same.
+"""

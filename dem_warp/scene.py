@@ -11,94 +11,25 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import fields
 from pathlib import Path
 
-from dem_warp.materials import MORTAR, ROCK, Compaction, Material
-from dem_warp.protocols import KINDS, Protocol
+from dem_warp.materials import MORTAR, ROCK, Compaction, LinkLaw, Material, MicroMacro
+from dem_warp.params import ModelOptions, Output, Physics, Solver, SpecimenOptions, admissible, declared
+from dem_warp.protocol import Protocol
 
-_M = {f.name: getattr(MORTAR, f.name) for f in fields(Material) if f.name != "name"}
-_R = {f.name: getattr(ROCK, f.name) for f in fields(Material) if f.name != "name"}
-_MAT_DOC = {"young": ("Pa", "micro Young's modulus E"), "poisson": ("-", "micro Poisson ratio nu (<= 1/alpha)"),
-            "density": ("kg/m3", "density rho (mass corrected by compactness)"),
-            "cohesion": ("Pa", "cohesion C0"), "tensile_strength": ("Pa", "tensile strength T"),
-            "softening": ("-", "softening zeta (0: brittle)"),
-            "internal_friction_angle": ("deg", "internal friction angle phi_i"),
-            "contact_friction_angle": ("deg", "contact friction angle phi_c")}
-_C = Compaction()
-_P = Protocol()
-
-# section -> key -> (default, unit, description)
+# section -> the typed class that declares its keys, and the instance that gives their defaults
+SECTIONS = {"specimen": SpecimenOptions(), "materials.mortar": MORTAR, "materials.rock": ROCK,
+            "model": ModelOptions(), "physics": Physics(), "compaction": Compaction(), "solver": Solver(),
+            "protocol": Protocol(servo_rate=0.0), "output": Output()}
+# section -> key -> (default, unit, description), made from the declarations (dem_warp.params)
 SCHEMA: dict[str, dict[str, tuple]] = {
-    "specimen": {
-        "file": ("", "-", "specimen HDF5 file (dem-warp-specimen schema); empty: build one from the keys below"),
-        "shape": ("box", "-", "'box' or 'cylinder' (axis z)"),
-        "size": (0.025, "m", "box side or cylinder diameter"),
-        "height": (0.0, "m", "height; 0: the side (box) or twice the diameter (cylinder)"),
-        "r_min": (0.369e-3, "m", "smallest sphere radius R_min"),
-        "r_max": (1.108e-3, "m", "largest sphere radius R_max"),
-        "k1": (6.0, "-", "mesh edge over mean radius (Jerier)"),
-        "mesostructure": ("", "-", "'' (all mortar), 'synthetic', or a labelled volume (.tif/.npy/.h5)"),
-        "voxel_size": (1e-4, "m", "voxel size of the (synthetic or read) volume"),
-        "seed": (0, "-", "seed of the packing and of the synthetic mesostructure"),
-        "keep_pores": (False, "-", "keep pore spheres (as mortar) instead of removing them"),
-    },
-    "materials.mortar": {k: (v, *_MAT_DOC[k]) for k, v in _M.items()},
-    "materials.rock": {k: (v, *_MAT_DOC[k]) for k, v in _R.items()},
-    "model": {
-        "links_per_sphere": (12.0, "-", "mean links per sphere the interaction radius is tuned to"),
-        "interaction_radius": (0.0, "-", "fixed lambda instead of tuning it (0: tune)"),
-        "interface_factor": (3.0, "-", "interface C0 and T are the mortar's divided by this"),
-    },
-    "physics": {
-        "contacts": (True, "-", "search and compute contacts between unlinked spheres"),
-        "rotations": (True, "-", "integrate rotations"),
-        "contact_interaction_radius": (1.0, "-", "lambda_c of new contacts (>= 1)"),
-        "compaction": (False, "-", "compaction law under high confinement (MODEL.md §4); constants in [compaction]"),
-        "track_energy": (False, "-", "sum damping, friction and external work (energy balance; costs memory traffic)"),
-    },
-    "compaction": {
-        "eps_max": (_C.eps_max, "-", "compressive link strain where the slider slips"),
-        "eps_jeu": (_C.eps_jeu, "-", "compressive link strain where the nonlinear spring engages"),
-        "a": (_C.a, "-", "stiffening amplitude: end slope (a + c) K_n"),
-        "b": (_C.b, "-", "curvature of the stiffening"),
-        "c": (_C.c, "-", "slope at the start of compaction, in K_n"),
-        "shear_cap": (_C.shear_cap, "Pa", "shear cap C1: |F_s| <= S_int C1"),
-    },
-    "solver": {
-        "device": ("auto", "-", "'cpu', 'cuda', 'cuda:N' or 'auto' (the command line's --device wins)"),
-        "safety_factor": (0.5, "-", "p in dt = p min sqrt(m / K_eq), in (0, 1]"),
-        "damping": (0.4, "-", "Cundall local damping, in [0, 1)"),
-        "time_step": (0.0, "s", "fixed dt instead of the p rule (0: p rule)"),
-        "chunk": (50, "steps", "steps between host checks (one CUDA graph)"),
-        "contact_capacity": (8, "-", "contact slots per sphere to start with (rows widen when needed)"),
-        "skin": (1.0, "-", "Verlet skin, fraction of R_min"),
-        "link_kernel": ("auto", "-", "'auto' (per_link_gather on CUDA, per_sphere on CPU), 'per_sphere', 'per_link', "
-                                     "'gather' or 'per_link_gather'"),
-        "precision": ("float32", "-", "'float32' or 'float64': every float on the device (MODEL.md §1)"),
-    },
-    "protocol": {
-        "kind": (_P.kind, "-", "one of " + ", ".join(KINDS)),
-        "strain_rate": (_P.strain_rate, "1/s", "axial strain rate of the loading phase"),
-        "confinement": (_P.confinement, "Pa", "lateral stress of triaxial tests"),
-        "pressure": (_P.pressure, "Pa", "final pressure of a hydrostatic test"),
-        "stress_rate": (_P.stress_rate, "Pa/s", "rate of the stress ramps (hydrostatic, confinement, seating)"),
-        "ratio": (_P.ratio, "-", "proportional path: lateral = ratio x axial stress"),
-        "seating_stress": (_P.seating_stress, "Pa", "axial stress that seats the platens first (uniaxial compression, proportional)"),
-        "max_strain": (_P.max_strain, "-", "stop: axial strain of the loading phase"),
-        "peak_drop": (_P.peak_drop, "-", "stop: load below this fraction of the peak (0: off)"),
-        "max_steps": (_P.max_steps, "steps", "stop: total steps"),
-        "tolerance": (_P.tolerance, "-", "a stress target is reached within this fraction"),
-        "servo_gain": (_P.servo_gain, "-", "servo: fraction of the wall-contact correction per step"),
-        "servo_rate": (0.0, "1/s", "servo speed cap as a strain rate (0: 5 x max(strain_rate, stress_rate / E))"),
-    },
-    "output": {
-        "record_every": (500, "steps", "steps between two curve points"),
-        "snapshot_every": (0, "points", "curve points between two VTK snapshots (0: none)"),
-        "checkpoint_every": (20, "points", "curve points between two checkpoints (0: none)"),
-        "plots": (True, "-", "write the PNG plots"),
-    },
-}
+    section: {f.name: (getattr(obj, f.name), f.metadata["unit"], f.metadata["doc"]) for f in declared(type(obj))}
+    for section, obj in SECTIONS.items()}
+FIELDS = {section: {f.name: f for f in declared(type(obj))} for section, obj in SECTIONS.items()}
+# keys added after checkpoints were first written, with the value the code had before them: left
+# out of the fingerprint at that value, so those checkpoints still resume (only) with that law
+LATER_KEYS = {("model", "alpha"): 3.7, ("model", "beta"): 2.198, ("model", "gamma"): 3.79,
+              ("physics", "softening_shear"): "kept", ("physics", "shear_rupture"): False}
 
 
 class SceneError(ValueError):
@@ -135,6 +66,9 @@ def _check_value(section: str, key: str, value, default):
         value = float(value)
     elif isinstance(default, str) and not isinstance(value, str):
         raise SceneError(f"{where} = {value!r} must be a string.")
+    why = admissible(FIELDS[section][key], value)
+    if why is not None:
+        raise SceneError(f"{where} = {value!r} {why} ({FIELDS[section][key].metadata['doc']}).")
     return value
 
 
@@ -147,8 +81,6 @@ def _check_ranges(s: dict) -> None:
         if not (0.0 < sp["r_min"] < sp["r_max"] < sp["size"]):
             raise SceneError(f"[specimen] needs 0 < r_min < r_max < size (m); got r_min = {sp['r_min']}, "
                              f"r_max = {sp['r_max']}, size = {sp['size']}.")
-        if sp["shape"] not in ("box", "cylinder"):
-            raise SceneError(f"[specimen] shape = {sp['shape']!r} must be 'box' or 'cylinder'.")
     for name in ("mortar", "rock"):
         mat = s["materials"][name]
         if 0 < mat["young"] < 1e6:
@@ -161,19 +93,7 @@ def _check_ranges(s: dict) -> None:
     for key in ("confinement", "pressure", "seating_stress"):
         if 0 < pr[key] < 1e3:
             raise SceneError(f"[protocol] {key} = {pr[key]} Pa is below 1 kPa: stresses are in Pa (50 MPa is 50e6).")
-    if s["solver"]["precision"] not in ("float32", "float64"):
-        raise SceneError(f"[solver] precision = {s['solver']['precision']!r} must be 'float32' or 'float64'.")
-    if s["solver"]["time_step"] < 0:
-        raise SceneError(f"[solver] time_step = {s['solver']['time_step']} s must be >= 0 (0: the p rule).")
-    if s["model"]["interaction_radius"] < 0:
-        raise SceneError("[model] interaction_radius must be >= 0 (0: tuned to links_per_sphere).")
-    out = s["output"]
-    for key in ("record_every",):
-        if out[key] < 1:
-            raise SceneError(f"[output] {key} = {out[key]} must be >= 1.")
-    for key in ("snapshot_every", "checkpoint_every"):
-        if out[key] < 0:
-            raise SceneError(f"[output] {key} = {out[key]} must be >= 0.")
+
 
 
 def scene_from_dict(data: dict, base_dir: Path | None = None) -> dict:
@@ -217,7 +137,10 @@ def load_scene(path) -> tuple[dict, str]:
 
 def scene_hash(scene: dict) -> str:
     """Fingerprint of everything that changes a run's curve (the output section aside)."""
-    core = {k: v for k, v in scene.items() if k != "output"}
+    core = {k: dict(v) if isinstance(v, dict) else v for k, v in scene.items() if k != "output"}
+    for (section, key), before in LATER_KEYS.items():
+        if core[section].get(key) == before:
+            del core[section][key]
     # the device and the link kernel change only the order of sums, and the rows widen to what the
     # contacts need: a run resumes with any of them
     core["solver"] = {k: v for k, v in core["solver"].items()
@@ -234,6 +157,32 @@ def protocol_of(scene: dict) -> Protocol:
     p = dict(scene["protocol"])
     p["servo_rate"] = p["servo_rate"] or None
     return Protocol(**p)
+
+
+def link_law_of(scene: dict) -> LinkLaw:
+    ph = scene["physics"]
+    return LinkLaw(ph["softening_shear"], ph["shear_rupture"])
+
+
+def micro_macro_of(scene: dict) -> MicroMacro:
+    mo = scene["model"]
+    return MicroMacro(mo["alpha"], mo["beta"], mo["gamma"])
+
+
+# scene keys whose Simulator argument has another name; [solver] device and precision go to the
+# model, [physics] softening_shear and shear_rupture to its law
+SIMULATOR_NAMES = {"track_energy": "track_work"}
+NOT_SIMULATOR = {"device", "precision", "compaction", "softening_shear", "shear_rupture"}
+
+
+def simulator_options(scene: dict) -> dict:
+    """The Simulator's keyword arguments of a scene, by the names its [solver] and [physics] keys
+    declare (dem_warp.params): one mapping, made from the declarations."""
+    out = {SIMULATOR_NAMES.get(k, k): scene[section][k]
+           for section in ("solver", "physics") for k in SCHEMA[section] if k not in NOT_SIMULATOR}
+    out["time_step"] = out["time_step"] or None          # 0: the p rule
+    out.update(compaction=compaction_of(scene), law=link_law_of(scene))
+    return out
 
 
 def compaction_of(scene: dict) -> Compaction | None:

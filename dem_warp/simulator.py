@@ -13,17 +13,20 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
-from dem_warp.guard import ContactCapacityError, check_run_parameters, diagnose
-from dem_warp.linking import grid_dims
-from dem_warp.model import check_row_memory, check_share_memory
+from dem_warp.contact_rows import ContactRows
+from dem_warp.guard import check_run_parameters, diagnose
+from dem_warp.materials import LinkLaw
+from dem_warp.model import check_share_memory
 from dem_warp.state import State
-from kernels.compaction import compaction_law
-from kernels.constants import STATUS_CONTACT_OVERFLOW, STATUS_NONFINITE
-from kernels.contacts import contact_kernel, search_kernels
-from kernels.diagnostics import diagnostic_kernels, reduction_launch
-from kernels.integrate import leapfrog_kernel
-from kernels.links import link_arrays, link_kernels
-from kernels.precision import numpy_of
+from dem_warp.time_step import CriticalTimeStep
+from dem_warp.kernels.compaction import compaction_law
+from dem_warp.kernels.constants import STATUS_NONFINITE
+from dem_warp.kernels.contacts import contact_kernel
+from dem_warp.kernels.diagnostics import diagnostic_kernels, reduction_launch
+from dem_warp.kernels.integrate import leapfrog_kernel
+from dem_warp.kernels.links import link_arrays, link_kernels
+from dem_warp.kernels.precision import numpy_of
+from dem_warp.kernels.shear_law import SOFTENING_SHEAR
 
 
 LINK_KERNELS = ("auto", "per_sphere", "per_link", "gather", "per_link_gather")
@@ -58,6 +61,8 @@ class Simulator:
       compaction      a :class:`~dem_warp.materials.Compaction` (MODEL.md §4) or None (off)
       track_work      sum the energy dissipated by sliding and damping and the protocol's work
                       (energy balance); off by default since it adds memory traffic to every step
+      law             a :class:`~dem_warp.materials.LinkLaw`: the readings of the cohesive law
+                      that the thesis leaves open (default: the law as written)
 
     The precision of every float (float32 or float64) is the model's (``model.precision``).
     Physics that is off is compiled out of the kernels (``wp.static``). Loads (walls, membranes)
@@ -70,7 +75,7 @@ class Simulator:
                  contact_interaction_radius: float = 1.0, skin: float = 1.0, contact_capacity: int = 8,
                  max_contact_capacity: int | None = None,
                  chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True,
-                 link_kernel: str = "auto", compaction=None, track_work: bool = False):
+                 link_kernel: str = "auto", compaction=None, track_work: bool = False, law: LinkLaw | None = None):
         check_run_parameters(safety_factor, damping, time_step, chunk, skin, contact_interaction_radius)
         if link_kernel not in LINK_KERNELS:
             raise ValueError(f"link_kernel = {link_kernel!r} must be one of {', '.join(map(repr, LINK_KERNELS))}.")
@@ -80,6 +85,8 @@ class Simulator:
             raise ValueError(f"max_contact_capacity = {max_contact_capacity} is below contact_capacity = "
                              f"{contact_capacity}.")
         self.max_contact_capacity = int(max_contact_capacity)
+        self.law = law if law is not None else LinkLaw()
+        self.law.check()
         if link_kernel == "auto":
             link_kernel = "per_link_gather" if model.device.is_cuda else "per_sphere"
         self.link_kernel = link_kernel
@@ -93,10 +100,10 @@ class Simulator:
         if (compaction is not None and not self.state.compaction) or (self.track_work and not self.state.track_work):
             raise ValueError("the State was made without the arrays this run needs: make it with "
                              "State(model, compaction=..., track_work=...) matching the Simulator.")
-        self._compaction_law = compaction_law(model.real)()
+        self.compaction_law = compaction_law(model.real)()
         if compaction is not None:
             compaction.check()
-            c = self._compaction_law
+            c = self.compaction_law
             c.eps_max, c.eps_jeu, c.a, c.b, c.c = (compaction.eps_max, compaction.eps_jeu, compaction.a,
                                                   compaction.b, compaction.c)
             c.shear_cap = compaction.shear_cap
@@ -112,33 +119,21 @@ class Simulator:
         self._slow_chunks = 0
         self.energy_growth = energy_growth
         self.use_graph = use_graph and self.device.is_cuda
-        self.loads: list = []   # walls, membranes: see the class docstring
+        self.loads: list = []   # loading devices (dem_warp.loading.LoadingDevice)
         self._graphs: dict[int, object] = {}   # captured graphs by step count (chunk, remainders)
         self._commands = None
-        self._motion = wp.zeros(2, dtype=wp.float64, device=self.device)
-        self._moments = wp.zeros(24, dtype=wp.float64, device=self.device)
-        self._nonaffine = wp.zeros(1, dtype=wp.float64, device=self.device)
-        self._last_fit = (0, 0.0)    # (step, value) of the last affine skin measure
-        self._fit_used = False         # the last check fitted: sum the moments with its first read-back
         self._pinned: dict = {}        # host buffers of the small read-backs
-        self._stiffness = None         # k_t, k_r and the result of critical_time_step
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_energy = None
         self._growth_strikes = 0
-        self._need_rebuild = contacts
-        dims = grid_dims(model.n_spheres)
-        self._grid = wp.HashGrid(dims, dims, dims, device=self.device) if contacts else None
-        # float32 positions for the hash grid (its only type), rebuilt with the contact rows
-        self._x = wp.zeros(model.n_spheres, dtype=wp.vec3f, device=self.device) if contacts else None
-        self.rebuilds = 0
-        self._shares = self._link_shares()
-        s = self.state
-        # second set of contact rows for rebuilds, allocated once
-        self._new_rows = (wp.zeros_like(s.contact_other), wp.zeros_like(s.contact_shear),
-                          wp.zeros_like(s.contact_count)) if contacts else None
+        self.shares = self._link_shares()
+        self.contact_rows = ContactRows(model, self.state, contact_radius=contact_interaction_radius, skin=self.skin,
+                                        max_capacity=self.max_contact_capacity,
+                                        on_widen=self.invalidate_graph) if contacts else None
+        self.time_step_estimator = CriticalTimeStep(model)   # its k_t, k_r: each sphere's stiffness
         self._floor = self._energy_floor()
         if contacts:
-            self._rebuild_contacts()
+            self.contact_rows.rebuild()
         self.dt_critical = self.critical_time_step()
         if time_step is None and not np.isfinite(self.dt_critical):
             raise ValueError("no link or touching contact gives any stiffness, so the critical time step is "
@@ -156,94 +151,15 @@ class Simulator:
     def chunk(self, steps: int) -> None:
         self._chunk = self._chunk_max = int(steps)
 
-    # time step ---------------------------------------------------------------------------------
+    @property
+    def rebuilds(self) -> int:
+        """Contact rebuilds so far."""
+        return self.contact_rows.rebuilds if self.contact_rows is not None else 0
+
     def critical_time_step(self) -> float:
-        """min over spheres and directions of sqrt(m / K_eq) from the links and touching contacts."""
-        m, s = self.model, self.state
-        n = m.n_spheres
-        D = self.D
-        if self._stiffness is None:      # allocated once: this runs after every contact rebuild
-            self._stiffness = (wp.zeros(n, dtype=m.vec3, device=self.device),
-                               wp.zeros(n, dtype=m.vec3, device=self.device),
-                               wp.zeros(1, dtype=m.real, device=self.device))
-        k_t, k_r, out = self._stiffness
-        L = m.links
-        factor = 1.0 if self.compaction is None else self.compaction.tangent_factor
-        if L.count and self.link_kernel == "per_link_gather":
-            # a thread per link into the step's share buffers (rewritten by the next step), then a
-            # gather that writes each sphere's sum: no atomics, so dt repeats bit for bit
-            incoming_first, incoming, share_t, share_ra, share_rb = self._shares
-            wp.launch(D.link_stiffness_shares, L.count,
-                      inputs=[L.a, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius, s.u, factor, share_t, share_ra,
-                              share_rb], device=self.device)
-            wp.launch(D.link_stiffness_gather, n, inputs=[L.first, incoming_first, incoming, share_t, share_ra,
-                                                          share_rb, k_t, k_r], device=self.device)
-        else:
-            k_t.zero_()
-            k_r.zero_()
-            if L.count:
-                wp.launch(D.link_stiffness, n, inputs=[L.first, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius,
-                                                       s.u, factor, k_t, k_r], device=self.device)
-        if self.contacts:
-            mm = m.micro_macro
-            wp.launch(D.contact_stiffness, n,
-                      inputs=[s.contact_capacity, s.contact_other, s.contact_count, m.x0, s.u, m.radius, m.phase,
-                              m.n_phases, m.pair_law, m.laws, self.contact_radius, mm.alpha, mm.beta, mm.gamma,
-                              k_t, k_r], device=self.device)
-        for load in self.loads:
-            load.add_stiffness(self, k_t)
-        out.fill_(1.0e30)
-        reduction_launch(D.critical_time_step, n, [m.mass, m.inertia, k_t, k_r, out], self.device)
-        value = float(out.numpy()[0])
-        return value if value < 1.0e29 else float("inf")
-
-    # contacts ----------------------------------------------------------------------------------
-    def _rebuild_contacts(self) -> None:
-        m, s = self.model, self.state
-        n = m.n_spheres
-        current_positions, build_contact_rows = search_kernels(m.real)
-        wp.launch(current_positions, n, inputs=[m.x0, s.u, self._x], device=self.device)
-        reach = self.contact_radius * 2.0 * m.r_max + self.skin
-        self._grid.build(self._x, reach)
-        cap = s.contact_capacity
-        if self._new_rows[0].shape != s.contact_other.shape:     # the rows were widened by a restore
-            self._widen_contact_rows(cap)
-        new_other, new_shear, new_count = self._new_rows
-        wp.launch(build_contact_rows, n,
-                  inputs=[self._grid.id, self._x, m.radius, m.r_max, self.contact_radius, self.skin, m.adj_offsets,
-                          m.adj_other, cap, s.contact_other, s.contact_shear, s.contact_count, new_other, new_shear,
-                          new_count, s.status], device=self.device)
-        status = s.status.numpy()
-        needed = int(status[STATUS_CONTACT_OVERFLOW])
-        if needed > 0:
-            if needed > self.max_contact_capacity:
-                raise ContactCapacityError(
-                    f"a sphere has {needed} contact candidates but contact_capacity is {cap} and the rows widen "
-                    f"to max_contact_capacity = {self.max_contact_capacity} at most; rerun with contact_capacity "
-                    f">= {int(needed * 1.25) + 1} (nothing was dropped: the run stopped at step {s.step}).")
-            status[STATUS_CONTACT_OVERFLOW] = 0.0
-            s.status.assign(status)
-            self._widen_contact_rows(min(self.max_contact_capacity, int(needed * 1.25) + 1))
-            self._rebuild_contacts()
-            return
-        # copy (not swap) so a captured graph keeps pointing at the same arrays
-        wp.copy(s.contact_other, new_other)
-        wp.copy(s.contact_shear, new_shear)
-        wp.copy(s.contact_count, new_count)
-        wp.copy(s.u_build, s.u)
-        self._last_fit = (s.step, 0.0)
-        self.rebuilds += 1
-        self._need_rebuild = False
-
-    def _widen_contact_rows(self, capacity: int) -> None:
-        """More slots in every contact row; the recorded step refers to the old arrays."""
-        s = self.state
-        if capacity > s.contact_capacity:
-            check_row_memory(self.model.n_spheres, s.contact_capacity, capacity, self.model.precision, self.device)
-        s.grow_contact_rows(capacity)     # nothing to do when a restore has widened them already
-        self._new_rows = (wp.zeros_like(s.contact_other), wp.zeros_like(s.contact_shear),
-                          wp.zeros_like(s.contact_count))
-        self.invalidate_graph()
+        """min over spheres and directions of sqrt(m / K_eq) from the links, touching contacts and
+        loading devices (dem_warp.time_step)."""
+        return self.time_step_estimator(self)
 
     # the step ----------------------------------------------------------------------------------
     def _step_commands(self) -> list[Callable[[], None]]:
@@ -272,11 +188,12 @@ class Simulator:
         L = m.links
         cmds = []
         if L.count:
-            kernel, per_link, gather = link_kernels(self.compaction is not None, self.track_work,
-                                                    m.real)[self.link_kernel]
-            incoming_first, incoming, share_f, share_ta, share_tb = self._shares
+            kernel, per_link, gather = link_kernels(self.compaction is not None, self.track_work, m.real,
+                                                    SOFTENING_SHEAR[self.law.softening_shear],
+                                                    self.law.shear_rupture)[self.link_kernel]
+            incoming_first, incoming, share_f, share_ta, share_tb = self.shares
             cmds.append(wp.launch(kernel, L.count if per_link else m.n_spheres,
-                                  inputs=[self._link_arrays(), m.laws, self._compaction_law, m.radius, s.u, s.v,
+                                  inputs=[self._link_arrays(), m.laws, self.compaction_law, m.radius, s.u, s.v,
                                           s.w, s.dt, rot, s.force, s.torque, s.friction_work, share_f, share_ta,
                                           share_tb], device=dev, record_cmd=True).launch)
             if gather is not None:
@@ -359,7 +276,8 @@ class Simulator:
         reduction_launch(self.D.largest_length, self.model.n_spheres, [self.state.u, out], self.device)
         return float(out.numpy()[0])
 
-    def _launch(self, steps: int) -> None:
+    def launch_steps(self, steps: int) -> None:
+        """Launch ``steps`` steps as the run does (one captured graph on CUDA), with no check."""
         if self.use_graph:
             graph = self._graphs.get(steps)
             if graph is None:
@@ -379,14 +297,6 @@ class Simulator:
         self.dt_critical = self.critical_time_step()
         if self.time_step is None:
             self.set_time_step(self.safety_factor * self.dt_critical)
-
-    def restored(self) -> None:
-        """Call after the state's arrays were replaced (a checkpoint): the positions of the last
-        rebuild, which the skin test fits against, follow u_build again."""
-        if self.contacts:
-            current_positions, _ = search_kernels(self.model.real)
-            wp.launch(current_positions, self.model.n_spheres, inputs=[self.model.x0, self.state.u_build, self._x],
-                      device=self.device)
 
     def invalidate_graph(self) -> None:
         """Call after changing what the step launches (hooks, physics switches, damping)."""
@@ -430,20 +340,15 @@ class Simulator:
         wp.synchronize_device(self.device)
         return [b.numpy().copy() for b in buffers]
 
-    def _after_chunk(self, steps: int) -> None:
-        m, s = self.model, self.state
+    def after_chunk(self, steps: int) -> None:
+        """The host check after a chunk of ``steps``: the divergence guard and the skin test, from
+        one read-back; the chunk length follows the motion against the skin."""
+        s = self.state
         # the guard's and the skin test's reductions, read back together
         self._launch_kinetic_energy(free_only=True)
         arrays = [s.status, self._energy]
-        fit_now = self.contacts and self._fit_used
         if self.contacts:
-            self._motion.zero_()
-            reduction_launch(self.D.max_displacements, m.n_spheres, [s.u, s.u_build, s.u_chunk, self._motion],
-                             self.device)
-            arrays.append(self._motion)
-            if fit_now:
-                self._launch_moments()
-                arrays.append(self._moments)
+            arrays += self.contact_rows.reductions()
         host = self._read(*arrays)
         status, energy = host[0], float(host[1][0])
         if status[STATUS_NONFINITE] > 0:
@@ -464,22 +369,7 @@ class Simulator:
             self._growth_strikes = 0
         self._last_energy = energy
         if self.contacts:
-            since_build, this_chunk = (float(x) for x in host[2])
-            motion, growth = since_build, this_chunk
-            self._fit_used = since_build + 1.5 * this_chunk > 0.5 * self.skin or this_chunk > 0.25 * self.skin
-            if self._fit_used:
-                # the plain test fails: most of a fast load's motion is affine, and an affine
-                # field closes a gap by at most |A| times the pair's distance, so bound what the
-                # fitted field leaves (its growth per chunk from the last fit)
-                fitted = self._affine_skin_measure(host[3] if fit_now else None)
-                fit_step, fit_value = self._last_fit
-                fitted_growth = max(fitted - fit_value, 0.0) * steps / max(s.step - fit_step, steps)
-                self._last_fit = (s.step, fitted)
-                if fitted + 1.5 * fitted_growth < since_build + 1.5 * this_chunk:
-                    motion, growth = fitted, fitted_growth
-            # rebuild while even a chunk 1.5x faster than this one keeps every pair within the skin
-            if motion + 1.5 * growth > 0.5 * self.skin:
-                self._need_rebuild = True
+            growth = self.contact_rows.check(host[2:], steps, self._read)
             if growth > 0.25 * self.skin and self.chunk > 1:
                 self._chunk = max(1, self.chunk // 2)
                 self._slow_chunks = 0
@@ -492,39 +382,6 @@ class Simulator:
                     self._slow_chunks = 0
             else:
                 self._slow_chunks = 0
-
-    def _affine_skin_measure(self, moments: np.ndarray | None = None) -> float:
-        """A bound on half the closing of any gap since the last rebuild, as max |u - u_build| is.
-
-        With u - u_build = A x + shift + r (x the positions at the rebuild, A and shift a
-        least-squares fit), a pair at distance D closes by at most |A| D + 2 max |r|. A pair
-        outside the rows had D > lambda_c (R_a + R_b) + skin, so none is missed while
-        max |r| + |A| (skin / 2 + lambda_c R_max) < skin / 2 (|A| in the Frobenius norm).
-        """
-        m, s = self.model, self.state
-        n = m.n_spheres
-        if moments is None:        # not summed with the check's first read-back
-            self._launch_moments()
-            moments = self._read(self._moments)[0]
-        v = moments
-        mean_y, mean_d = v[0:3] / n, v[12:15] / n
-        spread = v[3:12].reshape(3, 3) / n - np.outer(mean_y, mean_y)
-        if n < 4 or not np.all(np.isfinite(v)) or np.linalg.cond(spread) > 1e8:
-            return float("inf")      # a flat or tiny assembly: no fit
-        A = np.linalg.solve(spread, v[15:24].reshape(3, 3) / n - np.outer(mean_y, mean_d)).T
-        shift = mean_d - A @ mean_y
-        self._nonaffine.zero_()
-        reduction_launch(self.D.nonaffine_motion, n,
-                         [self._x, s.u, s.u_build, wp.mat33d(*A.ravel()), wp.vec3d(*shift), self._nonaffine],
-                         self.device)
-        residual = float(self._read(self._nonaffine)[0][0])
-        return residual + float(np.linalg.norm(A)) * (0.5 * self.skin + self.contact_radius * m.r_max)
-
-    def _launch_moments(self) -> None:
-        s = self.state
-        self._moments.zero_()
-        reduction_launch(self.D.motion_moments, self.model.n_spheres, [self._x, s.u, s.u_build, self._moments],
-                         self.device)
 
     def _energy_floor(self) -> float:
         """Energy stored at a link strain of 1e-5: below it energy ratios mean nothing."""
@@ -542,21 +399,58 @@ class Simulator:
         if self._last_energy is None:
             self._last_energy = self.kinetic_energy(free_only=True)
         while done < steps:
-            if self.contacts and self._need_rebuild:
-                self._rebuild_contacts()
+            if self.contacts and self.contact_rows.need_rebuild:
+                self.contact_rows.rebuild()
                 self.dt_critical = self.critical_time_step()
                 if self.time_step is None and self.safety_factor * self.dt_critical < self.dt:
                     self.set_time_step(self.safety_factor * self.dt_critical)
             n = min(self.chunk, steps - done)
             if self.contacts:
                 wp.copy(s.u_chunk, s.u)
-            self._launch(n)
+            self.launch_steps(n)
             done += n
             s.step += n
             s.time += n * self.dt
-            self._after_chunk(n)
+            self.after_chunk(n)
             if on_chunk is not None:
                 on_chunk(self)
+
+    # checkpoints and profiling ------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """Everything a resumed run needs of the stepper: the State's arrays, step and time, and
+        the adaptive scalars (time step, chunk length, guard, contact rows)."""
+        scalars = {"dt": self.dt, "dt_critical": self.dt_critical, "chunk": self._chunk, "chunk_max": self._chunk_max,
+                   "slow_chunks": self._slow_chunks, "last_energy": self._last_energy,
+                   "growth_strikes": self._growth_strikes}
+        if self.contact_rows is not None:
+            scalars["contact_rows"] = self.contact_rows.state_dict()
+        return {"arrays": self.state.arrays(), "step": self.state.step, "time": self.state.time, "scalars": scalars}
+
+    def load_state_dict(self, d: dict) -> None:
+        """Inverse of :meth:`state_dict`; only the fields it names are set, each with its type."""
+        self.state.restore(d["arrays"])
+        self.state.step = int(d["step"])
+        self.state.time = float(d["time"])
+        sc = d["scalars"]
+        self.dt_critical = float(sc["dt_critical"])
+        self._chunk, self._chunk_max = int(sc["chunk"]), int(sc["chunk_max"])
+        self._slow_chunks, self._growth_strikes = int(sc["slow_chunks"]), int(sc["growth_strikes"])
+        self._last_energy = None if sc["last_energy"] is None else float(sc["last_energy"])
+        if self.contact_rows is not None:
+            self.contact_rows.load_state_dict(sc["contact_rows"])
+        self.set_time_step(float(sc["dt"]))
+        self.invalidate_graph()
+
+    def parts(self) -> dict[str, Callable[[], None]]:
+        """The parts of a run, each to call (and time) alone: ``step`` one step's launches one by
+        one, ``chunk`` one chunk as the run launches it (a graph replay on CUDA), ``rebuild`` a
+        contact rebuild with the critical time step after it, ``time_step`` that estimate alone,
+        ``check`` the host check after a chunk (guard and skin test)."""
+        parts = {"step": self._step_kernels, "chunk": lambda: self.launch_steps(self.chunk),
+                 "time_step": self.critical_time_step, "check": lambda: self.after_chunk(self.chunk)}
+        if self.contacts:
+            parts["rebuild"] = lambda: (self.contact_rows.rebuild(), self.critical_time_step())
+        return parts
 
     def set_time_step(self, dt: float) -> None:
         self.dt = float(dt)

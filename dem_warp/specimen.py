@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 MORTAR_PHASE, AGGREGATE_PHASE, PORE_PHASE = 0, 1, 2
+PHASE_NAMES = {MORTAR_PHASE: "mortar", AGGREGATE_PHASE: "aggregate", PORE_PHASE: "pore"}
 FORMAT = "dem-warp-specimen"
 VERSION = 1
 
@@ -115,21 +116,21 @@ class Specimen:
                        f.attrs["domain_max"], extra, g["sphere_type"][()] if "sphere_type" in g else None)
 
 
-def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor: float = 3.0,
-                   keep_pores: bool = False, device: str = "cpu", **kw):
-    """Model of a specimen with the link rules of MODEL.md §2.
+# the file format as docs/REFERENCE.md shows it (dem_warp.reference)
+FILE_TABLE = """\
+| path | shape, type | meaning |
+|---|---|---|
+| `spheres/center` | (N, 3) float64 | centres, m |
+| `spheres/radius` | (N,) float64 | radii, m |
+| `spheres/phase` | (N,) int8 | 0 mortar, 1 aggregate, 2 pore |
+| `spheres/aggregate` | (N,) int32 | aggregate id (its label), -1 when none |
+| `spheres/sphere_type` | (N,) int8, optional | Jerier type 1-6 |
+| attribute `format` | str | `dem-warp-specimen` |
+| attribute `version` | int | 1 |
+| attribute `shape` | str | `box` or `cylinder` |
+| attributes `domain_min`, `domain_max` | 3 floats | bounding box of the specimen, m |
 
-    mortar-mortar: mortar; same aggregate: rock; mortar-aggregate: mean E and nu, mortar C0 and
-    T / interface_factor; different aggregates: mortar E and nu, mortar C0 and T /
-    interface_factor. Pore spheres stand for voids and are removed unless ``keep_pores`` (they
-    are then mortar).
-    """
-    from dem_warp.materials import MORTAR, ROCK
-    from dem_warp.model import Model
-    mortar = mortar or MORTAR
-    rock = rock or ROCK
-    keep = np.ones(len(specimen.radius), dtype=bool) if keep_pores else specimen.phase != PORE_PHASE
-    phase = np.where(specimen.phase[keep] == AGGREGATE_PHASE, 1, 0)
-    aggregate = np.where(phase == 1, specimen.aggregate[keep], -1)
-    return Model.from_spheres(specimen.center[keep], specimen.radius[keep], [mortar, rock], phase,
-                              aggregate=aggregate, strength_factor=interface_factor, device=device, **kw)
+Other attributes (generator, k1, seed, mesh edge, mesostructure, voxel size) are provenance.
+Any file with these datasets and attributes loads, whoever wrote it; the file is written to
+a temporary name and renamed, so a crash never leaves a half-written specimen.
+"""

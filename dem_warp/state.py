@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from kernels.constants import STATUS_SIZE
+from dem_warp.kernels.constants import STATUS_SIZE
 
 
 def widened_rows(values: np.ndarray, old: int, capacity: int) -> np.ndarray:

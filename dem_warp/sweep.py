@@ -16,12 +16,14 @@ import csv
 import itertools
 import json
 import os
+import sys
+import time
 import traceback
 from pathlib import Path
 
 import numpy as np
 
-from dem_warp.scene import SceneError, scene_from_dict
+from dem_warp.scene import SCHEMA, SceneError, scene_from_dict
 
 DERIVED = ("peak_axial_stress", "peak_axial_strain", "peak_deviator", "young_modulus", "poisson_ratio",
            "final_broken_link_fraction", "steps", "wall_time_s")
@@ -52,8 +54,41 @@ def apply_overrides(base: dict, overrides: dict) -> dict:
     return data
 
 
+# the thesis' symbols of the keys a sweep varies most, for folder names
+SYMBOLS = {"tensile_strength": "T", "cohesion": "C0", "young": "E", "poisson": "nu", "softening": "zeta",
+           "internal_friction_angle": "phi_i", "contact_friction_angle": "phi_c", "density": "rho",
+           "strain_rate": "rate", "confinement": "conf", "pressure": "p", "stress_rate": "ramp",
+           "links_per_sphere": "links", "interface_factor": "interface", "damping": "damping",
+           "safety_factor": "p_dt"}
+
+
+def readable(key: str, value) -> str:
+    """``T=6MPa`` for materials.mortar.tensile_strength = 6e6; the kind's name alone for
+    protocol.kind; a rock parameter prefixed ``rock_``."""
+    parts = key.split(".")
+    name = parts[-1]
+    if name == "kind":
+        return str(value)
+    symbol = SYMBOLS.get(name, name)
+    if len(parts) == 3 and parts[0] == "materials" and parts[1] != "mortar":
+        symbol = f"{parts[1]}_{symbol}"
+    unit = next((keys[name][1] for sec, keys in SCHEMA.items() if name in keys and key.startswith(sec.split(".")[0])),
+                "-")
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        shown = str(value)
+    elif unit == "Pa" and abs(value) >= 1e9:
+        shown = f"{value / 1e9:g}GPa"
+    elif unit == "Pa" and abs(value) >= 1e3:
+        shown = f"{value / 1e6:g}MPa"
+    else:
+        shown = f"{value:g}" + ("" if unit in ("-", "steps", "points") else
+                                {"1/s": "s-1", "Pa/s": "Pa-s-1", "kg/m3": "kg-m-3"}.get(unit, unit))
+    return f"{symbol}={shown}"
+
+
 def task_name(index: int, overrides: dict) -> str:
-    label = "_".join(f"{k.split('.')[-1]}={v}" for k, v in overrides.items())
+    """Folder names such as ``task000_T=6MPa_rate=5s-1``: the thesis' symbols, engineering units."""
+    label = "_".join(readable(k, v) for k, v in overrides.items())
     safe = "".join(ch if ch.isalnum() or ch in "=._-" else "-" for ch in label)[:80]
     return f"task{index:03d}_{safe}"
 
@@ -97,6 +132,7 @@ def run_task(base: dict, overrides: dict, out_dir: str, base_dir: str | None, de
             resume = (Path(out_dir) / "checkpoint.h5").exists()     # a killed task continues
             run_scene(scene, out_dir, scene_text=json.dumps(apply_overrides(base, overrides), default=str),
                       device=device, overwrite=not resume, resume=resume, progress=False)
+            (Path(out_dir) / "variant.json").write_text(json.dumps(overrides, indent=1, default=str))
             row["status"] = "done (resumed)" if resume else "done"
         row.update(derived_quantities(read_result(result_file)))
         row["error"] = ""
@@ -153,8 +189,15 @@ def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, schedule
             resolve_device(device)      # a device this host lacks: refused before any worker starts
         gpus = wp.get_cuda_device_count()
         n = workers or (gpus if gpus and device in (None, "cuda", "auto") else max(1, (os.cpu_count() or 1)))
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        import importlib.util
+        dashboard = ":0" if importlib.util.find_spec("bokeh") is not None else None    # the dashboard needs bokeh
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=dashboard)
         client = Client(cluster)
+    progress = SweepProgress(len(tasks), len(client.scheduler_info().get("workers", {})) or 1)
+    link = getattr(client, "dashboard_link", None) if (scheduler or dashboard) else None
+    print(f"sweep: {len(tasks)} tasks on {progress.workers} workers"
+          + (f"; dask dashboard at {link}" if link else "; no dask dashboard (install bokeh for one)"),
+          file=sys.stderr, flush=True)
     try:
         futures = {}
         for i, overrides in enumerate(tasks):
@@ -170,6 +213,7 @@ def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, schedule
             except Exception as err:    # the worker itself was lost more often than ``retries``
                 rows[i] = {"task": task_name(i, tasks[i]), "status": "failed", "error": f"worker lost: {err}",
                            **{f"param:{k}": v for k, v in tasks[i].items()}}
+            progress.done(rows[i])
     finally:
         client.close()
         if cluster is not None:
@@ -178,14 +222,40 @@ def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, schedule
     return rows
 
 
+class SweepProgress:
+    """One line on stderr per finished task: tasks done, running, failed, and the time left."""
+
+    def __init__(self, total: int, workers: int, stream=None):
+        self.total, self.workers = total, max(1, workers)
+        self.finished = self.failed = 0
+        self.stream = stream if stream is not None else sys.stderr
+        self._t0 = time.perf_counter()
+
+    def done(self, row: dict) -> str:
+        self.finished += 1
+        self.failed += row.get("status") == "failed"
+        left = self.total - self.finished
+        elapsed = time.perf_counter() - self._t0
+        eta = elapsed / self.finished * left
+        peak = row.get("peak_axial_stress")
+        shown = f", peak {abs(peak) / 1e6:.2f} MPa" if isinstance(peak, float) and peak == peak else ""
+        line = (f"[{self.finished}/{self.total} done, {min(left, self.workers)} running, {self.failed} failed, "
+                f"about {eta:.0f} s left] {row.get('task', '?')}: {row.get('status', '?')}{shown}")
+        print(line, file=self.stream, flush=True)
+        return line
+
+
 def run_serial(base: dict, tasks: list[dict], out_dir, *, base_dir=None, device: str | None = None) -> list[dict]:
     """The same tasks and table as :func:`run_sweep`, one after the other in this process (a host
     without dask.distributed, or one device shared by all tasks)."""
     scene_from_dict(base, Path(base_dir) if base_dir else None)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows = [run_task(base, t, str(out_dir / task_name(i, t)), str(base_dir) if base_dir else None, device)
-            for i, t in enumerate(tasks)]
+    progress = SweepProgress(len(tasks), 1)
+    rows = []
+    for i, t in enumerate(tasks):
+        rows.append(run_task(base, t, str(out_dir / task_name(i, t)), str(base_dir) if base_dir else None, device))
+        progress.done(rows[-1])
     write_table(rows, out_dir)
     return rows
 

@@ -13,11 +13,43 @@ One file per law, so that each reads next to its equation:
 - :mod:`kernels.precision`    float32 / float64: the type every kernel is made for (MODEL.md §1)
 
 The laws are generic ``@wp.func``s; kernels are made per precision (and per physics switch)
-by cached factories, e.g. ``link_kernels(compaction, track_work, real)``.
+by cached factories, e.g. ``link_kernels(compaction, track_work, real, softening_shear, shear_rupture)``.
+Installed, this folder is the package ``dem_warp.kernels``.
 """
+import ctypes.util
 import functools
+import os
+import sys
 
 import warp as wp
+
+wp.config.log_level = wp.LOG_WARNING  # no banner or module-load lines in users' output
+
+
+def _init_quietly() -> None:
+    """Start Warp. On a host without the CUDA driver library its native start-up writes a
+    warning to stderr, in the middle of every command's output; dem-warp says itself that no
+    CUDA device is visible where one is asked for (dem_warp.job.resolve_device), so that
+    warning is silenced there. A host with a driver starts as usual, messages included."""
+    if ctypes.util.find_library("cuda") is not None or os.environ.get("DEM_WARP_CUDA_WARNINGS"):
+        wp.init()
+        return
+    sys.stderr.flush()
+    try:
+        saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    except OSError:
+        wp.init()
+        return
+    os.dup2(devnull, 2)
+    try:
+        wp.init()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
+_init_quietly()
 
 # Nothing here is differentiated: compiling kernels without their backward (adjoint) pass
 # halves the compile time of a first run and leaves the forward code as it is.

@@ -8,14 +8,14 @@ import functools
 
 import warp as wp
 
-from kernels import kernel
-from kernels.constants import STATUS_CONTACT_OVERFLOW
-from kernels.geometry import arms_at, relative_velocity, step_geometry
-from kernels.laws import interaction_law
-from kernels.normal_law import contact_normal_force
-from kernels.precision import name_of, vec3_of
-from kernels.shear_law import cap_shear, contact_shear_limit, rotate_shear, shear_increment, slip_work
-from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
+from . import kernel
+from .constants import STATUS_CONTACT_OVERFLOW
+from .geometry import arms_at, relative_velocity, step_geometry
+from .laws import interaction_law
+from .normal_law import contact_normal_force
+from .precision import name_of, vec3_of
+from .shear_law import cap_shear, contact_shear_limit, rotate_shear, shear_increment, slip_work
+from .stiffness import interaction_area, normal_stiffness, shear_stiffness
 
 
 @wp.func
@@ -133,11 +133,14 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
                 wb = w[b]
             n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, ra, rb)
             shear = rotate_shear(contact_shear[s], n_old, n, wa, wb, dt)
+            old_shear = real(0.0)
+            if wp.static(track_work):
+                old_shear = wp.length(shear)
             shear = shear_increment(shear, shear_stiffness(k_n, law.poisson, alpha), dt,
                                     relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
             limit = contact_shear_limit(law.tan_contact_friction, f_n)
             if wp.static(track_work):
-                dissipated += slip_work(shear, limit, shear_stiffness(k_n, law.poisson, alpha))
+                dissipated += slip_work(shear, limit, shear_stiffness(k_n, law.poisson, alpha), old_shear)
             shear = cap_shear(shear, limit)
             contact_shear[s] = shear
             f = f_n * n - shear

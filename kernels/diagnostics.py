@@ -8,12 +8,12 @@ from typing import Any
 
 import warp as wp
 
-from kernels import kernel
-from kernels.constants import BROKEN, DRIVEN_ROT, DRIVEN_X
-from kernels.geometry import contact_arms, stretch
-from kernels.laws import interaction_law
-from kernels.precision import name_of, vec3_of
-from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
+from . import kernel
+from .constants import BROKEN, DRIVEN_ROT, DRIVEN_X
+from .geometry import contact_arms, stretch
+from .laws import interaction_law
+from .precision import name_of, vec3_of
+from .stiffness import interaction_area, normal_stiffness, shear_stiffness
 
 
 # Reductions onto one address: thread t folds items t, t + stride, ... (coalesced reads), then

@@ -11,9 +11,9 @@ from typing import Any
 
 import warp as wp
 
-from kernels import kernel
-from kernels.constants import DRIVEN_ROT, DRIVEN_X, STATUS_NONFINITE
-from kernels.precision import vec3_of
+from . import kernel
+from .constants import DRIVEN_ROT, DRIVEN_X, STATUS_NONFINITE
+from .precision import vec3_of
 
 
 @wp.func

@@ -3,15 +3,15 @@ import functools
 
 import warp as wp
 
-from kernels import kernel
-from kernels.compaction import compaction_law, compaction_slider, compaction_spring_force
-from kernels.constants import BROKEN, CONTACT, SOFTENING, STATUS_PAIR_ERROR
-from kernels.geometry import arms_at, relative_velocity, step_geometry, stretch_at
-from kernels.laws import interaction_law
-from kernels.normal_law import cohesive_normal_force, contact_normal_force
-from kernels.precision import vec3_of
-from kernels.shear_law import (cap_shear, cohesive_shear_limit, contact_shear_limit, rotate_shear,
-                               shear_increment, slip_work)
+from . import kernel
+from .compaction import compaction_law, compaction_slider, compaction_spring_force
+from .constants import BROKEN, CONTACT, SOFTENING, STATUS_PAIR_ERROR
+from .geometry import arms_at, relative_velocity, step_geometry, stretch_at
+from .laws import interaction_law
+from .normal_law import cohesive_normal_force, contact_normal_force, remaining_capacity
+from .precision import vec3_of
+from .shear_law import (SHEAR_COHESION_LOST, SHEAR_KEPT, SHEAR_SCALED, cap_shear, cohesive_shear_limit,
+                               contact_shear_limit, rotate_shear, shear_increment, slip_work, softened_cohesion)
 
 
 # the pair search at t = 0 runs on float32 positions (wp.HashGrid's type) in either precision
@@ -83,15 +83,20 @@ def link_arrays(real=wp.float32):
 
 
 @functools.cache
-def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.float32):
+def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.float32,
+                 softening_shear: int = SHEAR_KEPT, shear_rupture: bool = False):
     """The link kernels for one set of physics switches, in precision ``real``
     (kernels.precision), by the Simulator's ``link_kernel`` name: a thread per sphere or per link,
     adding to the spheres with atomics, or storing each link's shares for a gather kernel that
     sums them per sphere in link order (deterministic).
 
     The switches are compile-time (``wp.static``): a scene without compaction or energy
-    tracking runs code that has neither, so it pays nothing for them.
+    tracking runs code that has neither, so it pays nothing for them. ``softening_shear``
+    (kernels.shear_law.SOFTENING_SHEAR) and ``shear_rupture`` are the readings of the cohesive
+    law that MODEL.md §4 leaves open; their defaults are the law as the thesis writes it.
     """
+    scale_stiffness = softening_shear == SHEAR_SCALED
+    cohesion_lost = 1 if softening_shear == SHEAR_COHESION_LOST else 0
     vec3 = vec3_of(real)
     LinkArrays = link_arrays(real)
     InteractionLaw = interaction_law(real)
@@ -134,11 +139,19 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
         n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, radius[ia], radius[ib])
         k_n = L.k_n[l]
         law = laws[L.law[l]]
+        s_int = L.s_int[l]
+        k_s = L.k_s[l]
+        if wp.static(scale_stiffness):
+            if state != CONTACT:       # the capacity left at this step's softening memory
+                k_s = k_s * remaining_capacity(wp.max(L.u_max[l], u_spring), k_n, s_int * law.tensile_strength / k_n,
+                                               law.softening)
         shear = rotate_shear(L.shear[l], n_old, n, wa, wb, dt)
-        shear = shear_increment(shear, L.k_s[l], dt, relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
+        old_shear = real(0.0)
+        if wp.static(track_work):
+            old_shear = wp.length(shear)
+        shear = shear_increment(shear, k_s, dt, relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
         f_n = real(0.0)
         limit = real(0.0)
-        s_int = L.s_int[l]
         if state == CONTACT:
             f_n = contact_normal_force(u_spring, k_n)
             limit = contact_shear_limit(law.tan_contact_friction, f_n)
@@ -153,9 +166,22 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                 f_n = f
                 if memory != u_max:
                     L.u_max[l] = memory
+                cohesion = law.cohesion
                 if memory * k_n > s_int * law.tensile_strength:
                     state = SOFTENING
-                limit = cohesive_shear_limit(s_int, law.cohesion, law.tan_internal_friction, f_n)
+                    if wp.static(softening_shear != SHEAR_KEPT):
+                        cohesion = softened_cohesion(cohesion, remaining_capacity(
+                            memory, k_n, s_int * law.tensile_strength / k_n, law.softening), cohesion_lost)
+                limit = cohesive_shear_limit(s_int, cohesion, law.tan_internal_friction, f_n)
+                if wp.static(shear_rupture):
+                    # the link breaks when its shear reaches the Mohr-Coulomb limit and goes on as
+                    # a frictional contact if it touches (MODEL.md §4, "What ends a link");
+                    # u_max < 0 marks the rupture as one in shear
+                    if wp.length(shear) > limit:
+                        state = BROKEN
+                        shear = zero
+                        f_n = real(0.0)
+                        L.u_max[l] = -wp.max(memory, real(1.0e-30))
         if wp.static(compaction):
             if state != BROKEN:
                 f_n -= compaction_spring_force(u_n, d_eq, k_n, compaction_law)
@@ -163,7 +189,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
         work = real(0.0)
         if state != BROKEN:
             if wp.static(track_work):
-                work = slip_work(shear, limit, L.k_s[l])
+                work = slip_work(shear, limit, k_s, old_shear)
             shear = cap_shear(shear, limit)
         if state != old_state:
             L.state[l] = state

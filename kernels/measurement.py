@@ -8,15 +8,15 @@ from types import SimpleNamespace
 
 import warp as wp
 
-from kernels import kernel
-from kernels.compaction import compaction_law, compaction_spring_force
-from kernels.constants import BROKEN, CONTACT
-from kernels.diagnostics import block_add, shear_energy
-from kernels.geometry import stretch
-from kernels.laws import interaction_law
-from kernels.normal_law import softening_envelope
-from kernels.precision import name_of, vec3_of
-from kernels.stiffness import interaction_area, normal_stiffness, shear_stiffness
+from . import kernel
+from .compaction import compaction_law, compaction_spring_force
+from .constants import BROKEN, CONTACT
+from .diagnostics import block_add, shear_energy
+from .geometry import stretch
+from .laws import interaction_law
+from .normal_law import softening_envelope
+from .precision import name_of, vec3_of
+from .stiffness import interaction_area, normal_stiffness, shear_stiffness
 
 GAUGE_X = wp.constant(1)
 GAUGE_Y = wp.constant(2)

@@ -46,6 +46,16 @@ def cohesive_normal_force(u_n: wp.Float, k_n: wp.Float, s_int: wp.Float, tensile
 
 
 @wp.func
+def remaining_capacity(u_max: wp.Float, k_n: wp.Float, u_e: wp.Float, softening: wp.Float):
+    """Share of its tensile strength a link can still carry, f_env(u_max) / (S_int T): 1 on the
+    elastic branch, falling to 0 at rupture (MODEL.md §4, "Shear of a softening link")."""
+    one = type(u_max)(1.0)
+    if u_max <= u_e or softening <= type(u_max)(0.0):
+        return one
+    return wp.max(softening_envelope(u_max, k_n, u_e, softening) / (k_n * u_e), type(u_max)(0.0))
+
+
+@wp.func
 def contact_normal_force(u_n: wp.Float, k_n: wp.Float):
     """Frictional contact: no tension, f_n = K_n u_n for u_n < 0 (MODEL.md §4)."""
     if u_n >= type(u_n)(0.0):

@@ -53,6 +53,25 @@ def cohesive_shear_limit(s_int: wp.Float, cohesion: wp.Float, tan_internal_frict
     return s_int * cohesion - tan_internal_friction * f_n
 
 
+# How a softening link's shear behaves (MODEL.md §4, "Shear of a softening link"): the thesis'
+# eq. 3.20-3.21 give only F_n, so each reading is a compile-time switch of the link kernels.
+SHEAR_KEPT = 0              # full K_s and C0 while the link softens (the law as written)
+SHEAR_COHESION_SCALED = 1   # C0 times the remaining normal capacity
+SHEAR_SCALED = 2            # C0 and K_s times the remaining normal capacity
+SHEAR_COHESION_LOST = 3     # C0 = 0 once the link softens
+# by name, in the order of dem_warp.params.SOFTENING_SHEAR (a test checks they agree)
+SOFTENING_SHEAR = {"kept": SHEAR_KEPT, "cohesion_scaled": SHEAR_COHESION_SCALED, "scaled": SHEAR_SCALED,
+                   "cohesion_lost": SHEAR_COHESION_LOST}
+
+
+@wp.func
+def softened_cohesion(cohesion: wp.Float, capacity: wp.Float, lost: int):
+    """C0 of a softening link: times its remaining normal capacity, or 0 when ``lost``."""
+    if lost != 0:
+        return type(cohesion)(0.0)
+    return cohesion * capacity
+
+
 @wp.func
 def contact_shear_limit(tan_contact_friction: wp.Float, f_n: wp.Float):
     """Coulomb friction of a contact: |F_s| <= -tan(phi_c) f_n."""
@@ -60,14 +79,22 @@ def contact_shear_limit(tan_contact_friction: wp.Float, f_n: wp.Float):
 
 
 @wp.func
-def slip_work(trial: Any, limit: wp.Float, k_s: wp.Float):
-    """Energy dissipated when the trial F_s is scaled back onto the limit, J: the limit times
-    the plastic slip (|F_trial| - limit) / K_s of that step."""
+def slip_work(trial: Any, limit: wp.Float, k_s: wp.Float, old: wp.Float):
+    """Energy dissipated when the trial F_s is scaled back onto the limit, J. ``old`` is |F_s| at
+    the start of the step: where the limit dropped below it (a link that loses its cohesion as
+    it softens) the elastic energy above the new limit is released at once, (old^2 - limit^2) /
+    (2 K_s); then the limit times the plastic slip of the step. With the old force within the
+    limit this is the limit times the plastic slip (|F_trial| - limit) / K_s."""
     zero = type(limit)(0.0)
     if k_s <= zero:
         return zero
-    magnitude = wp.length(trial)
     bound = wp.max(limit, zero)
+    drop = zero
+    excess = zero
+    if old > bound:
+        drop = (old - bound) * (old + bound) / (type(limit)(2.0) * k_s)
+        excess = old - bound
+    magnitude = wp.length(trial) - excess
     if magnitude <= bound:
-        return zero
-    return bound * (magnitude - bound) / k_s
+        return drop
+    return drop + bound * (magnitude - bound) / k_s

@@ -17,8 +17,8 @@ from typing import Any
 
 import warp as wp
 
-from kernels import kernel
-from kernels.precision import name_of, vec3_of
+from . import kernel
+from .precision import name_of, vec3_of
 
 WALL_OFF = wp.constant(0)        # not touching spheres; the host keeps its position on the specimen's face
 WALL_VELOCITY = wp.constant(1)   # strain-controlled: moves at a given velocity

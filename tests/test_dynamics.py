@@ -4,9 +4,9 @@ import pytest
 import warp as wp
 
 import dem_warp as dw
-from conftest import R
+from helpers import R
 from dem_warp.packings import fcc_lattice
-from kernels.diagnostics import diagnostic_kernels
+from dem_warp.kernels.diagnostics import diagnostic_kernels
 
 
 def lattice_sim(cells=(3, 3, 3), seed=0, **kw):

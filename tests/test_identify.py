@@ -2,20 +2,23 @@
 import pytest
 
 from dem_warp.build import small_cube
+import dem_warp as dw
 from dem_warp.identify import Targets, identify
-from dem_warp.materials import MORTAR
+from dem_warp.materials import MORTAR, WRITTEN_LAW
 
 
 @pytest.mark.slow
 def test_identification_reaches_every_target_within_three_percent():
     small, other = small_cube(seed=0), small_cube(seed=1)
     targets = Targets(young=15e9, poisson=0.10, tensile_strength=9e6, compressive_strength=50e6)
-    report = identify(other, targets, MORTAR, small=small)
+    # the law these targets were made for; on this 379-sphere cube, nu = 0.1 needs a micro nu of 0.22,
+    # whose weak shear caps compression below 50 MPa once softening links lose their cohesion
+    report = identify(other, targets, MORTAR, small=small, solver={"law": WRITTEN_LAW})
     assert set(report.residuals) == {"young", "poisson", "tensile_strength", "compressive_strength"}
     assert all(abs(v) <= 0.03 for v in report.residuals.values()), report.format()
     assert all(abs(v) <= 0.03 for v in report.confirmed.values()), report.format()
     m = report.material
-    assert 0.0 < m.poisson < 1 / 3.7 and m.softening == MORTAR.softening
+    assert 0.0 < m.poisson < 1 / dw.MicroMacro().alpha and m.softening == MORTAR.softening
     assert {r.specimen for r in report.runs} == {"small", "full"}
     assert "identified: E =" in report.format()
 
@@ -39,16 +42,20 @@ def test_identify_command_on_elastic_targets(tmp_path, capsys):
 def test_identification_recovers_the_parameters_that_made_the_targets():
     """Targets measured with known micro parameters; identified from another start, the same
     parameters come back. T and C0 move both peaks (tension ~ T^0.66 C0^0.38, compression ~
-    T^0.56 C0^0.46 on this cube): the pair is ill-conditioned, so the targets are held to 0.5 %."""
+    T^0.56 C0^0.46 on this cube with the law as written): the pair is ill-conditioned, so the
+    targets are held to 0.5 %. (With the default reading, softening links losing their cohesion,
+    the targets are met as closely but C0 comes back within 10 % on this 379-sphere cube: the
+    compression peak moves less with C0 there.)"""
     from dem_warp.identify import Tester
     spec = small_cube(seed=0)
     truth = MORTAR.with_(young=25e9, poisson=0.15, tensile_strength=6e6, cohesion=8e6)
-    made = Tester(spec, "truth")
+    solver = {"law": WRITTEN_LAW}
+    made = Tester(spec, "truth", solver=solver)
     elastic = made.run("elastic", truth)
     targets = Targets(young=elastic["young"], poisson=elastic["poisson"],
                       tensile_strength=made.run("tension", truth)["peak"],
                       compressive_strength=made.run("compression", truth)["peak"])
-    report = identify(spec, targets, MORTAR, tol=0.005)
+    report = identify(spec, targets, MORTAR, tol=0.005, solver=solver)
     m = report.material
     assert all(abs(v) <= 0.005 for v in report.residuals.values()), report.format()
     assert abs(m.young / truth.young - 1) <= 0.03, report.format()

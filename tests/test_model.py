@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
-from conftest import NoCurve, R
+from dem_warp.materials import PACKING_MICRO_MACRO, THESIS_MICRO_MACRO
+from helpers import NoCurve, R
 from dem_warp.packings import fcc_lattice, random_packing
 
 SIDE = 0.025  # the thesis' 2.5 cm cube
@@ -154,7 +155,10 @@ def test_coincident_centres():
 def test_poisson_above_one_over_alpha():
     with pytest.raises(ValueError, match=r"nu = 0.3 exceeds 1/alpha = 0.2703"):
         dw.Model.from_spheres(np.array([[0, 0, 0], [2 * R, 0, 0]]), np.full(2, R),
-                              [dw.MORTAR.with_(poisson=0.3)], interaction_radius=1.1)
+                              [dw.MORTAR.with_(poisson=0.3)], interaction_radius=1.1, micro_macro=THESIS_MICRO_MACRO)
+    with pytest.raises(ValueError, match=r"nu = 0.36 exceeds 1/alpha = 0.3509"):     # the packings' constants
+        dw.Model.from_spheres(np.array([[0, 0, 0], [2 * R, 0, 0]]), np.full(2, R),
+                              [dw.MORTAR.with_(poisson=0.36)], interaction_radius=1.1, micro_macro=PACKING_MICRO_MACRO)
 
 
 def test_mismatched_phase_and_shapes():
@@ -225,7 +229,9 @@ def test_the_gathered_critical_time_step_is_the_per_sphere_one(cube, precision, 
                 for kernel in ("per_sphere", "per_link_gather")]
         dts = [one.critical_time_step() for one in sims]
         assert dts[1] == pytest.approx(dts[0], rel=tol, abs=0)
-        (kt, kr), (kt_g, kr_g) = ([a.numpy().astype(np.float64) for a in one._stiffness[:2]] for one in sims)
+        (kt, kr), (kt_g, kr_g) = ([a.numpy().astype(np.float64) for a in (one.time_step_estimator.k_t,
+                                                                           one.time_step_estimator.k_r)]
+                                  for one in sims)
         np.testing.assert_allclose(kt_g, kt, rtol=tol, atol=tol * np.abs(kt).max())
         np.testing.assert_allclose(kr_g, kr, rtol=tol, atol=tol * np.abs(kr).max())
         k_t[compaction is None] = kt

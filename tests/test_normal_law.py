@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
-from conftest import R, pair_model, set_kinematics
-from kernels.constants import BROKEN, CONTACT, COHESIVE, SOFTENING
+from dem_warp.materials import PACKING_MICRO_MACRO, THESIS_MICRO_MACRO
+from helpers import R, pair_model, set_kinematics
+from dem_warp.kernels.constants import BROKEN, CONTACT, COHESIVE, SOFTENING
 
 ZETA = 2.0
 MAT = dw.MORTAR.with_(softening=ZETA)
@@ -102,10 +103,11 @@ def test_brittle_link_breaks_at_peak():
     assert np.all(sim.state.force.numpy() == 0.0)
 
 
-def test_stiffness_is_the_micro_macro_relation():
-    model = pair_model(dw.ROCK, radii=(R, 0.6 * R))
+@pytest.mark.parametrize("constants", [THESIS_MICRO_MACRO, PACKING_MICRO_MACRO])
+def test_stiffness_is_the_micro_macro_relation(constants):
+    model = pair_model(dw.ROCK, radii=(R, 0.6 * R), micro_macro=constants)
     E, nu = dw.ROCK.young, dw.ROCK.poisson
-    a, b, g = 3.7, 2.198, 3.79
+    a, b, g = constants.alpha, constants.beta, constants.gamma
     s_int = np.pi * (0.6 * R) ** 2
     d_eq = 1.6 * R
     k_n = E * s_int / d_eq * (1 + a) / (b * (1 + nu) + g * (1 - a * nu))

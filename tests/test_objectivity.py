@@ -4,7 +4,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import dem_warp as dw
-from conftest import ALL_DRIVEN, R, pair_model, set_kinematics
+from helpers import ALL_DRIVEN, R, pair_model, set_kinematics
 from dem_warp.packings import fcc_lattice
 
 AXIS = np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)

@@ -5,13 +5,14 @@ import warp as wp
 
 import dem_warp as dw
 from dem_warp.loading import GluedPlatens
+from dem_warp.materials import WRITTEN_LAW, LinkLaw
 from dem_warp.measure import Measurement
 from dem_warp.model import device_bytes_per_sphere
 from dem_warp.packings import random_packing
 from dem_warp.protocols import Protocol, Runner
 from dem_warp.scene import SceneError, scene_from_dict
-from dem_warp.specimen import concrete_model
-from test_protocols import cube, run_protocol  # noqa: F401  (fixture)
+from dem_warp.concrete import concrete_model
+from helpers import run_protocol
 
 
 def strains_under(model, u):
@@ -52,16 +53,21 @@ def test_float64_state_arrays_and_model_summary():
     assert device_bytes_per_sphere(12.0, 16, "float64") > 1.6 * device_bytes_per_sphere(12.0, 16, "float32")
 
 
+@pytest.mark.parametrize("law", ["written", "default"])
 @pytest.mark.parametrize("kind", ["uniaxial_tension", "uniaxial_compression"])
-def test_float32_and_float64_runs_give_the_same_curve(cube, kind):
+def test_float32_and_float64_runs_give_the_same_curve(cube, kind, law):
     """Same scene, same dt: the curves agree to float32 round-off (relative 1e-4 of the peak, on
     the loading phase, compared at the same axial strains: a seating phase may end one point
-    earlier in one precision), and they are not identical (the float64 kernels did run)."""
+    earlier in one precision), and they are not identical (the float64 kernels did run). With
+    the default reading a softening link drops its cohesion at once, a jump of the shear limit
+    that round-off can reach a step earlier or later, from the first softening on (before the
+    peak): there the curves agree to 1e-3 of the peak up to it and to 5e-3 after it (measured
+    in tension on this cube: 5.9e-4 and 2.4e-3)."""
     p = Protocol(kind=kind, strain_rate=20.0, max_strain=1e-3 if kind == "uniaxial_tension" else 3e-3, peak_drop=0.0)
     curves = {}
     for precision in ("float32", "float64"):
         curves[precision], _, _ = run_protocol(concrete_model(cube, precision=precision), p, record_every=100,
-                                               time_step=1.5e-8)
+                                               time_step=1.5e-8, law=WRITTEN_LAW if law == "written" else LinkLaw())
     load = {k: c["phase"] == c["phase"].max() for k, c in curves.items()}
     e32, s32 = (curves["float32"][k][load["float32"]] for k in ("axial_strain", "axial_stress"))
     e64, s64 = (curves["float64"][k][load["float64"]] for k in ("axial_strain", "axial_stress"))
@@ -69,7 +75,10 @@ def test_float32_and_float64_runs_give_the_same_curve(cube, kind):
     inside = (e64 >= e32.min()) & (e64 <= e32.max())
     assert inside.sum() > 10
     scale = np.abs(s64).max()
-    assert np.abs(np.interp(e64[inside], e32, s32) - s64[inside]).max() < 1e-4 * scale
+    gap = np.abs(np.interp(e64[inside], e32, s32) - s64[inside])
+    before_peak = np.arange(len(gap)) <= np.argmax(np.abs(s64[inside]))
+    assert gap[before_peak].max() < (1e-4 if law == "written" else 1e-3) * scale
+    assert gap.max() < (1e-4 if law == "written" else 5e-3) * scale
     assert not np.array_equal(s32[:10], s64[:10])
 
 

@@ -4,26 +4,14 @@ import pytest
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.build import build_specimen, small_cube
-from dem_warp.loading import GluedPlatens, Walls, mirror_stiffness
-from dem_warp.measure import Gauge, Measurement
-from dem_warp.protocols import Protocol, Runner
-from dem_warp.specimen import concrete_model
+from dem_warp.build import build_specimen
+from dem_warp.loading import Walls, mirror_stiffness
+from dem_warp.measure import Gauge
+from dem_warp.protocol import Protocol
+from dem_warp.concrete import concrete_model
+from helpers import run_protocol
 
 
-@pytest.fixture(scope="module")
-def cube():
-    """Jerier packing of a 6 mm cube (379 spheres), faces tangent to the walls."""
-    return small_cube()
-
-
-def run_protocol(model, protocol, record_every=200, **sim_kw):
-    sim = dw.Simulator(model, damping=0.4, **sim_kw)
-    frame = GluedPlatens(model) if protocol.needs_glued_platens else Walls(model)
-    sim.add_load(frame)
-    runner = Runner(sim, protocol, frame, Measurement(sim, frame), record_every=record_every)
-    summary = runner.run()
-    return {k: np.asarray(v) for k, v in runner.curve.items()}, summary, sim
 
 
 def simple_cubic(n=6, radius=0.5e-3):
@@ -151,7 +139,7 @@ def cylinder():
 
 
 def test_membrane_pressure_totals_p_times_the_lateral_area(cylinder):
-    from kernels.walls import wall_kernels
+    from dem_warp.kernels.walls import wall_kernels
     model = concrete_model(cylinder)
     sim = dw.Simulator(model, damping=0.4)
     frame = Walls(model, "cylinder")
@@ -173,11 +161,8 @@ def test_membrane_pressure_totals_p_times_the_lateral_area(cylinder):
 
 def test_triaxial_compression_of_a_cylinder_between_platens_and_membrane(cylinder):
     model = concrete_model(cylinder)
-    sim = dw.Simulator(model, damping=0.4)
-    frame = Walls(model, "cylinder")
-    sim.add_load(frame)
     p = Protocol(kind="triaxial_compression", confinement=10e6, stress_rate=1e12, strain_rate=20.0, max_strain=0.004)
-    runner = Runner(sim, p, frame, Measurement(sim, frame, "cylinder"), record_every=200)
+    runner = dw.make_run(model, p, shape="cylinder", record_every=200, damping=0.4).runner
     summary = runner.run()
     c = {k: np.asarray(v) for k, v in runner.curve.items()}
     assert summary["stops"][0].startswith("confinement")

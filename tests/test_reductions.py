@@ -8,8 +8,8 @@ import warp as wp
 import dem_warp as dw
 from dem_warp.measure import Gauge
 from dem_warp.packings import random_packing
-from kernels.diagnostics import BLOCK, diagnostic_kernels, reduction_launch
-from kernels.measurement import sum_float64
+from dem_warp.kernels.diagnostics import BLOCK, diagnostic_kernels, reduction_launch
+from dem_warp.kernels.measurement import sum_float64
 
 DEVICES = ["cpu", pytest.param("cuda", marks=pytest.mark.gpu)]
 

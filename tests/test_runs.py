@@ -1,4 +1,5 @@
 """Scenes, the result file, checkpoints and resume, and the `dem-warp` command line."""
+import json
 import os
 import signal
 import subprocess
@@ -14,7 +15,7 @@ from dem_warp.cli import main
 from dem_warp.results import read_result, write_result
 from dem_warp.scene import SceneError, load_scene, reference_table, scene_from_dict
 
-from conftest import SMALL_SCENE as SMALL  # noqa: E402
+from helpers import SMALL_SCENE as SMALL  # noqa: E402
 
 
 def write_scene(tmp_path, text=SMALL, name="scene.toml"):
@@ -38,7 +39,18 @@ def test_demo_scene_small_runs_end_to_end(tmp_path, capsys):
     assert main(["plot", str(tmp_path / "out" / "result.h5"), "--out", str(tmp_path / "plots")]) == 0
     assert (tmp_path / "plots" / "stress_strain.png").exists()
     csv = np.genfromtxt(tmp_path / "out" / "curve.csv", delimiter=",", names=True)
-    assert np.allclose(csv["axial_stress"], r["curve"]["axial_stress"])
+    assert np.allclose(csv["axial_stress_Pa"], r["curve"]["axial_stress"])       # units in the header
+    with h5py.File(tmp_path / "out" / "result.h5") as f:
+        assert f["curve/axial_stress"].attrs["units"] == "Pa" and f["curve/time"].attrs["units"] == "s"
+        assert all("units" in d.attrs for d in f["curve"].values())
+        assert json.loads(f["curve/phase"].attrs["legend"]) == {"0": "seating", "1": "compression"}
+    capsys.readouterr()
+    assert main(["info", str(tmp_path / "out" / "result.h5")]) == 0
+    shown = capsys.readouterr().out
+    assert " MPa" in shown and " %" in shown and "peak_axial_stress: " in shown
+    assert main(["info", "--json", str(tmp_path / "out" / "result.h5")]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["summary"]["peak_axial_stress"] == pytest.approx(r["summary"]["peak_axial_stress"])
 
 
 def test_builtin_demo_scene_is_mortar_compression_on_a_thesis_cube():
@@ -210,10 +222,7 @@ def test_a_device_this_host_lacks_is_refused_with_what_it_has(monkeypatch):
 
 
 def test_a_benchmark_on_a_device_that_does_not_exist_says_so():
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    try:
-        import throughput
-    finally:
-        sys.path.pop(0)
-    with pytest.raises(SystemExit, match="device 'cuda:64' does not exist here"):
-        throughput.main(["--device", "cuda:64", "--sizes", "100"])
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "throughput.py"
+    out = subprocess.run([sys.executable, str(script), "--device", "cuda:64", "--sizes", "100"], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode != 0 and "device 'cuda:64' does not exist here" in out.stderr

@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
-from conftest import R, pair_model, set_kinematics
-from kernels.constants import BROKEN, CONTACT
+from dem_warp.materials import THESIS_MICRO_MACRO
+from helpers import R, pair_model, set_kinematics
+from dem_warp.kernels.constants import BROKEN, CONTACT
 
 
 def slide(sim, normal_stretch, speed, steps):
@@ -72,7 +73,7 @@ def test_contact_friction_after_rupture():
 
 def test_new_contact_between_unlinked_spheres():
     mat = dw.MORTAR.with_(contact_friction_angle=20.0)
-    model = pair_model(mat, gap=0.2 * R, linked=False)
+    model = pair_model(mat, gap=0.2 * R, linked=False, micro_macro=THESIS_MICRO_MACRO)
     assert model.links.count == 0
     sim = dw.Simulator(model, contacts=True, damping=0.0, time_step=1e-8)
     assert sim.state.contact_count.numpy().sum() == 1  # within the Verlet skin

@@ -5,7 +5,8 @@ import pytest
 
 import dem_warp as dw
 from dem_warp.packings import random_packing
-from dem_warp.specimen import Specimen, concrete_model
+from dem_warp.concrete import concrete_model
+from dem_warp.specimen import Specimen
 
 
 def small_specimen():
@@ -87,5 +88,6 @@ def test_concrete_link_rules():
     kn_rock = model.links.k_n.numpy()[k]
     d_eq = model.links.d_eq.numpy()[k]
     s_int = np.pi * np.minimum(model.radii[a[k]], model.radii[b[k]]) ** 2
-    al, be, ga, E, nu = 3.7, 2.198, 3.79, dw.ROCK.young, dw.ROCK.poisson
+    mm = model.micro_macro
+    al, be, ga, E, nu = mm.alpha, mm.beta, mm.gamma, dw.ROCK.young, dw.ROCK.poisson
     np.testing.assert_allclose(kn_rock, E * s_int / d_eq * (1 + al) / (be * (1 + nu) + ga * (1 - al * nu)), rtol=1e-5)

@@ -4,7 +4,7 @@ import os
 import numpy as np
 import pytest
 
-from conftest import SMALL_SCENE
+from helpers import SMALL_SCENE
 from dem_warp.cli import main
 from dem_warp.scene import SceneError
 from dem_warp.sweep import apply_overrides, load_sweep, run_sweep, variants_of

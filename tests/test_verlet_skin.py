@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
-from conftest import NoCurve
+from helpers import NoCurve
 from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
 from dem_warp.packings import random_packing
 
@@ -61,7 +61,7 @@ def test_an_affine_motion_far_beyond_the_skin_needs_no_rebuild(sim):
     skin = sim.skin
     strain = np.diag([-0.02, 0.01, 0.01])
     impose(sim, strain, translation=np.array([10.0, -4.0, 3.0]) * skin, noise=0.1 * skin)
-    measure = sim._affine_skin_measure()
+    measure = sim.contact_rows.affine_skin_measure()
     assert np.abs(sim.state.u.numpy()).max() > 10.0 * skin       # the plain test would rebuild
     assert measure < 0.5 * skin                                    # this one need not
     # and rightly: no pair outside the rows has come into contact
@@ -75,7 +75,7 @@ def test_a_strain_that_closes_gaps_asks_for_a_rebuild(sim):
     skin = sim.skin
     impose(sim, -0.2 * np.eye(3), translation=np.zeros(3), noise=0.0)
     assert touching_outside_rows(sim) != set()     # contacts the rows miss: a rebuild is due
-    assert sim._affine_skin_measure() >= 0.5 * skin
+    assert sim.contact_rows.affine_skin_measure() >= 0.5 * skin
 
 
 def thrown_and_squeezed(mode="fitted"):
@@ -84,7 +84,7 @@ def thrown_and_squeezed(mode="fitted"):
     x = model.centers - model.centers.mean(axis=0)
     sim.state.v.assign(np.array([300.0, 0.0, 100.0]) - 1.6e5 * x)
     if mode == "plain":
-        sim._affine_skin_measure = lambda moments=None: float("inf")
+        sim.contact_rows.affine_skin_measure = lambda moments=None, read=None: float("inf")
     return sim
 
 
@@ -94,7 +94,7 @@ def test_a_fast_load_rebuilds_less_and_runs_the_same():
     rebuilds than the plain max |u| test makes."""
     def go(mode):
         sim = thrown_and_squeezed(mode)
-        every = (lambda s: setattr(s, "_need_rebuild", True)) if mode == "every chunk" else None
+        every = (lambda s: setattr(s.contact_rows, "need_rebuild", True)) if mode == "every chunk" else None
         sim.run(800, on_chunk=every)
         return sim
 
@@ -121,8 +121,8 @@ def test_a_resumed_run_takes_the_same_rebuilds(tmp_path):
     save_checkpoint(tmp_path / "c.h5", first, NoCurve(), "scene")
     second = thrown_and_squeezed()
     restore_checkpoint(tmp_path / "c.h5", second, NoCurve(), "scene")
-    assert first.rebuilds > 1 and second._last_fit == first._last_fit
-    assert second._affine_skin_measure() == first._affine_skin_measure()
+    assert first.rebuilds > 1 and second.contact_rows.state_dict() == first.contact_rows.state_dict()
+    assert second.contact_rows.affine_skin_measure() == first.contact_rows.affine_skin_measure()
     second.run(400)
     assert second.rebuilds == whole.rebuilds
     assert np.array_equal(second.state.u.numpy(), whole.state.u.numpy())

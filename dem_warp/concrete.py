@@ -1,0 +1,26 @@
+"""Models of concrete from a specimen: the link laws by phase pair of MODEL.md §2."""
+from __future__ import annotations
+
+import numpy as np
+
+from dem_warp.materials import MORTAR, ROCK
+from dem_warp.model import Model
+from dem_warp.specimen import AGGREGATE_PHASE, PORE_PHASE, Specimen
+
+
+def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor: float = 3.0,
+                   keep_pores: bool = False, device: str = "cpu", **kw):
+    """Model of a specimen with the link rules of MODEL.md §2.
+
+    mortar-mortar: mortar; same aggregate: rock; mortar-aggregate: mean E and nu, mortar C0 and
+    T / interface_factor; different aggregates: mortar E and nu, mortar C0 and T /
+    interface_factor. Pore spheres stand for voids and are removed unless ``keep_pores`` (they
+    are then mortar).
+    """
+    mortar = mortar or MORTAR
+    rock = rock or ROCK
+    keep = np.ones(len(specimen.radius), dtype=bool) if keep_pores else specimen.phase != PORE_PHASE
+    phase = np.where(specimen.phase[keep] == AGGREGATE_PHASE, 1, 0)
+    aggregate = np.where(phase == 1, specimen.aggregate[keep], -1)
+    return Model.from_spheres(specimen.center[keep], specimen.radius[keep], [mortar, rock], phase,
+                              aggregate=aggregate, strength_factor=interface_factor, device=device, **kw)

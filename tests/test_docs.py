@@ -1,0 +1,56 @@
+"""The documentation tells the truth: the generated reference is the code's, the README's quick
+start runs as written, and reading a scene imports no Warp."""
+import re
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from dem_warp.reference import reference_markdown
+from dem_warp.scene import SCHEMA, scene_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def test_reference_page_is_the_generated_one():
+    """docs/REFERENCE.md holds every scene key with the default, unit and meaning declared in the
+    code; regenerate it with ``python -m dem_warp.reference docs/REFERENCE.md``."""
+    assert (ROOT / "docs" / "REFERENCE.md").read_text() == reference_markdown()
+    page = reference_markdown()
+    for section, keys in SCHEMA.items():
+        for key in keys:
+            assert f"| `[{section}]` | `{key}` |" in page
+
+
+def test_readme_states_no_default_that_the_schema_contradicts():
+    """Defaults live in docs/REFERENCE.md only: the README names none of the solver's."""
+    for key in ("contact_capacity", "link_kernel", "safety_factor", "damping"):
+        assert not re.search(rf"`{key}`\s*\(", README), key
+
+
+def code_blocks(lang: str) -> list[str]:
+    return re.findall(rf"```{lang}\n(.*?)```", README, flags=re.S)
+
+
+def test_readme_scene_is_valid():
+    (scene,) = code_blocks("toml")
+    s = scene_from_dict(tomllib.loads(scene))
+    assert s["protocol"]["kind"] == "uniaxial_tension" and s["output"]["snapshot_every"] == 10
+
+
+@pytest.mark.slow
+def test_readme_python_quick_start_runs(tmp_path):
+    (code,) = code_blocks("python")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr
+    peak = float(out.stdout.split()[-2])
+    assert 5.0 < peak < 40.0        # MPa: the tension peak of the thesis' mortar, whatever the reading
+
+
+def test_reading_a_scene_imports_no_warp():
+    code = ("import sys, dem_warp.scene as s, dem_warp.protocol; s.scene_from_dict({}); "
+            "sys.exit(1 if 'warp' in sys.modules else 0)")
+    assert subprocess.run([sys.executable, "-c", code], cwd=ROOT).returncode == 0
