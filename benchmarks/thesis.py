@@ -127,6 +127,8 @@ def run(args) -> None:
         if not spec.exists():
             sys.exit(f"{spec} does not exist: run 'thesis.py build --out {args.out}' first.")
         base, tasks = base_scene(material, spec, args.identified, args.checkpoint_every), tasks_of(material, args.tests, args.select)
+        if args.law == "written":       # the law exactly as MODEL.md §4 writes it
+            base["physics"] = {"softening_shear": "kept", "shear_rupture": False}
         if not tasks:
             continue
         where = args.out / args.size / material
@@ -589,6 +591,8 @@ def main(argv=None) -> None:
     r.add_argument("--select", default="", help="only the tests whose label holds this, e.g. '650 MPa'")
     r.add_argument("--device", default=None, help="cpu, cuda (default: each worker's own device)")
     r.add_argument("--workers", type=int, default=None, help="dask workers (1: serial, no dask)")
+    r.add_argument("--law", default="default", choices=("default", "written"),
+                   help="the default reading of the law, or the law as written (the first table of docs/THESIS.md)")
     r.add_argument("--checkpoint-every", type=int, default=0,
                    help="curve points between checkpoints: a run killed midway continues when run again")
     v = sub.add_parser("variants", help="the readings MODEL.md §9 leaves open, side by side (a JSON table)")

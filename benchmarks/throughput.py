@@ -25,6 +25,7 @@ import dem_warp as dw
 from dem_warp.bench import build, copy_bandwidth, excite, measure
 from dem_warp.job import resolve_device
 from dem_warp.scene import SceneError
+from dem_warp.params import SOFTENING_SHEAR
 from dem_warp.simulator import LINK_KERNELS
 
 def profile(n: int, device: str, steps: int = 100, link_kernel: str = "auto") -> list[tuple[str, float]]:
@@ -60,9 +61,12 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--json", type=Path)
     ap.add_argument("--link-kernel", default="auto", choices=LINK_KERNELS)
+    ap.add_argument("--softening-shear", default=dw.LinkLaw().softening_shear, choices=SOFTENING_SHEAR,
+                    help="the law's reading (MODEL.md §4); 'kept' is the law as written")
     ap.add_argument("--profile", type=int, default=0, metavar="N",
                     help="also time each kernel (no graph) over 100 steps at N spheres")
     args = ap.parse_args(argv)
+    law = dw.LinkLaw(softening_shear=args.softening_shear)
     try:
         args.device = resolve_device(args.device)
     except SceneError as err:
@@ -72,7 +76,7 @@ def main(argv=None):
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     except OSError:
         commit = "?"
-    header = {"link_kernel": args.link_kernel, "device": device.name if device.is_cuda else platform.processor() or "cpu", "alias": str(device),
+    header = {"link_kernel": args.link_kernel, "softening_shear": args.softening_shear, "device": device.name if device.is_cuda else platform.processor() or "cpu", "alias": str(device),
               "commit": commit, "date": time.strftime("%Y-%m-%d"), "warp": wp.__version__}
     print("#", json.dumps(header))
     bandwidth = None
@@ -84,7 +88,7 @@ def main(argv=None):
     print(f"{'N':>10} {'links/sph':>9} {'steps':>6} {'wall s':>8} {'part-steps/s':>13} {'B/sphere':>9} "
           f"{'floor B/ps':>10} {'floor p-s/s':>12} {'of floor':>8} {'contacts':>9} {'broken':>7}")
     for n in args.sizes:
-        row = measure(n, str(device), args.steps, args.link_kernel)
+        row = measure(n, str(device), args.steps, args.link_kernel, law)
         if bandwidth:
             row["floor_particle_steps_per_s"] = bandwidth / row["floor_bytes_per_particle_step"]
         rows.append(row)

@@ -84,10 +84,11 @@ def excite(sim, seed=1):
     sim.state.v.assign(v)
 
 
-def measure(n: int, device: str, steps: int, link_kernel: str = "auto") -> dict:
+def measure(n: int, device: str, steps: int, link_kernel: str = "auto", law=None) -> dict:
+    """Particle-steps per second of the throughput scene; ``law`` a LinkLaw (default: the default)."""
     model, t_build = build(n, device)
     sim = dw.Simulator(model, damping=0.2, contacts=True, rotations=True, contact_capacity=16,
-                       link_kernel=link_kernel)
+                       link_kernel=link_kernel, law=law)
     excite(sim)
     sim.run(sim.chunk)                     # compile, capture the graph
     wp.synchronize_device(device)

@@ -268,9 +268,19 @@ def _sweep(args) -> int:
     except SceneError as err:
         sys.exit(f"dem-warp sweep: {err}")
     out = args.out or Path(f"dem-warp-sweep-{args.sweep.stem}")
+    import importlib.util
     try:
-        rows = run_sweep(base, tasks, out, base_dir=base_dir, scheduler=args.scheduler, workers=args.workers,
-                         device=args.device)
+        if importlib.util.find_spec("distributed") is None:
+            if args.scheduler or args.workers:
+                sys.exit("dem-warp sweep: --scheduler and --workers need dask.distributed: "
+                         "python3 -m pip install \"dem-warp[sweep]\".")
+            print("dem-warp sweep: dask.distributed is not installed, so the tasks run one after the other here "
+                  "(python3 -m pip install \"dem-warp[sweep]\" for parallel workers).", file=sys.stderr)
+            from dem_warp.sweep import run_serial
+            rows = run_serial(base, tasks, out, base_dir=base_dir, device=args.device)
+        else:
+            rows = run_sweep(base, tasks, out, base_dir=base_dir, scheduler=args.scheduler, workers=args.workers,
+                             device=args.device)
     except SceneError as err:
         sys.exit(f"dem-warp sweep: {err}")
     for r in rows:

@@ -1,4 +1,5 @@
 """Sweeps on dask.distributed: grid expansion, failures reported, finished tasks skipped."""
+import json
 import os
 
 import numpy as np
@@ -28,6 +29,9 @@ def test_a_variant_with_a_bad_key_is_refused_before_anything_runs(tmp_path):
     (tmp_path / "s.toml").write_text('[sweep]\nscene = "base.toml"\n[sweep.grid]\n"protocol.strain_rat" = [1.0]\n')
     with pytest.raises(SceneError, match="did you mean 'strain_rate'"):
         load_sweep(tmp_path / "s.toml")
+    (tmp_path / "t.toml").write_text('[sweep]\nscene = "base.toml"\n[sweep.grid]\n"protocol.strain_rate" = [1.0]\n')
+    with pytest.raises(SystemExit, match="did you mean 'damping'"):      # --set is checked like the file
+        main(["sweep", str(tmp_path / "t.toml"), "--out", str(tmp_path / "o"), "--set", "solver.dampin=0.1"])
 
 
 def test_sweep_on_two_workers_reports_failures_and_skips_finished_tasks(tmp_path, capsys):
@@ -36,8 +40,13 @@ def test_sweep_on_two_workers_reports_failures_and_skips_finished_tasks(tmp_path
                                      '[[sweep.variants]]\n"specimen.file" = "missing.h5"\n')
     out = tmp_path / "out"
     assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(out), "--workers", "2", "--device", "cpu"]) == 0
-    printed = capsys.readouterr().out
+    captured = capsys.readouterr()
+    printed = captured.out
     assert "3 tasks, 1 failed" in printed
+    # progress on stderr, a line per task; readable folders that say which variant they hold
+    assert "[3/3 done, 0 running, 1 failed" in captured.err and "sweep: 3 tasks on 2 workers" in captured.err
+    assert (out / "task000_rate=20s-1" / "variant.json").exists()
+    assert json.loads((out / "task001_rate=40s-1" / "variant.json").read_text()) == {"protocol.strain_rate": 40.0}
     base, tasks, base_dir = load_sweep(tmp_path / "s.toml")
     import csv
     rows = list(csv.DictReader(open(out / "sweep.csv")))
@@ -82,7 +91,7 @@ def test_a_lost_worker_costs_only_its_task_which_runs_again_elsewhere(tmp_path):
     assert [r["status"] for r in rows] == ["done"] * 3, rows
     assert (out / "crashed").exists()
     starts = (out / "starts.log").read_text().split()
-    killed = [name for name in starts if "strain_rate=40.0" in name]
+    killed = [name for name in starts if "rate=40s-1" in name]
     assert len(killed) == 2                       # the lost task, then its rerun
     assert len(starts) == 4                       # nobody else ran twice
     assert all(np.isfinite(r["peak_axial_stress"]) for r in rows)
