@@ -164,7 +164,23 @@ _ONE = {"cohesion_scaled": {"physics.softening_shear": "cohesion_scaled"},
 VARIANTS = {"written": dict(WRITTEN), **{name: {**WRITTEN, **o} for name, o in _ONE.items()},
             **{f"micro_macro+{name}": {**WRITTEN, **_MM, **_ONE[name]}
                for name in ("cohesion_lost", "shear_rupture", "damping_0.02")},
-            "default": {}}
+            "default": {}, "identified": {}}
+
+
+def identified_overrides(material: str) -> dict:
+    """Scene overrides for the parameters identified with the default law (dem_warp.materials):
+    the mortar's in the mortar slot, the rock's in the rock slot (or in the mortar slot of the
+    one-phase rock specimen)."""
+    from dem_warp.materials import MORTAR_IDENTIFIED, ROCK_IDENTIFIED
+    if material == "rock":
+        return {"materials.mortar.tensile_strength": ROCK_IDENTIFIED.tensile_strength,
+                "materials.mortar.cohesion": ROCK_IDENTIFIED.cohesion}
+    out = {"materials.mortar.tensile_strength": MORTAR_IDENTIFIED.tensile_strength,
+           "materials.mortar.cohesion": MORTAR_IDENTIFIED.cohesion}
+    if material == "concrete":
+        out.update({"materials.rock.tensile_strength": ROCK_IDENTIFIED.tensile_strength,
+                    "materials.rock.cohesion": ROCK_IDENTIFIED.cohesion})
+    return out
 # (material, test) pairs of the experiment matrix
 MATRIX = [("mortar", "tension"), ("mortar", "compression"), ("rock", "tension"), ("rock", "compression"),
           ("concrete", "tension"), ("concrete", "compression")]
@@ -201,7 +217,8 @@ def run_variant(material: str, test: str, variant: str, spec_file: Path, device:
     from dem_warp.sweep import apply_overrides
     from dem_warp.scene import scene_from_dict
     from dem_warp.kernels.constants import BROKEN, SOFTENING
-    raw = apply_overrides(base_scene(material, spec_file), {**overrides_of(test, 0.0), **VARIANTS[variant]})
+    extra = identified_overrides(material) if variant == "identified" else VARIANTS[variant]
+    raw = apply_overrides(base_scene(material, spec_file), {**overrides_of(test, 0.0), **extra})
     scene = scene_from_dict(raw, spec_file.parent)
     job = Job(scene, Specimen.load(spec_file), resolve_device(device or "auto"))
     state_at_peak = {}
@@ -332,6 +349,39 @@ def localisation_figure(args) -> None:
     fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
+    print(args.out)
+
+
+def resolution(args) -> None:
+    """Peak against sphere count, one line per (material, test, reading) of the variant tables,
+    with the change from one size to the next; a table on stdout and a figure."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = [r for table in args.json for r in json.loads(table.read_text()) if "error" not in r]
+    series: dict = {}
+    for r in rows:
+        series.setdefault((r["material"], r["test"], r["variant"]), []).append((r["n_spheres"], r["peak"]))
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    print("| material | test | reading | spheres | peak (MPa) | change to the next size |")
+    print("|---|---|---|---|---|---|")
+    for (material, test, variant), points in sorted(series.items()):
+        points = sorted(set(points))
+        if len(points) < 2:
+            continue
+        n, peak = np.array(points).T
+        ax.plot(n, peak / 1e6, "o-", label=f"{material} {test} ({variant})")
+        change = ", ".join(f"{100 * (b / a - 1):+.1f} %" for a, b in zip(peak[:-1], peak[1:]))
+        print(f"| {material} | {test} | {variant} | {' / '.join(f'{int(x):,}' for x in n)} | "
+              f"{' / '.join(f'{p / 1e6:.2f}' for p in peak)} | {change} |")
+    ax.set_xscale("log")
+    ax.set_xlabel("spheres in the 2.5 cm cube")
+    ax.set_ylabel("peak axial stress (MPa)")
+    ax.set_title("Peaks against resolution (CPU; larger cubes need a GPU)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=120)
     print(args.out)
 
 
@@ -611,6 +661,9 @@ def main(argv=None) -> None:
     lf = sub.add_parser("localisation", help="figure: softening and broken links of tension tests")
     lf.add_argument("--links", type=Path, nargs="+", required=True, help="links_*.npz of 'variants --save-links'")
     lf.add_argument("--out", type=Path, default=Path("benchmarks/results/thesis_localisation.png"))
+    rs = sub.add_parser("resolution", help="peaks against sphere count from the variant tables (table and figure)")
+    rs.add_argument("--json", type=Path, nargs="+", required=True)
+    rs.add_argument("--out", type=Path, default=Path("benchmarks/results/thesis_resolution.png"))
     mm = sub.add_parser("micro-macro", help="alpha, beta, gamma identified on the packing (elastic tests)")
     mm.add_argument("--out", type=Path, required=True)
     mm.add_argument("--size", default="coarse", choices=list(SIZES))
@@ -623,7 +676,7 @@ def main(argv=None) -> None:
     p.add_argument("--docs", type=Path, default=None, help="page whose table (between markers) is replaced")
     p.add_argument("--figures", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
-    {"build": build, "run": run, "variants": variants, "variants-report": variants_report, "localisation": localisation_figure, "micro-macro": micro_macro,
+    {"build": build, "run": run, "variants": variants, "variants-report": variants_report, "localisation": localisation_figure, "resolution": resolution, "micro-macro": micro_macro,
      "report": report}[args.cmd](args)
 
 

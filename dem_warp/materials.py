@@ -30,6 +30,13 @@ class Material:
 MORTAR = Material("mortar", 19e9, 0.1, 2187.0, 5.5e6, 9e6, 10.0, 6.0, 6.0)
 # Thesis Table 3 (rock, silica aggregates), density 2630 kg/m3.
 ROCK = Material("rock", 58e9, 0.02, 2630.0, 210e6, 63e6, 1e-4, 60.0, 60.0)
+# The local parameters that give the thesis' values with the default law (softening links lose
+# their cohesion) on the coarse thesis cube (10,157 spheres), identified by dem_warp.identify in
+# the thesis' order (T on a tension test, then C0 on a compression test; E, nu, zeta and the
+# friction angles of Tables 3-4 kept): mortar tension 9.0 MPa and compression 59.5 MPa, rock
+# tension 23.0 MPa (docs/THESIS.md, "The identified parameters").
+MORTAR_IDENTIFIED = MORTAR.with_(tensile_strength=5.10e6, cohesion=14.38e6)
+ROCK_IDENTIFIED = ROCK.with_(tensile_strength=15.79e6)
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,7 @@ from dem_warp.contact_rows import ContactRows
 from dem_warp.guard import check_run_parameters, diagnose
 from dem_warp.materials import LinkLaw
 from dem_warp.model import check_share_memory
-from dem_warp.state import State
-from dem_warp.time_step import CriticalTimeStep
+from dem_warp.params import LINK_KERNELS  # noqa: F401  (declared with the scene keys; imported from here too)
 from dem_warp.kernels.compaction import compaction_law
 from dem_warp.kernels.constants import STATUS_NONFINITE
 from dem_warp.kernels.contacts import contact_kernel
@@ -27,9 +26,9 @@ from dem_warp.kernels.integrate import leapfrog_kernel
 from dem_warp.kernels.links import link_arrays, link_kernels
 from dem_warp.kernels.precision import numpy_of
 from dem_warp.kernels.shear_law import SOFTENING_SHEAR
+from dem_warp.state import State
+from dem_warp.time_step import CriticalTimeStep
 
-
-LINK_KERNELS = ("auto", "per_sphere", "per_link", "gather", "per_link_gather")
 GATHERED = ("gather", "per_link_gather")
 
 
@@ -62,12 +61,16 @@ class Simulator:
       track_work      sum the energy dissipated by sliding and damping and the protocol's work
                       (energy balance); off by default since it adds memory traffic to every step
       law             a :class:`~dem_warp.materials.LinkLaw`: the readings of the cohesive law
-                      that the thesis leaves open (default: the law as written)
+                      that the thesis leaves open (default ``LinkLaw()``: softening links lose
+                      their cohesion; ``WRITTEN_LAW``: the law as written)
 
     The precision of every float (float32 or float64) is the model's (``model.precision``).
-    Physics that is off is compiled out of the kernels (``wp.static``). Loads (walls, membranes)
-    are objects in ``loads`` with ``force_commands(sim)`` and ``update_commands(sim)``, each a
-    list of recorded launches run every step after the interaction forces and after the update.
+    Physics that is off is compiled out of the kernels (``wp.static``). Loading devices
+    (dem_warp.loading.LoadingDevice) are added with :meth:`add_load`; their recorded launches run
+    every step after the interaction forces and after the update. Contact rows live in
+    ``contact_rows`` (dem_warp.contact_rows), the critical time step in
+    ``time_step_estimator`` (dem_warp.time_step); :meth:`state_dict` is what a checkpoint keeps
+    and :meth:`parts` what a benchmark times.
     """
 
     def __init__(self, model, state: State | None = None, *, safety_factor: float = 0.5, damping: float = 0.2,

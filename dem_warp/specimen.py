@@ -11,6 +11,7 @@ Optional: /spheres/sphere_type (N,) int8 (Jerier type 1-6).
 """
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -84,6 +85,9 @@ class Specimen:
             g["aggregate"] = self.aggregate
             if self.sphere_type is not None:
                 g["sphere_type"] = np.asarray(self.sphere_type, dtype=np.int8)
+            for name, d in g.items():
+                d.attrs["units"] = "m" if name in ("center", "radius") else "1"
+            g["phase"].attrs["legend"] = json.dumps({str(k): v for k, v in PHASE_NAMES.items()})
             f.attrs.update({"format": FORMAT, "version": VERSION, "shape": self.shape,
                             "domain_min": self.domain_min, "domain_max": self.domain_max})
             for k, v in self.attrs.items():
@@ -122,7 +126,7 @@ FILE_TABLE = """\
 |---|---|---|
 | `spheres/center` | (N, 3) float64 | centres, m |
 | `spheres/radius` | (N,) float64 | radii, m |
-| `spheres/phase` | (N,) int8 | 0 mortar, 1 aggregate, 2 pore |
+| `spheres/phase` | (N,) int8 | 0 mortar, 1 aggregate, 2 pore (attribute `legend`: that mapping as JSON) |
 | `spheres/aggregate` | (N,) int32 | aggregate id (its label), -1 when none |
 | `spheres/sphere_type` | (N,) int8, optional | Jerier type 1-6 |
 | attribute `format` | str | `dem-warp-specimen` |
@@ -133,4 +137,6 @@ FILE_TABLE = """\
 Other attributes (generator, k1, seed, mesh edge, mesostructure, voxel size) are provenance.
 Any file with these datasets and attributes loads, whoever wrote it; the file is written to
 a temporary name and renamed, so a crash never leaves a half-written specimen.
+Every dataset carries a `units` attribute (`m` for centres and radii, `1` otherwise); files
+written before it existed read the same.
 """

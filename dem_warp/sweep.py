@@ -260,6 +260,16 @@ def run_serial(base: dict, tasks: list[dict], out_dir, *, base_dir=None, device:
     return rows
 
 
+def table_unit(column: str) -> str:
+    """SI unit of a sweep-table column: a parameter's from the schema, a derived quantity's."""
+    if column.startswith("param:"):
+        key = column[len("param:"):]
+        section, _, name = key.rpartition(".")
+        unit = SCHEMA.get(section, {}).get(name, (None, "-"))[1]
+        return "1" if unit == "-" else unit
+    return {"peak_axial_stress": "Pa", "peak_deviator": "Pa", "young_modulus": "Pa", "wall_time_s": "s"}.get(column, "1")
+
+
 def write_table(rows: list[dict], out_dir: Path) -> None:
     import h5py
     keys = []
@@ -277,10 +287,11 @@ def write_table(rows: list[dict], out_dir: Path) -> None:
         for k in keys:
             values = [r.get(k, np.nan if k in DERIVED else "") for r in rows]
             if all(isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool) for v in values):
-                f.create_dataset(k.replace("/", "_"), data=np.asarray(values, dtype=float))
+                d = f.create_dataset(k.replace("/", "_"), data=np.asarray(values, dtype=float))
             else:
-                f.create_dataset(k.replace("/", "_"), data=np.asarray([str(v) for v in values], dtype=object),
-                                 dtype=h5py.string_dtype())
+                d = f.create_dataset(k.replace("/", "_"), data=np.asarray([str(v) for v in values], dtype=object),
+                                     dtype=h5py.string_dtype())
+            d.attrs["units"] = table_unit(k)
 
 
 def load_sweep(path) -> tuple[dict, list[dict], Path]:

@@ -95,6 +95,10 @@ def test_convert_round_trip(tmp_path, suffix):
     phase = rng.choice([0, AGGREGATE_PHASE, PORE_PHASE], n).astype(np.int8)
     spec = Specimen(center, radius, phase, np.full(n, -1), "box", [0, 0, 0], [0.01, 0.01, 0.01])
     spec.save(tmp_path / "a.h5")
+    import h5py
+    with h5py.File(tmp_path / "a.h5") as f:         # units on every dataset, the phases decoded
+        assert f["spheres/center"].attrs["units"] == "m" and f["spheres/phase"].attrs["units"] == "1"
+        assert '"1": "aggregate"' in f["spheres/phase"].attrs["legend"]
     assert main(["convert", str(tmp_path / "a.h5"), str(tmp_path / f"b{suffix}")]) == 0
     assert main(["convert", str(tmp_path / f"b{suffix}"), str(tmp_path / "c.h5")]) == 0
     back = Specimen.load(tmp_path / "c.h5")

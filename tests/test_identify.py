@@ -94,3 +94,20 @@ def test_a_poisson_ratio_out_of_the_laws_reach_is_refused_with_the_range(tmp_pat
     with pytest.raises(SystemExit, match="out of reach"):
         main(["identify", "--specimen", str(tmp_path / "cube.h5"), "--poisson", "0.3", "--out", str(tmp_path / "r.json")])
     assert len(json.loads((tmp_path / "r.json").read_text())["runs"]) == 2    # what ran is kept
+
+
+@pytest.mark.slow
+def test_micro_macro_constants_identified_on_a_packing_give_its_interior_the_micro_modulus():
+    """Hentz's relation with the thesis' alpha, beta, gamma makes the interior of our packings
+    about 1.4 times stiffer than the micro E; the constants fitted to the packing's own elastic
+    tests (interior gauges) bring it back to E, within a few per cent, and nu near the micro nu."""
+    from dem_warp.identify import elastic_interior, identify_micro_macro
+    from dem_warp.materials import THESIS_MICRO_MACRO
+    spec = small_cube(seed=1)
+    fit = identify_micro_macro(spec, MORTAR, strain_rate=2.0)
+    thesis = {row["micro_poisson"]: row["young_ratio"] for row in fit.rows}
+    assert all(ratio > 1.2 for ratio in thesis.values())
+    out = elastic_interior(spec, MORTAR, fit.micro_macro, strain_rate=2.0)
+    assert out["young"] == pytest.approx(MORTAR.young, rel=0.05)
+    assert abs(out["poisson"] - MORTAR.poisson) < 0.03
+    assert fit.micro_macro != THESIS_MICRO_MACRO and fit.micro_macro.alpha > 0

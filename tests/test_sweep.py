@@ -63,6 +63,7 @@ def test_sweep_on_two_workers_reports_failures_and_skips_finished_tasks(tmp_path
     import h5py
     with h5py.File(out / "sweep.h5") as f:
         assert f.attrs["format"] == "dem-warp-sweep" and len(f["task"]) == 3
+        assert f["peak_axial_stress"].attrs["units"] == "Pa" and f["param:protocol.strain_rate"].attrs["units"] == "1/s"
 
 
 def crash_first_attempt(base, overrides, out_dir, base_dir, device):
