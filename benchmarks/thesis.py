@@ -218,7 +218,8 @@ def run_variant(material: str, test: str, variant: str, spec_file: Path, device:
     from dem_warp.scene import scene_from_dict
     from dem_warp.kernels.constants import BROKEN, SOFTENING
     extra = identified_overrides(material) if variant == "identified" else VARIANTS[variant]
-    raw = apply_overrides(base_scene(material, spec_file), {**overrides_of(test, 0.0), **extra})
+    kind, _, stress = test.partition(":")          # e.g. 'triaxial:60e6' (confinement, Pa)
+    raw = apply_overrides(base_scene(material, spec_file), {**overrides_of(kind, float(stress or 0.0)), **extra})
     scene = scene_from_dict(raw, spec_file.parent)
     job = Job(scene, Specimen.load(spec_file), resolve_device(device or "auto"))
     state_at_peak = {}
@@ -246,6 +247,7 @@ def run_variant(material: str, test: str, variant: str, spec_file: Path, device:
                             state_final=final, normal=normal.astype(np.float32))
     row = {"material": material, "test": test, "variant": variant, "n_spheres": job.model.n_spheres,
            "device": str(job.model.device), "peak": float(abs(summary.get("peak_axial_stress", np.nan))),
+           "peak_deviator": float(summary.get("peak_deviator", np.nan)),
            "strain_at_peak": float(abs(c["axial_strain"][i] - c["axial_strain"][int(np.argmax(load)) - 1]
                                        if np.argmax(load) > 0 else abs(c["axial_strain"][i]))),
            "gauge_strain_at_peak": float(abs(c["gauge_axial_strain"][i])),
@@ -265,6 +267,7 @@ def variants(args) -> None:
     rows = json.loads(table.read_text()) if table.exists() else []
     done = {(r["material"], r["test"], r["variant"]) for r in rows}
     pairs = [p for p in MATRIX if p[0] in args.only and p[1] in args.tests]
+    pairs += [(m, t) for t in args.tests if ":" in t for m in args.only]        # triaxials: 'triaxial:60e6'
     for variant in args.variants:
         for material, test in pairs:
             if (material, test, variant) in done:

@@ -101,9 +101,12 @@ class Job:
 
 
 def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None = None, overwrite: bool = False,
-              resume: bool = False, progress: bool = True, stop_after_points: int | None = None) -> dict:
+              resume: bool = False, progress: bool = True, stop_after_points: int | None = None,
+              on_record=None) -> dict:
     """Runs a validated scene (``dem_warp.scene.load_scene``); returns the run summary.
 
+    ``on_record(point, curve)`` is called after every curve point (a dict of this point's values,
+    and the curve so far), e.g. to draw the curve as it grows in a notebook.
     ``stop_after_points`` ends the run early (as a kill would, after a checkpoint) - for tests.
     """
     out_dir = Path(out_dir)
@@ -133,7 +136,7 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
         bar = progress_bar(job.protocol.estimated_steps(sim.dt), sim.state.step, job.protocol.kind)
     state = {"points": 0}
 
-    def on_record(run, point):
+    def after_point(run, point):
         n = len(run.curve["step"])
         state["points"] += 1
         if bar is not None:
@@ -148,10 +151,12 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
             save_checkpoint(out_dir / "checkpoint.h5", sim, run, fingerprint,
                             {"wall_time_s": wall_before + time.perf_counter() - t0,
                              "vtk": vtk.entries if vtk else []})
+        if on_record is not None:
+            on_record(point, run.curve)
         if stop_after_points is not None and state["points"] >= stop_after_points:
             raise _Stop()
 
-    runner.on_record = on_record
+    runner.on_record = after_point
     try:
         summary = runner.run()
     except _Stop:

@@ -226,3 +226,16 @@ def test_a_benchmark_on_a_device_that_does_not_exist_says_so():
     out = subprocess.run([sys.executable, str(script), "--device", "cuda:64", "--sizes", "100"], capture_output=True,
                          text=True, timeout=300)
     assert out.returncode != 0 and "device 'cuda:64' does not exist here" in out.stderr
+
+
+def test_run_scene_calls_back_after_every_point(tmp_path):
+    """A notebook draws the curve as it grows: run_scene hands each point and the curve so far."""
+    import tomllib
+    from dem_warp.job import run_scene
+    seen = []
+    summary = run_scene(scene_from_dict(tomllib.loads(SMALL)), tmp_path / "out", progress=False,
+                        on_record=lambda point, curve: seen.append((point["step"], len(curve["step"]))))
+    r = read_result(tmp_path / "out" / "result.h5")
+    assert [s for s, _ in seen] == list(r["curve"]["step"][1:])       # every point after the first
+    assert [n for _, n in seen] == list(range(2, len(r["curve"]["step"]) + 1))
+    assert summary["points"] == len(r["curve"]["step"])
