@@ -135,6 +135,10 @@ def test_checkpoint_of_another_scene_is_refused(tmp_path):
     ({"specimen": {"size": 25.0}}, "metres"),
     ({"protocol": {"confinement": 50.0}}, "in Pa"),
     ({"solver": {"chunk": 2.5}}, "integer"),
+    ({"model": {"links_per_sphere": 0.0}}, "links_per_sphere = 0.0 must be >= 4"),
+    ({"model": {"interface_factor": 0.0}}, "interface_factor = 0.0 must be > 0"),
+    ({"solver": {"contact_capacity": 1000000}}, "contact_capacity = 1000000 must be <= 64"),
+    ({"physics": {"softening_shear": "halved"}}, "must be one of 'kept', 'cohesion_scaled'"),
 ])
 def test_bad_scenes_fail_before_any_work(tmp_path, edit, message):
     import tomllib
