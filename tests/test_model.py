@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
+from dem_warp.kernels.precision import numpy_of
 from dem_warp.materials import PACKING_MICRO_MACRO, THESIS_MICRO_MACRO
 from helpers import NoCurve, R
 from dem_warp.packings import fcc_lattice, random_packing
@@ -219,7 +220,7 @@ def test_the_gathered_critical_time_step_is_the_per_sphere_one(cube, precision, 
     model = dw.Model.from_spheres(centers[:600], radii[:600], links_per_sphere=12.0, precision=precision)
     x = model.centers - model.centers.mean(axis=0)
     sim = dw.Simulator(model, dw.State(model, compaction=True), damping=0.1)
-    sim.state.v.assign((-0.1 / 300 / sim.dt * x).astype(sim._np_real))
+    sim.state.v.assign((-0.1 / 300 / sim.dt * x).astype(numpy_of(model.real)))
     sim.run(300)
     assert np.count_nonzero(sim.state.link_state.numpy() >= 2) > 0.1 * model.links.count
     assert int(sim.state.contact_count.numpy().sum()) > 0
