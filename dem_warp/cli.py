@@ -59,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="PNG plots of a result file")
     plot.add_argument("result", type=Path, help="result file (result.h5 of 'dem-warp run')")
     plot.add_argument("--out", type=Path, help="folder of the plots (default: beside the result)")
+    plot.add_argument("--format", nargs="+", default=["png"], choices=["png", "svg", "pdf"],
+                      help="file formats of the plots (png; svg or pdf for papers)")
     info = sub.add_parser("info", help="summarise a specimen or result file")
     info.add_argument("file", type=Path, help="a dem-warp specimen or result file (.h5)")
     info.add_argument("--json", action="store_true", help="print the summary as JSON (SI units), for machines")
@@ -134,8 +136,13 @@ def _run(args) -> int:
     for reason in summary["stops"]:
         print(f"  {reason}")
     if "peak_axial_stress" in summary:
-        print(f"peak axial stress {summary['peak_axial_stress'] / 1e6:.2f} MPa (compression positive) at axial strain "
-              f"{summary['peak_axial_strain']:.3e}; peak deviator {summary['peak_deviator'] / 1e6:.2f} MPa")
+        if summary["stops"] and "strain limit" in summary["stops"][-1]:
+            print(f"no peak reached before the strain limit: the largest axial stress was "
+                  f"{summary['peak_axial_stress'] / 1e6:.2f} MPa (compression positive) at axial strain "
+                  f"{summary['peak_axial_strain']:.3e}, deviator {summary['peak_deviator'] / 1e6:.2f} MPa")
+        else:
+            print(f"peak axial stress {summary['peak_axial_stress'] / 1e6:.2f} MPa (compression positive) at axial "
+                  f"strain {summary['peak_axial_strain']:.3e}; peak deviator {summary['peak_deviator'] / 1e6:.2f} MPa")
     print("files:")
     for f in summary["files"]:
         print(f"  {f}")
@@ -300,7 +307,7 @@ def _plot(args) -> int:
         sys.exit(f"dem-warp plot: {err}")
     out = args.out or args.result.parent
     out.mkdir(parents=True, exist_ok=True)
-    for p in plot_result(result, out):
+    for p in plot_result(result, out, tuple(args.format)):
         print(p)
     return 0
 

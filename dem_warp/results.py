@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -109,45 +110,100 @@ def write_csv(path, curve: dict) -> None:
     os.replace(tmp, path)
 
 
-def plot_result(result: dict, out_dir) -> list[Path]:
-    """PNG plots like the thesis' figures: stress against axial and lateral strain (compression
-    positive, so lateral extension lies on the left, as in figs. 25-35), and volumetric strain."""
+def describe(result: dict) -> str:
+    """A title: the test, its confinement or pressure, the material and the specimen."""
+    a, c = result["attrs"], result["curve"]
+    protocol = str(a.get("protocol", "")).replace("_", " ")
+    scene = {}
+    text = result.get("scene") or ""
+    for parse in (tomllib.loads, json.loads):
+        try:
+            scene = parse(text)
+            break
+        except ValueError:
+            continue
+    p = scene.get("protocol", {}) if isinstance(scene, dict) else {}
+    extra = ""
+    if "confinement" in p and a.get("protocol", "").startswith("triaxial"):
+        extra = f" at {float(p['confinement']) / 1e6:g} MPa confinement"
+    elif "pressure" in p and a.get("protocol") == "hydrostatic":
+        extra = f" to {float(p['pressure']) / 1e6:g} MPa"
+    material = "concrete (mortar, rock, interfaces)" if any(k.startswith("broken_rock") for k in c) else "one phase"
+    return f"{protocol}{extra}: {material}, {int(a.get('n_spheres', 0)):,} spheres"
+
+
+def plot_result(result: dict, out_dir, formats: tuple = ("png",)) -> list[Path]:
+    """The plots people expect, like the thesis' figures: stress against axial and lateral strain
+    (compression positive, so lateral extension lies on the left, as in figs. 25-35) with the peak
+    marked and the secant E and nu in the legend ("no peak reached" where the run stopped on its
+    strain limit), volumetric strain, and the broken-link fraction against strain, overall and
+    per link type. ``formats``: any of png, svg, pdf."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from dem_warp.sweep import derived_quantities
     out_dir = Path(out_dir)
-    c = result["curve"]
+    c, summary = result["curve"], result["summary"]
     protocol = result["attrs"].get("protocol", "")
+    title = describe(result)
     mpa = 1e-6
     hydro = protocol == "hydrostatic"
     stress = (np.asarray(c["axial_stress"]) + 2 * np.asarray(c["lateral_stress"])) / 3 if hydro else \
         np.asarray(c["axial_stress"]) - np.asarray(c["lateral_stress"])
     label = "mean stress p (MPa)" if hydro else ("axial stress (MPa)" if protocol.startswith("uniaxial")
                                                 else "deviatoric stress q = sigma_a - sigma_l (MPa)")
+    stops = " ".join(summary.get("stops") or [])
+    no_peak = "strain limit" in stops.split(";")[-1] or "no peak" in stops
+    derived = derived_quantities(result) if "phase" in c else {}
     paths = []
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    ax.plot(100 * np.asarray(c["axial_strain"]), stress * mpa, label="axial strain")
+
+    def save(fig, name):
+        fig.tight_layout()
+        for fmt in formats:
+            path = out_dir / f"{name}.{fmt}"
+            fig.savefig(path, dpi=120)
+            paths.append(path)
+        plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    moduli = ""
+    if np.isfinite(derived.get("young_modulus", np.nan)):
+        moduli = f" (secant E {derived['young_modulus'] / 1e9:.1f} GPa, nu {derived['poisson_ratio']:.3f})"
+    ax.plot(100 * np.asarray(c["axial_strain"]), stress * mpa, label="axial strain" + moduli)
     ax.plot(100 * np.asarray(c["lateral_strain"]), stress * mpa, label="lateral (radial) strain")
+    if not hydro and len(stress):
+        i = int(np.argmax(np.abs(stress)))
+        if no_peak:
+            ax.text(0.02, 0.95, "no peak reached (stopped at the strain limit)", transform=ax.transAxes,
+                    va="top", fontsize=9, color="tab:red")
+        else:
+            ax.plot(100 * c["axial_strain"][i], stress[i] * mpa, "k*", ms=10,
+                    label=f"peak {abs(stress[i]) * mpa:.2f} MPa at {100 * abs(c['axial_strain'][i]):.3g} %")
     ax.axvline(0.0, color="0.7", lw=0.8)
     ax.set_xlabel("strain (%), compression positive")
     ax.set_ylabel(label)
-    ax.set_title(f"{protocol}")
-    ax.legend()
-    fig.tight_layout()
-    p = out_dir / "stress_strain.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
-    paths.append(p)
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    save(fig, "stress_strain")
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     ax.plot(100 * np.asarray(c["volumetric_strain"]), stress * mpa)
     ax.set_xlabel("volumetric strain (%), compression positive")
     ax.set_ylabel(label)
-    ax.set_title(f"{protocol}: volumetric strain")
-    fig.tight_layout()
-    p = out_dir / "volumetric.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
-    paths.append(p)
+    ax.set_title(f"{title}: volumetric strain", fontsize=10)
+    ax.grid(alpha=0.3)
+    save(fig, "volumetric")
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    strain = 100 * np.asarray(c["axial_strain"])
+    ax.plot(strain, 100 * np.asarray(c["broken_link_fraction"]), "k", lw=2, label="all links")
+    for key in sorted(k for k in c if k.startswith("broken_") and k != "broken_link_fraction"):
+        ax.plot(strain, 100 * np.asarray(c[key]), label=key[len("broken_"):].replace("_", " ") + " links")
+    ax.set_xlabel("axial strain (%), compression positive")
+    ax.set_ylabel("broken links (% of the initial links)")
+    ax.set_title(f"{title}: damage", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    save(fig, "damage")
     return paths
 
 

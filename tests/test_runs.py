@@ -28,7 +28,8 @@ def test_demo_scene_small_runs_end_to_end(tmp_path, capsys):
     scene = write_scene(tmp_path)
     assert main(["run", str(scene), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     printed = capsys.readouterr().out
-    assert "peak axial stress" in printed and "result.h5" in printed
+    # this scene stops at its strain limit (0.4 %) before the peak: the command line says so
+    assert "no peak reached before the strain limit: the largest axial stress" in printed and "result.h5" in printed
     for name in ("result.h5", "curve.csv", "stress_strain.png", "volumetric.png", "specimen.h5", "checkpoint.h5"):
         assert (tmp_path / "out" / name).exists(), name
     r = read_result(tmp_path / "out" / "result.h5")
@@ -36,8 +37,12 @@ def test_demo_scene_small_runs_end_to_end(tmp_path, capsys):
     assert r["curve"]["axial_stress"].max() > 10e6
     assert main(["info", str(tmp_path / "out" / "result.h5")]) == 0
     assert main(["info", str(tmp_path / "out" / "specimen.h5")]) == 0
-    assert main(["plot", str(tmp_path / "out" / "result.h5"), "--out", str(tmp_path / "plots")]) == 0
-    assert (tmp_path / "plots" / "stress_strain.png").exists()
+    assert main(["plot", str(tmp_path / "out" / "result.h5"), "--out", str(tmp_path / "plots"),
+                 "--format", "png", "svg"]) == 0
+    for name in ("stress_strain", "volumetric", "damage"):
+        assert (tmp_path / "plots" / f"{name}.png").stat().st_size > 0 and (tmp_path / "plots" / f"{name}.svg").exists()
+    svg = (tmp_path / "plots" / "stress_strain.svg").read_text()
+    assert "secant E" in svg and "peak" in svg and "uniaxial compression" in svg      # legend and title
     csv = np.genfromtxt(tmp_path / "out" / "curve.csv", delimiter=",", names=True)
     assert np.allclose(csv["axial_stress_Pa"], r["curve"]["axial_stress"])       # units in the header
     with h5py.File(tmp_path / "out" / "result.h5") as f:
