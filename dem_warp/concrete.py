@@ -22,5 +22,7 @@ def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor:
     keep = np.ones(len(specimen.radius), dtype=bool) if keep_pores else specimen.phase != PORE_PHASE
     phase = np.where(specimen.phase[keep] == AGGREGATE_PHASE, 1, 0)
     aggregate = np.where(phase == 1, specimen.aggregate[keep], -1)
-    return Model.from_spheres(specimen.center[keep], specimen.radius[keep], [mortar, rock], phase,
-                              aggregate=aggregate, strength_factor=interface_factor, device=device, **kw)
+    model = Model.from_spheres(specimen.center[keep], specimen.radius[keep], [mortar, rock], phase,
+                               aggregate=aggregate, strength_factor=interface_factor, device=device, **kw)
+    model.specimen_rows = np.flatnonzero(keep)[model.order]    # device sphere -> row of the specimen file
+    return model

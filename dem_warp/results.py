@@ -208,8 +208,10 @@ def plot_result(result: dict, out_dir, formats: tuple = ("png",)) -> list[Path]:
 
 
 class VtkSeries:
-    """Snapshots as ParaView points (radius, phase, aggregate, damage, displacement) and a
-    ``.pvd`` collection that orders them in time."""
+    """Snapshots as VTK unstructured grids of points (``.vtu``: ParaView, pyvista and meshio read
+    them) with per-sphere ``sphere_id`` (the row of the specimen file), ``radius``, ``phase``,
+    ``aggregate``, ``damage``, ``displacement`` and ``velocity``, and a ``.pvd`` collection that
+    orders them in time."""
 
     def __init__(self, out_dir, name: str = "snapshot"):
         self.dir = Path(out_dir)
@@ -219,14 +221,16 @@ class VtkSeries:
     def write(self, model, state, damage: np.ndarray, time: float, step: int) -> Path:
         import pyvista as pv
         u = state.u.numpy().astype(np.float64)
-        cloud = pv.PolyData(model.centers + u)
+        cloud = pv.PolyData(model.centers + u).cast_to_unstructured_grid()
+        cloud["sphere_id"] = np.asarray(getattr(model, "specimen_rows", model.order), dtype=np.int64)
         cloud["radius"] = model.radii
         cloud["phase"] = model.phase_host.astype(np.int32)
         agg = model.aggregate if model.aggregate is not None else np.full(model.n_spheres, -1)
         cloud["aggregate"] = np.asarray(agg, dtype=np.int32)
         cloud["damage"] = damage
         cloud["displacement"] = u
-        name = f"{self.name}_{step:09d}.vtp"
+        cloud["velocity"] = state.v.numpy().astype(np.float64)
+        name = f"{self.name}_{step:09d}.vtu"
         cloud.save(self.dir / name)
         self.entries.append((time, name))
         self._write_pvd()

@@ -189,13 +189,23 @@ def test_vtk_snapshot_series_and_specimen_from_a_scene(tmp_path):
                                                 "plots = false"))
     assert main(["run", str(scene), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     pvd = (tmp_path / "out" / "snapshot.pvd").read_text()
-    files = sorted((tmp_path / "out").glob("snapshot_*.vtp"))
+    files = sorted((tmp_path / "out").glob("snapshot_*.vtu"))
     assert len(files) >= 2 and all(f.name in pvd for f in files)
     cloud = pv.read(files[-1])
-    for name in ("radius", "phase", "aggregate", "damage", "displacement"):
+    for name in ("sphere_id", "radius", "phase", "aggregate", "damage", "displacement", "velocity"):
         assert name in cloud.point_data.keys(), name
     assert cloud.point_data["displacement"].shape == (cloud.n_points, 3)
     assert np.abs(cloud.point_data["displacement"]).max() > 0
+    # meshio reads it too, and sphere_id is the row of the specimen file the run used
+    import meshio
+    mesh = meshio.read(files[-1])
+    assert np.allclose(mesh.points, cloud.points) and np.array_equal(mesh.point_data["sphere_id"],
+                                                                     cloud.point_data["sphere_id"])
+    from dem_warp.specimen import Specimen
+    used = Specimen.load(tmp_path / "out" / "specimen.h5")
+    ids = cloud.point_data["sphere_id"]
+    assert np.allclose(cloud.points - cloud.point_data["displacement"], used.center[ids], atol=1e-12)
+    assert np.allclose(cloud.point_data["radius"], used.radius[ids])
     assert not (tmp_path / "out" / "checkpoint.h5").exists() and not (tmp_path / "out" / "stress_strain.png").exists()
     assert main(["specimen", "--scene", str(scene), "--out", str(tmp_path / "spec.h5")]) == 0
     from dem_warp.specimen import Specimen

@@ -91,3 +91,19 @@ def test_concrete_link_rules():
     mm = model.micro_macro
     al, be, ga, E, nu = mm.alpha, mm.beta, mm.gamma, dw.ROCK.young, dw.ROCK.poisson
     np.testing.assert_allclose(kn_rock, E * s_int / d_eq * (1 + al) / (be * (1 + nu) + ga * (1 - al * nu)), rtol=1e-5)
+
+
+def test_model_spheres_know_their_row_in_the_specimen_file():
+    """Pores removed and spheres sorted along a Morton curve: specimen_rows maps each device
+    sphere back to its row of the file (the snapshots' sphere_id)."""
+    from dem_warp.specimen import PORE_PHASE
+    rng = np.random.default_rng(5)
+    idx = np.stack(np.meshgrid(*[np.arange(6)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    center = idx * 2e-3 + rng.uniform(-1e-5, 1e-5, idx.shape)
+    phase = np.where(rng.random(len(center)) < 0.1, PORE_PHASE, 0).astype(np.int8)
+    spec = Specimen(center, np.full(len(center), 1e-3), phase, np.full(len(center), -1), "box",
+                    center.min(0) - 1e-3, center.max(0) + 1e-3)
+    model = concrete_model(spec, interaction_radius=1.05)
+    rows = model.specimen_rows
+    assert len(rows) == np.count_nonzero(phase != PORE_PHASE) and not np.any(phase[rows] == PORE_PHASE)
+    assert np.array_equal(model.centers, spec.center[rows]) and len(set(rows.tolist())) == len(rows)
