@@ -138,9 +138,7 @@ def plot_result(result: dict, out_dir, formats: tuple = ("png",)) -> list[Path]:
     marked and the secant E and nu in the legend ("no peak reached" where the run stopped on its
     strain limit), volumetric strain, and the broken-link fraction against strain, overall and
     per link type. ``formats``: any of png, svg, pdf."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure    # no pyplot: a notebook's own backend stays as it is
     from dem_warp.sweep import derived_quantities
     out_dir = Path(out_dir)
     c, summary = result["curve"], result["summary"]
@@ -152,8 +150,7 @@ def plot_result(result: dict, out_dir, formats: tuple = ("png",)) -> list[Path]:
         np.asarray(c["axial_stress"]) - np.asarray(c["lateral_stress"])
     label = "mean stress p (MPa)" if hydro else ("axial stress (MPa)" if protocol.startswith("uniaxial")
                                                 else "deviatoric stress q = sigma_a - sigma_l (MPa)")
-    stops = " ".join(summary.get("stops") or [])
-    no_peak = "strain limit" in stops.split(";")[-1] or "no peak" in stops
+    no_peak = "strain limit" in (summary.get("stops") or [""])[-1]      # the loading ended before a peak
     derived = derived_quantities(result) if "phase" in c else {}
     paths = []
 
@@ -163,9 +160,9 @@ def plot_result(result: dict, out_dir, formats: tuple = ("png",)) -> list[Path]:
             path = out_dir / f"{name}.{fmt}"
             fig.savefig(path, dpi=120)
             paths.append(path)
-        plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    fig = Figure(figsize=(6.4, 4.6))
+    ax = fig.subplots()
     moduli = ""
     if np.isfinite(derived.get("young_modulus", np.nan)):
         moduli = f" (secant E {derived['young_modulus'] / 1e9:.1f} GPa, nu {derived['poisson_ratio']:.3f})"
@@ -186,14 +183,16 @@ def plot_result(result: dict, out_dir, formats: tuple = ("png",)) -> list[Path]:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     save(fig, "stress_strain")
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    fig = Figure(figsize=(6.4, 4.6))
+    ax = fig.subplots()
     ax.plot(100 * np.asarray(c["volumetric_strain"]), stress * mpa)
     ax.set_xlabel("volumetric strain (%), compression positive")
     ax.set_ylabel(label)
     ax.set_title(f"{title}: volumetric strain", fontsize=10)
     ax.grid(alpha=0.3)
     save(fig, "volumetric")
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    fig = Figure(figsize=(6.4, 4.6))
+    ax = fig.subplots()
     strain = 100 * np.asarray(c["axial_strain"])
     ax.plot(strain, 100 * np.asarray(c["broken_link_fraction"]), "k", lw=2, label="all links")
     for key in sorted(k for k in c if k.startswith("broken_") and k != "broken_link_fraction"):

@@ -29,10 +29,9 @@ def slice_png(spec, path: str | Path, axis: int = 2, position: float | None = No
     """Cut of the spheres by the plane x_axis = position (default the middle): each cut sphere is
     a disc of radius sqrt(R^2 - d^2), coloured by phase. Drawn with matplotlib (off-screen,
     no graphics driver needed)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.collections import PatchCollection
+    from matplotlib.figure import Figure     # no pyplot: a notebook's own backend stays as it is
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Circle
     lo, hi = spec.domain_min, spec.domain_max
     position = 0.5 * (lo[axis] + hi[axis]) if position is None else position
@@ -40,7 +39,8 @@ def slice_png(spec, path: str | Path, axis: int = 2, position: float | None = No
     cut = np.abs(d) < spec.radius
     rad = np.sqrt(spec.radius[cut] ** 2 - d[cut] ** 2)
     u, v = [a for a in range(3) if a != axis]
-    fig, ax = plt.subplots(figsize=(6, 6 * (hi[v] - lo[v]) / (hi[u] - lo[u])))
+    fig = Figure(figsize=(6, 6 * (hi[v] - lo[v]) / (hi[u] - lo[u])))
+    ax = fig.subplots()
     patches = [Circle((x * 1e3, y * 1e3), r * 1e3) for x, y, r in zip(spec.center[cut, u], spec.center[cut, v], rad)]
     colors = [PHASE_COLORS.get(int(p), "red") for p in spec.phase[cut]]
     ax.add_collection(PatchCollection(patches, facecolors=colors, edgecolors="none"))
@@ -50,8 +50,7 @@ def slice_png(spec, path: str | Path, axis: int = 2, position: float | None = No
     ax.set_xlabel(f"{'xyz'[u]} (mm)")
     ax.set_ylabel(f"{'xyz'[v]} (mm)")
     ax.set_title(f"{cut.sum()} spheres cut by {'xyz'[axis]} = {position * 1e3:.2f} mm")
-    handles = [plt.Line2D([], [], marker="o", ls="", color=c, label=PHASE_NAMES[p]) for p, c in PHASE_COLORS.items()]
+    handles = [Line2D([], [], marker="o", ls="", color=c, label=PHASE_NAMES[p]) for p, c in PHASE_COLORS.items()]
     ax.legend(handles=handles, loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
-    plt.close(fig)

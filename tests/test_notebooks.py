@@ -13,6 +13,10 @@ NOTEBOOKS = sorted((Path(__file__).parents[1] / "notebooks").glob("*.ipynb"))
 def test_notebook_runs(path, tmp_path):
     nb = nbformat.read(path, as_version=4)
     NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
-    errors = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.get("outputs", [])
-              if o.get("output_type") == "error"]
-    assert not errors
+    outputs = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.get("outputs", [])]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    # figures show in the notebook itself (no backend forced off), and the stored copy has them
+    assert any("image/png" in o.get("data", {}) for o in outputs)
+    stored = nbformat.read(path, as_version=4)
+    assert any("image/png" in o.get("data", {}) for c in stored.cells if c.cell_type == "code"
+               for o in c.get("outputs", []))
