@@ -203,3 +203,21 @@ def test_switching_off_unused_physics_leaves_the_curve_unchanged(cube):
     assert np.array_equal(full["axial_stress"], lean["axial_stress"])
     assert np.array_equal(full["broken_link_fraction"], lean["broken_link_fraction"])
     assert sim.state.friction_work.shape[0] == 1        # no work arrays without energy tracking
+
+
+def test_walls_and_glued_platens_are_loading_devices(cube):
+    """One interface for every device: the protocols, the measurement and the checkpoints use
+    nothing else, and both devices drive the axis with one sign (compression positive)."""
+    from dem_warp.loading import GluedPlatens, LoadingDevice
+    for make in (lambda m: Walls(m), lambda m: GluedPlatens(m)):
+        model = concrete_model(cube)
+        device = make(model)
+        assert isinstance(device, LoadingDevice)
+        sim = dw.Simulator(model, damping=0.4)
+        sim.add_load(device)
+        device.drive_axial(sim, 10.0)          # compression: the top moves down, the bottom up
+        sim.run(200)
+        assert device.measure(sim, {0: 0.0, 1: 0.0, 2: 0.0}, 1e-4)["axial_strain"] > 0
+        state = device.state_dict()
+        device.load_state_dict(state)
+        assert all(np.array_equal(np.asarray(v), np.asarray(device.state_dict()[k])) for k, v in state.items())
