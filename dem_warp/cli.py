@@ -136,7 +136,8 @@ def _run(args) -> int:
     for reason in summary["stops"]:
         print(f"  {reason}")
     if "peak_axial_stress" in summary:
-        if summary["stops"] and "strain limit" in summary["stops"][-1]:
+        from dem_warp.results import no_peak_reached
+        if no_peak_reached(summary):
             print(f"no peak reached before the strain limit: the largest axial stress was "
                   f"{summary['peak_axial_stress'] / 1e6:.2f} MPa (compression positive) at axial strain "
                   f"{summary['peak_axial_strain']:.3e}, deviator {summary['peak_deviator'] / 1e6:.2f} MPa")

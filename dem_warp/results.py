@@ -110,6 +110,11 @@ def write_csv(path, curve: dict) -> None:
     os.replace(tmp, path)
 
 
+def no_peak_reached(summary: dict) -> bool:
+    """The loading phase ended on its strain limit (protocol.Loading's stop), not after a peak."""
+    return "strain limit" in (summary.get("stops") or [""])[-1]
+
+
 def describe(result: dict) -> str:
     """A title: the test, its confinement or pressure, the material and the specimen."""
     a, c = result["attrs"], result["curve"]
@@ -150,7 +155,7 @@ def plot_result(result: dict, out_dir, formats: tuple = ("png",)) -> list[Path]:
         np.asarray(c["axial_stress"]) - np.asarray(c["lateral_stress"])
     label = "mean stress p (MPa)" if hydro else ("axial stress (MPa)" if protocol.startswith("uniaxial")
                                                 else "deviatoric stress q = sigma_a - sigma_l (MPa)")
-    no_peak = "strain limit" in (summary.get("stops") or [""])[-1]      # the loading ended before a peak
+    no_peak = no_peak_reached(summary)
     derived = derived_quantities(result) if "phase" in c else {}
     paths = []
 
