@@ -30,8 +30,8 @@ import numpy as np
 from dem_warp.materials import PACKING_MICRO_MACRO, ROCK, THESIS_MICRO_MACRO
 from dem_warp.sweep import run_serial, run_sweep
 
-SIZES = {"coarse": 0.91, "fine": 0.51, "large": 0.36}
-VOXEL = {"coarse": 1e-4, "fine": 5.2e-5, "large": 5.2e-5}    # m: synthetic volume resolution (thesis scan: 52 um)
+SIZES = {"coarse": 0.91, "fine": 0.51, "large": 0.36, "million": 0.19}
+VOXEL = {"coarse": 1e-4, "fine": 5.2e-5, "large": 5.2e-5, "million": 5.2e-5}    # m: synthetic volume resolution (thesis scan: 52 um)
 R_MIN, R_MAX = 0.369e-3, 1.108e-3
 TENSION_RATE, COMPRESSION_RATE, TRIAXIAL_RATE = 5.0, 5.0, 10.0
 RAMP_RATE = 5e11            # Pa/s: confinement and hydrostatic ramps
@@ -96,7 +96,6 @@ def label_of(test: str, stress: float) -> str:
 
 def build(args) -> None:
     from dem_warp.build import build_specimen
-    from dem_warp.specimen import Specimen
     args.out.mkdir(parents=True, exist_ok=True)
     for size in args.sizes:
         s = SIZES[size]
@@ -104,16 +103,32 @@ def build(args) -> None:
                                    voxel_size=VOXEL[size], seed=0)
         files = specimen_files(args.out, size)
         spec.save(files["concrete"])
-        one = Specimen(spec.center, spec.radius, np.zeros_like(spec.phase), np.full_like(spec.aggregate, -1),
-                       spec.shape, spec.domain_min, spec.domain_max, dict(spec.attrs, mesostructure=""),
-                       spec.sphere_type)
-        one.save(files["one_phase"])
+        one_phase_of(spec).save(files["one_phase"])
         info = {"n_spheres": rep["n_spheres"], "links_per_sphere": rep["links_per_sphere"],
                 "interaction_radius": rep["interaction_radius"], "sphere_fractions": rep.get("sphere_fractions"),
                 "link_repartition": rep.get("link_repartition")}
         (args.out / f"specimen_{size}.json").write_text(json.dumps(info, indent=1))
         print(f"{size}: {rep['n_spheres']} spheres, links/sphere {rep['links_per_sphere']:.2f}, "
               f"sphere fractions {rep.get('sphere_fractions')}")
+
+
+def one_phase_of(spec):
+    """The same packing with one phase (mortar everywhere): the mortar and rock specimens."""
+    from dem_warp.specimen import Specimen
+    return Specimen(spec.center, spec.radius, np.zeros_like(spec.phase), np.full_like(spec.aggregate, -1),
+                    spec.shape, spec.domain_min, spec.domain_max, dict(spec.attrs, mesostructure=""),
+                    spec.sphere_type)
+
+
+def one_phase(args) -> None:
+    """Write specimen_SIZE_one_phase.h5 beside each specimen_SIZE_concrete.h5 that lacks it (a
+    host without gmsh gets the concrete files only)."""
+    from dem_warp.specimen import Specimen
+    for size in SIZES:
+        files = specimen_files(args.out, size)
+        if files["concrete"].exists() and not files["one_phase"].exists():
+            one_phase_of(Specimen.load(files["concrete"])).save(files["one_phase"])
+            print(f"{files['one_phase']} written")
 
 
 def run(args) -> None:
@@ -635,6 +650,8 @@ def main(argv=None) -> None:
     b = sub.add_parser("build")
     b.add_argument("--out", type=Path, required=True)
     b.add_argument("--sizes", nargs="+", default=["coarse", "fine"], choices=list(SIZES))
+    op = sub.add_parser("one-phase", help="the one-phase specimens from the concrete ones (same packing)")
+    op.add_argument("--out", type=Path, required=True)
     r = sub.add_parser("run")
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--size", default="coarse", choices=list(SIZES))
@@ -679,7 +696,7 @@ def main(argv=None) -> None:
     p.add_argument("--docs", type=Path, default=None, help="page whose table (between markers) is replaced")
     p.add_argument("--figures", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
-    {"build": build, "run": run, "variants": variants, "variants-report": variants_report, "localisation": localisation_figure, "resolution": resolution, "micro-macro": micro_macro,
+    {"build": build, "one-phase": one_phase, "run": run, "variants": variants, "variants-report": variants_report, "localisation": localisation_figure, "resolution": resolution, "micro-macro": micro_macro,
      "report": report}[args.cmd](args)
 
 
