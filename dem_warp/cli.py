@@ -61,6 +61,12 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--out", type=Path, help="folder of the plots (default: beside the result)")
     plot.add_argument("--format", nargs="+", default=["png"], choices=["png", "svg", "pdf"],
                       help="file formats of the plots (png; svg or pdf for papers)")
+    view = sub.add_parser("view", help="pictures of a run's end state (damage cut, crack discs, phases), drawn "
+                          "off-screen")
+    view.add_argument("result_dir", type=Path, help="a run folder (the --out of 'dem-warp run')")
+    view.add_argument("--out", type=Path, help="folder of the pictures (default: the run folder)")
+    view.add_argument("--movie", action="store_true", help="also a GIF of the damage cut over the snapshots")
+    view.add_argument("--matplotlib", action="store_true", help="draw with matplotlib even where VTK can render")
     info = sub.add_parser("info", help="summarise a specimen or result file")
     info.add_argument("file", type=Path, help="a dem-warp specimen or result file (.h5)")
     info.add_argument("--json", action="store_true", help="print the summary as JSON (SI units), for machines")
@@ -114,6 +120,8 @@ def main(argv=None) -> int:
         return _plot(args)
     if args.command == "info":
         return _info(args)
+    if args.command == "view":
+        return _view(args)
     if args.command == "scenes":
         return _scenes(args)
     if args.command == "convert":
@@ -309,6 +317,21 @@ def _plot(args) -> int:
     out = args.out or args.result.parent
     out.mkdir(parents=True, exist_ok=True)
     for p in plot_result(result, out, tuple(args.format)):
+        print(p)
+    return 0
+
+
+def _view(args) -> int:
+    from dem_warp.view import render
+    if not (args.result_dir / "result.h5").exists():
+        sys.exit(f"dem-warp view: {args.result_dir} holds no result.h5 (give the --out folder of 'dem-warp run').")
+    try:
+        paths, how = render(args.result_dir, args.out, movie=args.movie,
+                            backend="matplotlib" if args.matplotlib else "auto")
+    except ValueError as err:
+        sys.exit(f"dem-warp view: {err}")
+    print(f"drawn with {how}")
+    for p in paths:
         print(p)
     return 0
 

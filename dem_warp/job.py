@@ -1,9 +1,10 @@
 """Runs a scene end to end: specimen, model, simulator, protocol, outputs, checkpoints.
 
 ``run_scene`` is what ``dem-warp run SCENE.toml`` calls; it works the same from a notebook.
-Outputs in ``out_dir``: ``result.h5`` (README, "Result file"), ``curve.csv``, the PNG plots,
-``specimen.h5`` (the specimen the run used), ``checkpoint.h5`` and, when asked, VTK snapshots
-``snapshot_*.vtp`` with ``snapshot.pvd``.
+Outputs in ``out_dir``: ``result.h5`` (docs/REFERENCE.md, "Result file"), ``curve.csv``, the
+plots, ``cracks.vtu`` (the broken links as discs, once one broke), ``specimen.h5`` (the specimen the run used),
+``checkpoint.h5`` and, when asked, VTK snapshots ``snapshot_*.vtu`` and crack discs
+``cracks_*.vtu``, each series with its ``.pvd``.
 """
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ import numpy as np
 import warp as wp
 
 from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
-from dem_warp.results import VtkSeries, plot_result, write_csv, write_result
+from dem_warp.cracks import crack_table, link_type_names, write_discs
+from dem_warp.results import VtkSeries, plot_result, sphere_table, write_csv, write_result
 from dem_warp.scene import SceneError, materials_of, micro_macro_of, protocol_of, scene_hash, simulator_options
 from dem_warp.run import make_run
 from dem_warp.concrete import concrete_model
@@ -121,12 +123,15 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
     sim, runner = job.sim, job.runner
     out = scene["output"]
     vtk = VtkSeries(out_dir) if out["snapshot_every"] > 0 else None
+    crack_vtk = VtkSeries(out_dir, "cracks") if out["snapshot_every"] > 0 else None
+    link_types = link_type_names(job.model)
     wall_before = 0.0
     if resume:
         extra = restore_checkpoint(out_dir / "checkpoint.h5", sim, runner, fingerprint)
         wall_before = extra.get("wall_time_s", 0.0)
         if vtk is not None:
             vtk.entries = [tuple(e) for e in extra.get("vtk", [])]
+            crack_vtk.entries = [tuple(e) for e in extra.get("vtk_cracks", [])]
     else:
         specimen.save(out_dir / "specimen.h5")
     t0 = time.perf_counter()
@@ -147,10 +152,13 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
         if vtk is not None and n % out["snapshot_every"] == 0:
             vtk.write(job.model, sim.state, job.measurement.damage.per_sphere(sim.state), sim.state.time,
                       sim.state.step)
+            cracks = crack_table(sim)
+            if len(cracks["step"]):      # meshio reads no empty VTK file: the series starts at the first crack
+                crack_vtk.write_cracks(cracks, sim.state.time, sim.state.step)
         if out["checkpoint_every"] and n % out["checkpoint_every"] == 0:
             save_checkpoint(out_dir / "checkpoint.h5", sim, run, fingerprint,
                             {"wall_time_s": wall_before + time.perf_counter() - t0,
-                             "vtk": vtk.entries if vtk else []})
+                             "vtk": vtk.entries if vtk else [], "vtk_cracks": crack_vtk.entries if vtk else []})
         if on_record is not None:
             on_record(point, run.curve)
         if stop_after_points is not None and state["points"] >= stop_after_points:
@@ -173,14 +181,20 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
              "steps": sim.state.step, "interaction_radius": float(m.interaction_radius), "shape": job.shape,
              "scene_hash": fingerprint, "specimen_spheres": len(specimen.radius)}
     curve = {k: np.asarray(v) for k, v in runner.curve.items()}
-    write_result(out_dir / "result.h5", curve, attrs, summary, scene_text, [p.name for p in runner.phases])
+    cracks = crack_table(sim)
+    spheres = sphere_table(m, sim.state, job.measurement.damage.per_sphere(sim.state))
+    write_result(out_dir / "result.h5", curve, attrs, summary, scene_text, [p.name for p in runner.phases],
+                 cracks=cracks, link_types=link_types, spheres=spheres)
     write_csv(out_dir / "curve.csv", curve)
     files = [out_dir / "result.h5", out_dir / "curve.csv"]
+    if len(cracks["step"]):
+        write_discs(cracks, out_dir / "cracks.vtu")
+        files.append(out_dir / "cracks.vtu")
     if out["plots"]:
         from dem_warp.results import read_result
         files += plot_result(read_result(out_dir / "result.h5"), out_dir)
     if vtk is not None:
-        files.append(out_dir / "snapshot.pvd")
+        files += [out_dir / "snapshot.pvd"] + ([out_dir / "cracks.pvd"] if crack_vtk.entries else [])
     summary.update(files=[str(f) for f in files], wall_time_s=wall, steps=sim.state.step,
                    n_spheres=m.n_spheres, device=str(m.device), dt=float(sim.dt))
     return summary

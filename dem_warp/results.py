@@ -1,7 +1,9 @@
 """Result files: the HDF5 curve file, its CSV twin, PNG plots and VTK snapshot series.
 
-Schema (README, "Result file"): group ``curve`` of equal-length datasets (SI, compression
-positive), the run's attributes at the root, ``summary`` attributes, and the scene text.
+Schema (docs/REFERENCE.md, "Result file"): group ``curve`` of equal-length datasets (SI,
+compression positive), the run's attributes at the root, ``summary`` attributes, the scene
+text, and (version 2) the broken links in ``cracks`` and the final per-sphere state in
+``spheres``. Version 1 files still read (without those two groups).
 Files are written to a temporary name and renamed, so a crash never leaves a half file.
 """
 from __future__ import annotations
@@ -17,7 +19,8 @@ import h5py
 import numpy as np
 
 FORMAT = "dem-warp-result"
-VERSION = 1
+VERSION = 2
+READS = (1, 2)
 CURVE_REQUIRED = ("step", "time", "axial_strain", "axial_stress", "lateral_strain", "lateral_stress",
                   "volumetric_strain", "broken_link_fraction")
 ATTRS_REQUIRED = ("protocol", "n_spheres", "n_links", "links_per_sphere", "dt", "device", "precision", "wall_time_s")
@@ -46,8 +49,11 @@ def atomic_path(path: Path) -> Path:
 
 
 def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, scene_text: str = "",
-                 phase_names: list[str] | None = None) -> None:
-    """``phase_names``: the protocol's phases, the legend of ``curve/phase``."""
+                 phase_names: list[str] | None = None, cracks: dict | None = None,
+                 link_types: list[str] | None = None, spheres: dict | None = None) -> None:
+    """``phase_names``: the protocol's phases, the legend of ``curve/phase``; ``cracks``: the
+    broken links (dem_warp.cracks.crack_table) with ``link_types`` their legend; ``spheres``:
+    the final per-sphere state (``SPHERE_COLUMNS``)."""
     path = Path(path)
     missing = [k for k in CURVE_REQUIRED if k not in curve]
     if missing:
@@ -74,7 +80,41 @@ def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, sc
         for k, v in (summary or {}).items():
             s.attrs[k] = json.dumps(v) if isinstance(v, (list, dict)) else v
         f.create_dataset("scene", data=scene_text)
+        if cracks is not None:
+            from dem_warp.cracks import COLUMNS, MODES
+            g = f.create_group("cracks")
+            for k, (unit, _) in COLUMNS.items():
+                g.create_dataset(k, data=np.asarray(cracks[k])).attrs["units"] = unit
+            g.attrs["legend"] = json.dumps(dict(enumerate(link_types or [])))
+            g.attrs["modes"] = json.dumps(dict(enumerate(MODES)))
+        if spheres is not None:
+            g = f.create_group("spheres")
+            for k, (unit, _) in SPHERE_COLUMNS.items():
+                g.create_dataset(k, data=np.asarray(spheres[k])).attrs["units"] = unit
     os.replace(tmp, path)
+
+
+# the final per-sphere state in result.h5 (group ``spheres``), in the order of the specimen's rows
+SPHERE_COLUMNS = {
+    "sphere_id": ("1", "row of the specimen file"),
+    "position": ("m", "centre at the end of the run (specimen frame)"),
+    "displacement": ("m", "from the reference position"),
+    "velocity": ("m/s", ""),
+    "radius": ("m", ""),
+    "phase": ("1", "phase index (specimen legend)"),
+    "damage": ("1", "broken links over initial links of the sphere"),
+}
+
+
+def sphere_table(model, state, damage: np.ndarray) -> dict[str, np.ndarray]:
+    """The per-sphere state (``SPHERE_COLUMNS``), sorted by specimen row."""
+    rows = np.asarray(getattr(model, "specimen_rows", model.order), dtype=np.int64)
+    order = np.argsort(rows, kind="stable")
+    u = state.u.numpy().astype(np.float64)
+    cols = {"sphere_id": rows, "position": model.centers + u, "displacement": u,
+            "velocity": state.v.numpy().astype(np.float64), "radius": model.radii,
+            "phase": model.phase_host.astype(np.int32), "damage": np.asarray(damage, dtype=np.float64)}
+    return {k: v[order] for k, v in cols.items()}
 
 
 def read_result(path) -> dict:
@@ -85,8 +125,9 @@ def read_result(path) -> dict:
     with h5py.File(path, "r") as f:
         if f.attrs.get("format") != FORMAT:
             raise ValueError(f"{path} is not a dem-warp result (format = {f.attrs.get('format')!r}).")
-        if int(f.attrs.get("version", -1)) != VERSION:
-            raise ValueError(f"{path} has result version {f.attrs.get('version')}; this dem-warp reads {VERSION}.")
+        if int(f.attrs.get("version", -1)) not in READS:
+            raise ValueError(f"{path} has result version {f.attrs.get('version')}; this dem-warp reads "
+                             f"versions {', '.join(map(str, READS))}.")
         attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
         curve = {k: f["curve"][k][()] for k in f["curve"]}
         summary = {}
@@ -96,7 +137,13 @@ def read_result(path) -> dict:
                 v = json.loads(v)
             summary[k] = v
         scene = f["scene"][()].decode() if "scene" in f else ""
-    return {"attrs": attrs, "curve": curve, "summary": summary, "scene": scene}
+        out = {"attrs": attrs, "curve": curve, "summary": summary, "scene": scene}
+        for group in ("cracks", "spheres"):      # version 2
+            if group in f:
+                out[group] = {k: f[group][k][()] for k in f[group]}
+                if "legend" in f[group].attrs:
+                    out[f"{group}_legend"] = {int(k): v for k, v in json.loads(f[group].attrs["legend"]).items()}
+    return out
 
 
 def write_csv(path, curve: dict) -> None:
@@ -236,9 +283,21 @@ class VtkSeries:
         cloud["velocity"] = state.v.numpy().astype(np.float64)
         name = f"{self.name}_{step:09d}.vtu"
         cloud.save(self.dir / name)
+        self.add(time, name)
+        return self.dir / name
+
+    def write_cracks(self, table: dict, time: float, step: int) -> Path:
+        """The crack discs so far (dem_warp.cracks) as one entry of the series."""
+        from dem_warp.cracks import write_discs
+        name = f"{self.name}_{step:09d}.vtu"
+        write_discs(table, self.dir / name)
+        self.add(time, name)
+        return self.dir / name
+
+    def add(self, time: float, name: str) -> None:
+        """Adds a written file to the series (the .pvd is rewritten)."""
         self.entries.append((time, name))
         self._write_pvd()
-        return self.dir / name
 
     def _write_pvd(self) -> None:
         root = ET.Element("VTKFile", type="Collection", version="0.1")

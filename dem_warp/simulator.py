@@ -141,8 +141,8 @@ class Simulator:
         if time_step is None and not np.isfinite(self.dt_critical):
             raise ValueError("no link or touching contact gives any stiffness, so the critical time step is "
                              "undefined: give time_step explicitly.")
-        self.dt = float(time_step) if time_step is not None else safety_factor * self.dt_critical
-        self.state.dt.assign(np.array([self.dt], dtype=self._np_real))
+        self.dt_history: list[tuple[int, float, float]] = []
+        self.set_time_step(float(time_step) if time_step is not None else safety_factor * self.dt_critical)
 
     @property
     def chunk(self) -> int:
@@ -178,7 +178,7 @@ class Simulator:
         cmds.append(wp.launch(leapfrog_kernel(self.track_work, m.real), m.n_spheres,
                               inputs=[m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, self.damping, s.dt,
                                       1 if self.rotations else 0, s.u, s.v, s.w, s.status, s.damping_work,
-                                      s.driver_work],
+                                      s.driver_work, s.clock],
                               device=self.device, record_cmd=True).launch)
         for load in self.loads:
             cmds += load.update_commands(self)
@@ -241,6 +241,7 @@ class Simulator:
         arrays.k_n, arrays.k_s, arrays.s_int, arrays.law = L.k_n, L.k_s, L.s_int, L.law
         arrays.state, arrays.shear, arrays.u_max, arrays.f_n = s.link_state, s.link_shear, s.link_u_max, s.link_f_n
         arrays.slip = s.link_slip
+        arrays.broken_step, arrays.clock = s.link_broken_step, s.clock
         return arrays
 
     def _step_kernels(self) -> None:
@@ -424,7 +425,7 @@ class Simulator:
         the adaptive scalars (time step, chunk length, guard, contact rows)."""
         scalars = {"dt": self.dt, "dt_critical": self.dt_critical, "chunk": self._chunk, "chunk_max": self._chunk_max,
                    "slow_chunks": self._slow_chunks, "last_energy": self._last_energy,
-                   "growth_strikes": self._growth_strikes}
+                   "growth_strikes": self._growth_strikes, "dt_history": self.dt_history}
         if self.contact_rows is not None:
             scalars["contact_rows"] = self.contact_rows.state_dict()
         return {"arrays": self.state.arrays(), "step": self.state.step, "time": self.state.time, "scalars": scalars}
@@ -434,6 +435,8 @@ class Simulator:
         self.state.restore(d["arrays"])
         self.state.step = int(d["step"])
         self.state.time = float(d["time"])
+        if "clock" not in d["arrays"]:       # a checkpoint written before the device clock
+            self.state.clock.assign(np.array([self.state.step], dtype=np.int32))
         sc = d["scalars"]
         self.dt_critical = float(sc["dt_critical"])
         self._chunk, self._chunk_max = int(sc["chunk"]), int(sc["chunk_max"])
@@ -442,6 +445,8 @@ class Simulator:
         if self.contact_rows is not None:
             self.contact_rows.load_state_dict(sc["contact_rows"])
         self.set_time_step(float(sc["dt"]))
+        if "dt_history" in sc:
+            self.dt_history = [(int(a), float(b), float(c)) for a, b, c in sc["dt_history"]]
         self.invalidate_graph()
 
     def parts(self) -> dict[str, Callable[[], None]]:
@@ -456,5 +461,20 @@ class Simulator:
         return parts
 
     def set_time_step(self, dt: float) -> None:
+        """dt (s) for the steps from now on; ``dt_history`` keeps (step, time, dt) of each change."""
         self.dt = float(dt)
         self.state.dt.assign(np.array([self.dt], dtype=self._np_real))
+        s = self.state
+        history = self.dt_history
+        if history and history[-1][0] == s.step:
+            history.pop()
+        if not history or history[-1][2] != self.dt:
+            history.append((s.step, s.time, self.dt))
+
+    def time_of_steps(self, steps) -> np.ndarray:
+        """The time (s) at the end of each of ``steps`` (step counts, as ``link_broken_step``),
+        exact across time-step changes (``dt_history``)."""
+        steps = np.asarray(steps, dtype=np.int64)
+        start, t0, dt = (np.array(c) for c in zip(*self.dt_history))
+        i = np.clip(np.searchsorted(start, steps, side="left") - 1, 0, len(start) - 1)
+        return t0[i] + (steps - start[i]) * dt[i]

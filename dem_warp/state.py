@@ -18,14 +18,18 @@ def widened_rows(values: np.ndarray, old: int, capacity: int) -> np.ndarray:
 class State:
     ARRAYS = ("u", "v", "w", "force", "torque", "link_state", "link_shear", "link_u_max", "link_f_n", "link_slip",
               "contact_other", "contact_shear", "contact_count", "u_build", "u_chunk", "dt", "status",
-              "friction_work", "damping_work", "driver_work")
+              "friction_work", "damping_work", "driver_work", "link_broken_step", "clock")
+    # arrays a checkpoint of an older version may lack: restored as zeros, the clock as ``step``
+    ADDED = ("link_broken_step", "clock")
 
     """Everything that changes during a run. All arrays live on the model's device.
 
     Spheres: displacement ``u`` from the reference position (m), velocity ``v`` at the half
     step (m/s), angular velocity ``w`` (rad/s), ``force`` and ``torque`` of the last step.
     Links: ``link_state`` (kernels.constants), ``link_shear`` F_s (N, on b), ``link_u_max``
-    the softening memory (largest stretch reached, m) and ``link_f_n`` (N, tension positive).
+    the softening memory (largest stretch reached, m), ``link_f_n`` (N, tension positive) and
+    ``link_broken_step``, the step at which the link broke (0 while it holds; MODEL.md §6,
+    cracks). ``clock`` counts the steps on the device (it equals ``step``).
     Contacts: ``contact_capacity`` slots per sphere with partner, shear force and count.
     Floats are in the model's precision (``model.real``); the energy sums are float64.
     With ``compaction``, ``link_slip`` is the slip of each link's slider (m); with
@@ -50,6 +54,8 @@ class State:
         self.link_shear = wp.zeros(L, dtype=vec3, device=dev)
         self.link_u_max = wp.zeros(L, dtype=real, device=dev)
         self.link_f_n = wp.zeros(L, dtype=real, device=dev)
+        self.link_broken_step = wp.zeros(L, dtype=wp.int32, device=dev)
+        self.clock = wp.zeros(1, dtype=wp.int32, device=dev)
         # physics a scene may switch off: a one-element placeholder when off (never read)
         self.compaction = compaction
         self.track_work = track_work
@@ -101,6 +107,9 @@ class State:
                                        for k in ("contact_other", "contact_shear")}}
         for k in self.ARRAYS:
             target = getattr(self, k)
+            if k in self.ADDED and k not in arrays:
+                target.zero_()
+                continue
             value = np.asarray(arrays[k])
             if value.shape != target.numpy().shape:
                 raise ValueError(f"checkpoint array {k} has shape {value.shape}, the run needs {target.shape}.")

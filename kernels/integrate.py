@@ -69,9 +69,11 @@ def leapfrog_kernel(track_work: bool = False, real=wp.float32):
         dt_value: wp.array(dtype=real), rotations: int,
         u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
         status: wp.array(dtype=float), damping_work: wp.array(dtype=wp.float64),
-        driver_work: wp.array(dtype=wp.float64),
+        driver_work: wp.array(dtype=wp.float64), clock: wp.array(dtype=wp.int32),
     ):
         i = wp.tid()
+        if i == 0:      # the step count the link laws stamp on a rupture (read in the next launch)
+            clock[0] = clock[0] + 1
         dt = dt_value[0]
         mask = flags[i]
         lost = real(0.0)

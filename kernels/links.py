@@ -78,6 +78,8 @@ def link_arrays(real=wp.float32):
         u_max: wp.array(dtype=real)
         f_n: wp.array(dtype=real)
         slip: wp.array(dtype=real)          # compaction slider slip, m (read only with compaction on)
+        broken_step: wp.array(dtype=wp.int32)   # the step at which the link broke (0: never)
+        clock: wp.array(dtype=wp.int32)         # steps done (one element, counted by the leapfrog)
 
     return LinkArrays
 
@@ -162,6 +164,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
             if broken == 1:
                 state = BROKEN
                 shear = zero
+                L.broken_step[l] = L.clock[0] + 1
             else:
                 f_n = f
                 if memory != u_max:
@@ -182,6 +185,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                         shear = zero
                         f_n = real(0.0)
                         L.u_max[l] = -wp.max(memory, real(1.0e-30))
+                        L.broken_step[l] = L.clock[0] + 1
         if wp.static(compaction):
             if state != BROKEN:
                 f_n -= compaction_spring_force(u_n, d_eq, k_n, compaction_law)

@@ -106,11 +106,12 @@ def test_resume_after_a_kill_reproduces_the_curve_bit_for_bit(tmp_path):
     with pytest.raises(SystemExit, match="exists and is not empty"):
         main(["run", str(scene), "--out", str(killed), "--quiet"])
     assert main(["run", str(scene), "--out", str(killed), "--quiet", "--resume"]) == 0
-    a = read_result(tmp_path / "whole" / "result.h5")["curve"]
-    b = read_result(killed / "result.h5")["curve"]
-    assert a.keys() == b.keys()
-    for k in a:
-        assert np.array_equal(a[k], b[k]), k
+    whole, resumed = read_result(tmp_path / "whole" / "result.h5"), read_result(killed / "result.h5")
+    for group in ("curve", "cracks", "spheres"):     # the break steps and times survive the kill too
+        a, b = whole[group], resumed[group]
+        assert a.keys() == b.keys()
+        for k in a:
+            assert np.array_equal(a[k], b[k]), (group, k)
 
 
 def test_checkpoint_of_another_scene_is_refused(tmp_path):
