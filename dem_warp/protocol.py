@@ -127,6 +127,11 @@ class Phase:
     def stop(self, run: "Runner", point: dict) -> str | None:
         raise NotImplementedError
 
+    def steps_left(self, run: "Runner") -> int | None:
+        """Steps until a limit this phase can predict is crossed (None: none), so the runner
+        records its point on the step where the limit is reached, not up to a chunk later."""
+        return None
+
 
 @dataclass
 class Consolidation(Phase):
@@ -174,6 +179,15 @@ class Loading(Phase):
             else:
                 frame.control(axis, mode, stress=0.0, ratio=p.ratio, source="z", gain=p.servo_gain,
                               max_speed=caps[axis])
+
+    def steps_left(self, run):
+        """The axial strain grows by strain_rate x dt a step (the platens move at a set speed)."""
+        p = run.protocol
+        per_step = p.strain_rate * run.sim.dt
+        if per_step <= 0.0 or not run.curve:
+            return None
+        strain = abs(run.curve["axial_strain"][-1] - run.phase_start_strain)
+        return max(1, math.ceil((p.max_strain - strain) / per_step - 1e-6))
 
     def stop(self, run, point):
         p = run.protocol

@@ -112,6 +112,19 @@ class Runner:
         if increment_too_fine(per_step, p.max_strain, offset, height, sim.model.precision):
             self.warn(increment_resolution_message(per_step, p.max_strain, sim.model.precision, offset, height))
 
+    def check_rate(self) -> None:
+        """Before a loading: warns when the strain rate reaches the links' elastic strain T / E
+        before one P wave has crossed the specimen (far outside quasi-static: the response is
+        a wave, not a stress state)."""
+        p, rows = self.protocol, self.sim.model.law_rows
+        elastic = min(r.tensile_strength / r.young for r in rows)
+        transits = elastic / (p.strain_rate * self._transit) if p.strain_rate > 0 else math.inf
+        if transits < 1.0:
+            self.warn(f"loading far outside quasi-static: strain_rate = {p.strain_rate:g} /s reaches the links' "
+                      f"elastic strain T / E = {elastic:.2e} in {transits:.2g} wave transits of the specimen "
+                      f"({self._transit:.2e} s each). Remedy: lower strain_rate by at least "
+                      f"{max(10.0 / transits, 10.0):.0f}x")
+
     def wave_transit(self) -> float:
         """Time a P wave takes to cross the specimen's height, s (nominal E and rho: an
         underestimate, the masses are heavier by the compactness)."""
@@ -153,10 +166,13 @@ class Runner:
                 self.rs.peak_load, self.rs.peak_index = 0.0, -1
                 if isinstance(phase, Loading):
                     self.check_resolution()
+                    self.check_rate()
             if sim.state.step >= p.max_steps:
                 self.rs.stops.append(f"step limit {p.max_steps} reached")
                 break
-            sim.run(min(self.record_every, p.max_steps - sim.state.step))
+            steps = min(self.record_every, p.max_steps - sim.state.step)
+            left = phase.steps_left(self)
+            sim.run(steps if left is None else min(steps, left))
             point = self.record()
             reason = phase.stop(self, point)
             self.check_quasi_static(phase, point, ending=reason is not None)

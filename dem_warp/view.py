@@ -139,6 +139,7 @@ def _cut_view(p, spheres, values, name, bar: str, categories=None, clim=None):
     if categories is not None:
         args["annotations"] = categories
         args["n_colors"] = len(categories)
+        args["scalar_bar_args"]["n_labels"] = 0
     p.add_mesh(glyphs, scalars=name, cmap="viridis" if categories is None else "Set2", clim=clim, **args)
     p.view_xz()
     p.camera.zoom(0.9)
@@ -263,3 +264,33 @@ def _render_matplotlib(end: dict, out_dir: Path) -> list[Path]:
 
 def summary_line(paths: list[Path], how: str) -> str:
     return json.dumps({"pictures": [str(p) for p in paths], "drawn_with": how})
+
+
+def specimen_picture(spec, path, *, backend: str = "auto") -> tuple[Path, str]:
+    """A 3-D picture of a specimen (dem_warp.specimen.Specimen) cut open at its mid-plane (y):
+    the spheres behind the cut, coloured by phase. Returns (path, how it was drawn)."""
+    path = Path(path)
+    x, r, phase = np.asarray(spec.center), np.asarray(spec.radius), np.asarray(spec.phase)
+    mid = 0.5 * (x[:, 1].min() + x[:, 1].max())
+    keep = x[:, 1] >= mid
+    names = {float(k): v for k, v in PHASE_NAMES.items() if (phase == k).any()}
+    title = f"{len(r):,} spheres, cut at the mid-plane (y), by phase"
+    if backend == "auto":
+        backend = vtk_backend()
+    if backend is None or backend == "matplotlib":
+        from matplotlib.figure import Figure
+        fig = Figure(figsize=(6.5, 6))
+        ax = fig.add_subplot(projection="3d")
+        pts = ax.scatter(*x[keep].T, c=phase[keep], s=2000 * (r[keep] / r.max()) ** 2 * 0.02, cmap="Set2")
+        fig.colorbar(pts, ax=ax, label=", ".join(f"{int(k)} {v}" for k, v in names.items()), shrink=0.6)
+        ax.set_title(title, fontsize=9)
+        fig.savefig(path, dpi=110)
+        return path, "matplotlib"
+    if backend:
+        os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = backend
+    p = _plotter(title)
+    glyphs = _sphere_glyphs(x[keep], r[keep], phase[keep].astype(float), "phase")
+    p.add_mesh(glyphs, scalars="phase", cmap="Set2", annotations=names, n_colors=max(len(names), 1),
+               clim=(min(names) - 0.5, max(names) + 0.5), scalar_bar_args={**_bar("phase"), "n_labels": 0})
+    p.view_vector((0.6, -1.0, 0.5))
+    return _save(p, path), "pyvista"

@@ -82,15 +82,20 @@ def test_the_readings_and_their_codes():
 def test_the_written_law_gives_the_curves_it_gave_before_the_readings_existed():
     """Selected, the law as the thesis writes it (thesis micro-macro constants, full shear of a
     softening link) gives the curves of the code before the law switches and the new defaults
-    (tests/data/thesis_law_reference.npz, made with that code on this CPU backend), bit for bit."""
+    (tests/data/thesis_law_reference.npz, made with that code on this CPU backend), bit for bit.
+    That code stopped on the first record at or past the strain limit; the runs now stop on the
+    crossing step itself, so each run here is ended on the reference's last step instead."""
     from dem_warp.build import small_cube
     from dem_warp.concrete import concrete_model
     from dem_warp.protocol import Protocol
     from dem_warp.run import make_run
     ref = np.load(Path(__file__).parent / "data" / "thesis_law_reference.npz")
     cube = small_cube()
-    for name, p in (("compression", Protocol(strain_rate=20.0, max_strain=0.004, peak_drop=0.0)),
-                    ("tension", Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=0.002, peak_drop=0.0))):
+    last = {name: int(ref[f"{name}/step"][-1]) for name in ("compression", "tension")}
+    for name, p in (("compression", Protocol(strain_rate=20.0, max_strain=1.0, peak_drop=0.0,
+                                             max_steps=last["compression"])),
+                    ("tension", Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=1.0, peak_drop=0.0,
+                                         max_steps=last["tension"]))):
         run = make_run(concrete_model(cube, micro_macro=THESIS_MICRO_MACRO), p, record_every=100, track_energy=False,
                        damping=0.4, law=WRITTEN_LAW)
         run.runner.run()
