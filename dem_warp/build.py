@@ -2,6 +2,8 @@
 ``dem-warp specimen`` and the Python API share it)."""
 from __future__ import annotations
 
+import math
+import os
 import time
 
 from dem_warp.jerier import jerier_packing
@@ -17,6 +19,51 @@ def mesh_edge(k1: float, r_min: float, r_max: float) -> float:
     return k1 * 0.5 * (r_min + r_max)
 
 
+SOLID_FRACTION = 0.55          # of a Jerier packing (0.53-0.61 measured, docs/DESIGN.md): for the estimate
+HOST_BYTES_PER_SPHERE = 2_000  # building: mesh, packing, link search (1M spheres peaked at 1.9 GB, thesis.py build)
+
+
+def estimated_spheres(volume: float, r_min: float, r_max: float) -> float:
+    """Spheres a packing puts in ``volume`` (m3): counts of radius r taken as ~ r^-3 (each
+    size class fills about the same volume; Jerier packings are within 15 % of it)."""
+    mean_r3 = 2.0 * (r_max - r_min) / (r_min ** -2 - r_max ** -2)
+    return SOLID_FRACTION * volume / (4.0 / 3.0 * math.pi * mean_r3)
+
+
+def host_memory() -> float:
+    """Bytes of memory this host has available (Linux), or inf where it cannot be read."""
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
+def check_build_inputs(shape, size, height, r_min, r_max, k1, voxel_size, mesostructure, mesh_file=None) -> None:
+    """Refuses values that mean nothing (nan, negative, R_min >= R_max) and a specimen whose
+    estimated sphere count (or synthetic volume) does not fit the host's memory, before meshing."""
+    named = {"size": size, "R_min": r_min, "R_max": r_max, "k1": k1, "voxel_size": voxel_size}
+    if height is not None:
+        named["height"] = height
+    for name, value in named.items():
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} = {value} must be a finite number > 0 (SI: m).")
+    if not r_min < r_max:
+        raise ValueError(f"R_min = {r_min} and R_max = {r_max} must satisfy 0 < R_min < R_max (m).")
+    if mesh_file is not None:
+        return
+    h = height or (2.0 * size if shape == "cylinder" else size)
+    volume = size * size * h * (math.pi / 4.0 if shape == "cylinder" else 1.0)
+    n = estimated_spheres(volume, r_min, r_max)
+    need = n * HOST_BYTES_PER_SPHERE
+    if mesostructure == "synthetic":
+        need += 8.0 * size * size * h / voxel_size ** 3       # the labelled volume and its work arrays
+    have = host_memory()
+    if need > have:
+        raise ValueError(f"this specimen needs about {n:.3g} spheres and {need / 2**30:.3g} GiB to build "
+                         f"({size:g} m, radii {r_min:g}-{r_max:g} m), more than the {have / 2**30:.3g} GiB free "
+                         "here: check the units (metres), or take larger radii or a smaller specimen.")
+
+
 def build_specimen(shape: str = "box", size: float = 0.025, height: float | None = None,
                    r_min: float = 0.369e-3, r_max: float = 1.108e-3, k1: float = 6.0, mesh_file=None,
                    mesostructure: str | None = None, seed: int = 0, voxel_size: float = 1e-4,
@@ -24,8 +71,7 @@ def build_specimen(shape: str = "box", size: float = 0.025, height: float | None
                    volume_origin=(0.0, 0.0, 0.0), volume_out=None) -> tuple[Specimen, dict]:
     """Specimen and its report. ``mesostructure``: None (all mortar), "synthetic" (default
     fractions, written to ``volume_out`` if given) or the path of a labelled volume."""
-    if not (0 < r_min < r_max):
-        raise ValueError(f"R_min = {r_min} and R_max = {r_max} must satisfy 0 < R_min < R_max (m).")
+    check_build_inputs(shape, size, height, r_min, r_max, k1, voxel_size, mesostructure, mesh_file)
     t = time.perf_counter()
     edge = mesh_edge(k1, r_min, r_max)
     if mesh_file is not None:

@@ -8,21 +8,19 @@ checkpoint of another scene is refused.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from dem_warp.results import atomic_path
+from dem_warp.results import atomic_h5
 
 FORMAT = "dem-warp-checkpoint"
 
 
 def save_checkpoint(path, sim, runner, scene_fingerprint: str, extra: dict | None = None) -> None:
     path = Path(path)
-    tmp = atomic_path(path)
-    with h5py.File(tmp, "w") as f:
+    with atomic_h5(path) as f:
         f.attrs["format"] = FORMAT
         f.attrs["scene_hash"] = scene_fingerprint
         d = sim.state_dict()
@@ -41,14 +39,16 @@ def save_checkpoint(path, sim, runner, scene_fingerprint: str, extra: dict | Non
         c = f.create_group("curve")
         for k, v in runner.curve.items():
             c.create_dataset(k, data=np.asarray(v))
-    os.replace(tmp, path)
+        c.attrs["columns"] = json.dumps(list(runner.curve))     # h5py lists them sorted
 
 
 def read_checkpoint(path) -> h5py.File:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no checkpoint at {path}: nothing to resume.")
-    f = h5py.File(path, "r")
+    from dem_warp.errors import reading
+    with reading(path, "checkpoint"):
+        f = h5py.File(path, "r")
     if f.attrs.get("format") != FORMAT:
         f.close()
         raise ValueError(f"{path} is not a dem-warp checkpoint.")
@@ -57,19 +57,21 @@ def read_checkpoint(path) -> h5py.File:
 
 def restore_checkpoint(path, sim, runner, scene_fingerprint: str) -> dict:
     """Restores the run; refuses a checkpoint written by another scene. Returns its extras."""
-    with read_checkpoint(path) as f:
+    from dem_warp.errors import reading
+    with read_checkpoint(path) as f, reading(path, "checkpoint"):
         if f.attrs["scene_hash"] != scene_fingerprint:
             raise ValueError(f"checkpoint {path} was written by a different scene (fingerprint "
                              f"{f.attrs['scene_hash']}, this scene {scene_fingerprint}); resume only with the scene "
                              "that started the run.")
-        missing = [k for k in sim.state.ARRAYS if k not in f["state"]]
+        missing = [k for k in sim.state.ARRAYS if k not in f["state"] and k not in sim.state.ADDED]
         if missing:
             raise ValueError(f"checkpoint {path} lacks the state arrays {', '.join(missing)}.")
-        sim.load_state_dict({"arrays": {k: f["state"][k][()] for k in sim.state.ARRAYS},
+        sim.load_state_dict({"arrays": {k: f["state"][k][()] for k in sim.state.ARRAYS if k in f["state"]},
                              "step": f.attrs["step"], "time": f.attrs["time"], "scalars": json.loads(f.attrs["sim"])})
         for i, load in enumerate(sim.loads):
             load.load_state_dict({k: f["loads"][f"{i}/{k}"][()] for k in _load_keys(f["loads"], i)})
-        curve = {k: f["curve"][k][()].tolist() for k in f["curve"]}
+        order = json.loads(f["curve"].attrs.get("columns", "[]")) or list(f["curve"])   # the run's column order
+        curve = {k: f["curve"][k][()].tolist() for k in order}
         runner.restore(curve, json.loads(f.attrs["runner"]))
         return json.loads(f.attrs["extra"])
 

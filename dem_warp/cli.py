@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``dem-warp`` command's parser: every subcommand and option, each with its help."""
     ap = argparse.ArgumentParser(prog="dem-warp", description="Mesoscale DEM of concrete on NVIDIA Warp.")
     ap.add_argument("--version", action="version", version=version_text(), help="print the version and exit")
+    ap.add_argument("--debug", action="store_true", help="show the traceback of a failure instead of its message")
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene (TOML); with no scene, the built-in demo: mortar (thesis "
                                      "Table 4) in simple compression on a thesis-like cube")
@@ -56,6 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     spec.add_argument("--slice-png", help="also write a slice view (PNG) through the middle")
     spec.add_argument("--seed", type=int, default=0, help="seed of the packing and of the synthetic volume (0)")
     spec.add_argument("--out", type=Path, required=True, help="specimen file, .h5")
+    spec.add_argument("--overwrite", action="store_true", help="replace an existing specimen file (never another "
+                      "kind of file)")
     plot = sub.add_parser("plot", help="PNG plots of a result file")
     plot.add_argument("result", type=Path, help="result file (result.h5 of 'dem-warp run')")
     plot.add_argument("--out", type=Path, help="folder of the plots (default: beside the result)")
@@ -109,24 +112,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """The command line. Every expected failure (a bad scene, option or file, a diverging run, a
+    failed write) exits with status 1 and one message naming the file or key, the cause and the
+    remedy; usage errors exit with 2 (argparse); Ctrl-C and SIGTERM with 130 and 143 after a
+    checkpoint. ``--debug`` shows the traceback instead."""
     args = build_parser().parse_args(argv)
-    if args.command == "identify":
-        return _identify(args)
-    if args.command == "sweep":
-        return _sweep(args)
-    if args.command == "specimen":
-        return _specimen(args)
-    if args.command == "plot":
-        return _plot(args)
-    if args.command == "info":
-        return _info(args)
-    if args.command == "view":
-        return _view(args)
-    if args.command == "scenes":
-        return _scenes(args)
-    if args.command == "convert":
-        return _convert(args)
-    return _run(args)
+    command = {"identify": _identify, "sweep": _sweep, "specimen": _specimen, "plot": _plot, "info": _info,
+               "view": _view, "scenes": _scenes, "convert": _convert}.get(args.command, _run)
+    try:
+        return command(args)
+    except SystemExit:
+        raise
+    except KeyboardInterrupt:       # before a run's steps began (nothing to checkpoint yet)
+        print(f"dem-warp {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:       # noqa: BLE001 - one error path: the message, not the traceback
+        from dem_warp.errors import Interrupted, user_message
+        if isinstance(err, Interrupted):
+            print(f"dem-warp {args.command}: {err}", file=sys.stderr)
+            return err.exit_status
+        message = user_message(err)
+        if args.debug or message is None:
+            raise
+        sys.exit(f"dem-warp {args.command}: {message}")
 
 
 def _run(args) -> int:
@@ -178,24 +186,19 @@ def parse_overrides(items: list[str]) -> dict:
 def scene_of_argument(scene, overrides: list[str]) -> tuple[dict, str, str]:
     """(validated scene, its text, its name) of ``dem-warp run``'s argument: a file, or a built-in
     scene by name (none: the demo), with the ``--set`` overrides applied and validated."""
-    import tomllib
     from dem_warp.demo import builtin_scenes, scene_text
-    from dem_warp.scene import SceneError, scene_from_dict
+    from dem_warp.scene import SceneError, parse_scene_text, read_scene_file, scene_from_dict
     from dem_warp.sweep import apply_overrides
     name = scene or "demo"
     path = Path(name)
     if path.suffix != ".toml" and not path.exists() and name in builtin_scenes():
         text, base_dir = scene_text(name), None
+        data = parse_scene_text(text, f"built-in scene {name}")
     else:
         if not path.exists():
             raise SceneError(f"scene file {path} does not exist (built-in scenes: {', '.join(builtin_scenes())}).")
-        if path.is_dir():
-            raise SceneError(f"{path} is a directory, not a scene file (.toml).")
-        text, base_dir, name = path.read_text(), path.parent, path.stem
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"{path}: not valid TOML: {err}") from None
+        data, text = read_scene_file(path)
+        base_dir, name = path.parent, path.stem
     extra = parse_overrides(overrides)
     if extra:
         data = apply_overrides(data, extra)
@@ -404,6 +407,28 @@ def _info(args) -> int:
     return 0
 
 
+def check_specimen_out(path: Path, overwrite: bool) -> None:
+    """``specimen --out``: a new file, or with --overwrite an existing specimen file (never a
+    result, a checkpoint or a file of another program); the folder must be writable."""
+    from dem_warp.outdir import check_writable
+    if path.is_dir():
+        sys.exit(f"dem-warp specimen: --out {path} is a directory; give a file name ending in .h5.")
+    check_writable(path.parent if str(path.parent) else Path("."))
+    if not path.exists():
+        return
+    if not overwrite:
+        sys.exit(f"dem-warp specimen: {path} exists; pass --overwrite to replace it.")
+    import h5py
+    try:
+        with h5py.File(path, "r") as f:
+            kind = f.attrs.get("format")
+    except OSError:
+        kind = None
+    if kind != "dem-warp-specimen":
+        sys.exit(f"dem-warp specimen: {path} is not a dem-warp specimen file (format {kind!r}); --overwrite "
+                 "replaces only specimen files.")
+
+
 def _specimen(args) -> int:
     from dem_warp.build import build_specimen
     from dem_warp.report import format_report
@@ -416,6 +441,7 @@ def _specimen(args) -> int:
         args.shape, args.size, args.height = sp["shape"], sp["size"], sp["height"] or None
         args.rmin, args.rmax, args.k1, args.seed = sp["r_min"], sp["r_max"], sp["k1"], sp["seed"]
         args.mesostructure, args.voxel_size = sp["mesostructure"] or None, sp["voxel_size"]
+    check_specimen_out(args.out, args.overwrite)
     try:
         spec, report = build_specimen(args.shape, args.size, args.height, args.rmin, args.rmax, args.k1,
                                       mesh_file=args.mesh, mesostructure=args.mesostructure, seed=args.seed,

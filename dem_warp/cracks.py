@@ -90,14 +90,9 @@ def disc_grid(table: dict):
 
 def write_discs(table: dict, path) -> None:
     """The crack discs as one .vtu file (written to a temporary name, then renamed)."""
-    import os
-    from pathlib import Path
-
-    from dem_warp.results import atomic_path
-    path = Path(path)
-    tmp = atomic_path(path).with_suffix(".vtu")
-    disc_grid(table).save(tmp)
-    os.replace(tmp, path)
+    from dem_warp.results import atomic_file
+    with atomic_file(path, ".vtu") as tmp:      # VTK picks the writer by the suffix
+        disc_grid(table).save(tmp)
 
 
 def mean_abs_component(table: dict, axis: int = 2) -> float:

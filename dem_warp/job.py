@@ -9,20 +9,24 @@ plots, ``cracks.vtu`` (the broken links as discs, once one broke), ``specimen.h5
 from __future__ import annotations
 
 import re
-import shutil
+import signal
+import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 import warp as wp
 
 from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
+from dem_warp.errors import Interrupted
+from dem_warp.outdir import OutputDir
 from dem_warp.cracks import crack_table, link_type_names, write_discs
 from dem_warp.results import VtkSeries, plot_result, sphere_table, write_csv, write_result
 from dem_warp.scene import SceneError, materials_of, micro_macro_of, protocol_of, scene_hash, simulator_options
 from dem_warp.run import make_run
 from dem_warp.concrete import concrete_model
-from dem_warp.specimen import Specimen
+from dem_warp.specimen import Specimen, check_packing
 
 def resolve_device(name: str) -> str:
     """'cpu', 'cuda', 'cuda:N' or 'auto' (CUDA where one is visible) -> a Warp device name;
@@ -48,21 +52,6 @@ def precision_label(precision: str) -> str:
     return precision if precision == "float64" else "float32 (float64 reference branch vectors, walls and sums)"
 
 
-def prepare_out_dir(out_dir: Path, overwrite: bool, resume: bool) -> None:
-    """Refuses a result directory that holds a run unless --overwrite or --resume; nothing
-    already there is touched before the scene has been checked."""
-    if resume and overwrite:
-        raise SceneError("--resume and --overwrite exclude each other.")
-    if resume:
-        if not (out_dir / "checkpoint.h5").exists():
-            raise SceneError(f"--resume: {out_dir / 'checkpoint.h5'} does not exist; nothing to resume.")
-        return
-    if out_dir.exists() and any(out_dir.iterdir()):
-        if not overwrite:
-            raise SceneError(f"result directory {out_dir} exists and is not empty; pass --overwrite to replace its "
-                             "run or --resume to continue it.")
-
-
 def specimen_of(scene: dict, out_dir: Path, resume: bool) -> Specimen:
     sp = scene["specimen"]
     saved = out_dir / "specimen.h5"
@@ -71,7 +60,11 @@ def specimen_of(scene: dict, out_dir: Path, resume: bool) -> Specimen:
     if sp["file"]:
         if not Path(sp["file"]).exists():
             raise SceneError(f"[specimen] file {sp['file']} does not exist.")
-        return Specimen.load(sp["file"])
+        spec = Specimen.load(sp["file"])
+        warning = check_packing(spec, f"[specimen] file {sp['file']}")
+        if warning:
+            warnings.warn(warning, stacklevel=2)
+        return spec
     from dem_warp.build import build_specimen
     spec, _ = build_specimen(sp["shape"], sp["size"], sp["height"] or None, sp["r_min"], sp["r_max"], sp["k1"],
                              mesostructure=sp["mesostructure"] or None, seed=sp["seed"],
@@ -111,15 +104,25 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
     and the curve so far), e.g. to draw the curve as it grows in a notebook.
     ``stop_after_points`` ends the run early (as a kill would, after a checkpoint) - for tests.
     """
-    out_dir = Path(out_dir)
-    prepare_out_dir(out_dir, overwrite, resume)
+    target = OutputDir(out_dir, overwrite=overwrite, resume=resume)
+    target.check()
     device = resolve_device(device or scene["solver"]["device"])
     fingerprint = scene_hash(scene)
-    specimen = specimen_of(scene, out_dir, resume)
+    specimen = specimen_of(scene, target.work, resume)
     job = Job(scene, specimen, device)
-    if overwrite and out_dir.exists():
-        shutil.rmtree(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    target.check_overwrite()       # only now: the scene, specimen and model are good
+    target.acquire()
+    try:
+        summary = _run_job(job, scene, specimen, target, fingerprint, scene_text, resume, progress,
+                           stop_after_points, on_record)
+    finally:
+        target.release()
+    return summary
+
+
+def _run_job(job, scene, specimen, target, fingerprint, scene_text, resume, progress, stop_after_points,
+             on_record) -> dict:
+    out_dir = target.work
     sim, runner = job.sim, job.runner
     out = scene["output"]
     vtk = VtkSeries(out_dir) if out["snapshot_every"] > 0 else None
@@ -155,18 +158,22 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
             cracks = crack_table(sim)
             if len(cracks["step"]):      # meshio reads no empty VTK file: the series starts at the first crack
                 crack_vtk.write_cracks(cracks, sim.state.time, sim.state.step)
-        if out["checkpoint_every"] and n % out["checkpoint_every"] == 0:
+        if (out["checkpoint_every"] and n % out["checkpoint_every"] == 0) or signals.caught is not None:
             save_checkpoint(out_dir / "checkpoint.h5", sim, run, fingerprint,
                             {"wall_time_s": wall_before + time.perf_counter() - t0,
                              "vtk": vtk.entries if vtk else [], "vtk_cracks": crack_vtk.entries if vtk else []})
+        if signals.caught is not None:
+            raise Interrupted(signals.caught, out_dir / "checkpoint.h5", sim.state.step)
         if on_record is not None:
             on_record(point, run.curve)
         if stop_after_points is not None and state["points"] >= stop_after_points:
             raise _Stop()
 
     runner.on_record = after_point
+    signals = StopSignals()
     try:
-        summary = runner.run()
+        with signals:
+            summary = runner.run()
     except _Stop:
         return {"stopped_early": True, "step": sim.state.step}
     finally:
@@ -195,6 +202,8 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
         files += plot_result(read_result(out_dir / "result.h5"), out_dir)
     if vtk is not None:
         files += [out_dir / "snapshot.pvd"] + ([out_dir / "cracks.pvd"] if crack_vtk.entries else [])
+    target.finish()          # the new files replace the earlier run's
+    files = [target.path / f.name for f in files]
     summary.update(files=[str(f) for f in files], wall_time_s=wall, steps=sim.state.step,
                    n_spheres=m.n_spheres, device=str(m.device), dt=float(sim.dt))
     return summary
@@ -202,3 +211,29 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
 
 class _Stop(Exception):
     pass
+
+
+class StopSignals:
+    """Ctrl-C and SIGTERM during a run (main thread only): noted, so that the run writes a
+    checkpoint at its next curve point and stops (dem_warp.errors.Interrupted); a second one
+    stops at once."""
+
+    def __init__(self):
+        self.caught: int | None = None
+        self._old: dict = {}
+
+    def _note(self, signum, frame):
+        if self.caught is not None:
+            raise KeyboardInterrupt
+        self.caught = signum
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                self._old[s] = signal.signal(s, self._note)
+        return self
+
+    def __exit__(self, *exc):
+        for s, handler in self._old.items():
+            signal.signal(s, handler)
+        return False

@@ -9,10 +9,12 @@ Files are written to a temporary name and renamed, so a crash never leaves a hal
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import tomllib
 import xml.etree.ElementTree as ET
+from contextlib import contextmanager
 from pathlib import Path
 
 import h5py
@@ -44,8 +46,34 @@ def csv_header(column: str) -> str:
     return column if unit == "1" else f"{column}_{unit}"
 
 
-def atomic_path(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+def atomic_path(path: Path, suffix: str = "") -> Path:
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}{suffix}")
+
+
+@contextmanager
+def atomic_file(path, suffix: str = ""):
+    """Yields a temporary name beside ``path``; renamed to ``path`` when the block ends, removed
+    when it fails (a full disk, a kill by exception), so no half file and no stray temporary."""
+    path = Path(path)
+    tmp = atomic_path(path, suffix)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+@contextmanager
+def atomic_h5(path):
+    """An HDF5 file written whole or not at all: built in memory, then written with plain file
+    I/O to a temporary name and renamed. A full disk or a file-size limit then fails as one
+    OSError (the temporary removed), not inside HDF5 (whose error path can crash the process)."""
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w") as f:
+        yield f
+    with atomic_file(path) as tmp, open(tmp, "wb") as out:
+        out.write(buffer.getbuffer())
 
 
 def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, scene_text: str = "",
@@ -64,8 +92,7 @@ def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, sc
     missing = [k for k in ATTRS_REQUIRED if k not in attrs]
     if missing:
         raise ValueError(f"result attributes lack {missing}.")
-    tmp = atomic_path(path)
-    with h5py.File(tmp, "w") as f:
+    with atomic_h5(path) as f:
         f.attrs["format"] = FORMAT
         f.attrs["version"] = VERSION
         for k, v in attrs.items():
@@ -91,7 +118,6 @@ def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, sc
             g = f.create_group("spheres")
             for k, (unit, _) in SPHERE_COLUMNS.items():
                 g.create_dataset(k, data=np.asarray(spheres[k])).attrs["units"] = unit
-    os.replace(tmp, path)
 
 
 # the final per-sphere state in result.h5 (group ``spheres``), in the order of the specimen's rows
@@ -122,7 +148,8 @@ def read_result(path) -> dict:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"result file {path} does not exist.")
-    with h5py.File(path, "r") as f:
+    from dem_warp.errors import reading
+    with reading(path, "result"), h5py.File(path, "r") as f:
         if f.attrs.get("format") != FORMAT:
             raise ValueError(f"{path} is not a dem-warp result (format = {f.attrs.get('format')!r}).")
         if int(f.attrs.get("version", -1)) not in READS:
@@ -148,13 +175,11 @@ def read_result(path) -> dict:
 
 def write_csv(path, curve: dict) -> None:
     path = Path(path)
-    tmp = atomic_path(path)
     keys = list(curve)
-    with open(tmp, "w", newline="") as f:
+    with atomic_file(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow([csv_header(k) for k in keys])
         w.writerows(zip(*(curve[k] for k in keys)))
-    os.replace(tmp, path)
 
 
 def no_peak_reached(summary: dict) -> bool:
@@ -305,9 +330,8 @@ class VtkSeries:
         for t, name in self.entries:
             ET.SubElement(col, "DataSet", timestep=repr(t), part="0", file=name)
         path = self.dir / f"{self.name}.pvd"
-        tmp = atomic_path(path)
-        ET.ElementTree(root).write(tmp)
-        os.replace(tmp, path)
+        with atomic_file(path) as tmp:
+            ET.ElementTree(root).write(tmp)
 
 
 # the file format as docs/REFERENCE.md shows it (dem_warp.reference)

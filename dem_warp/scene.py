@@ -103,6 +103,9 @@ def scene_from_dict(data: dict, base_dir: Path | None = None) -> dict:
     scene = {sec: {k: v[0] for k, v in keys.items()} for sec, keys in SCHEMA.items()}
     for full, value in flat.items():
         section, _, key = full.rpartition(".")
+        if section == "" and full in sections:
+            raise SceneError(f"'{full}' is a section: write it as a [{full}] table of keys, not "
+                             f"'{full} = {value!r}'.")
         if section not in sections:
             top = full.split(".")[0] if "." in full else full
             if section == "" or top not in {s.split(".")[0] for s in sections}:
@@ -122,17 +125,33 @@ def scene_from_dict(data: dict, base_dir: Path | None = None) -> dict:
     return nested
 
 
-def load_scene(path) -> tuple[dict, str]:
-    """(validated scene, its text) from a TOML file."""
+def read_scene_file(path) -> tuple[dict, str]:
+    """(TOML data, text) of a scene file, with a message naming the file for each way it can be
+    wrong (missing, a directory, not UTF-8, not TOML)."""
     path = Path(path)
     if not path.exists():
         raise SceneError(f"scene file {path} does not exist.")
-    text = path.read_text()
+    if path.is_dir():
+        raise SceneError(f"{path} is a directory, not a scene file (.toml).")
     try:
-        data = tomllib.loads(text)
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise SceneError(f"scene file {path} is not UTF-8 text (TOML files are UTF-8; byte {err.start} cannot be "
+                         "read): save it as UTF-8.") from None
+    return parse_scene_text(text, path), text
+
+
+def parse_scene_text(text: str, where) -> dict:
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"{path}: not valid TOML: {err}") from None
-    return scene_from_dict(data, path.parent), text
+        raise SceneError(f"{where}: not valid TOML: {err}") from None
+
+
+def load_scene(path) -> tuple[dict, str]:
+    """(validated scene, its text) from a TOML file."""
+    data, text = read_scene_file(path)
+    return scene_from_dict(data, Path(path).parent), text
 
 
 def scene_hash(scene: dict) -> str:

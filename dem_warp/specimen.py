@@ -74,10 +74,9 @@ class Specimen:
 
     def save(self, path: str | Path) -> None:
         """Write the file atomically (to a temporary name, then rename)."""
-        import h5py
         path = Path(path)
-        tmp = path.with_name(path.name + ".part")
-        with h5py.File(tmp, "w") as f:
+        from dem_warp.results import atomic_h5
+        with atomic_h5(path) as f:
             g = f.create_group("spheres")
             g["center"] = self.center
             g["radius"] = self.radius
@@ -92,7 +91,6 @@ class Specimen:
                             "domain_min": self.domain_min, "domain_max": self.domain_max})
             for k, v in self.attrs.items():
                 f.attrs[k] = v
-        tmp.replace(path)
 
     @classmethod
     def load(cls, path: str | Path) -> "Specimen":
@@ -100,7 +98,8 @@ class Specimen:
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"specimen file {path} does not exist.")
-        with h5py.File(path, "r") as f:
+        from dem_warp.errors import reading
+        with reading(path, "specimen"), h5py.File(path, "r") as f:
             if f.attrs.get("format") != FORMAT:
                 raise ValueError(f"{path}: attribute format = {f.attrs.get('format')!r}, expected {FORMAT!r}.")
             if int(f.attrs.get("version", -1)) != VERSION:
@@ -118,6 +117,40 @@ class Specimen:
             return cls(g["center"][()], g["radius"][()], g["phase"][()], g["aggregate"][()],
                        shape.decode() if isinstance(shape, bytes) else str(shape), f.attrs["domain_min"],
                        f.attrs["domain_max"], extra, g["sphere_type"][()] if "sphere_type" in g else None)
+
+
+OVERLAP_WARNED = 0.05      # overlap / smaller radius: a packing's own overlaps are far below (5e-4, Jerier)
+OVERLAP_REFUSED = 0.5      # beyond: the file is not a packing (duplicated spheres, wrong units)
+
+
+def check_packing(spec: Specimen, where) -> str | None:
+    """Refuses a specimen with spheres outside its domain (domain_min/max, by more than their
+    radius) or overlapping by more than OVERLAP_REFUSED of the smaller radius; returns a warning
+    (with the count) above OVERLAP_WARNED, else None."""
+    from scipy.spatial import cKDTree
+    c, r = np.asarray(spec.center, dtype=np.float64), np.asarray(spec.radius, dtype=np.float64)
+    lo, hi = np.asarray(spec.domain_min, dtype=np.float64), np.asarray(spec.domain_max, dtype=np.float64)
+    out = np.any((c < lo - 2 * r[:, None]) | (c > hi + 2 * r[:, None]), axis=1)
+    if out.any():
+        k = int(np.flatnonzero(out)[0])
+        raise ValueError(f"{where}: {int(out.sum()):,} spheres lie outside the specimen's domain {lo.tolist()} - "
+                         f"{hi.tolist()} m (the first, row {k}, at {c[k].tolist()} m); check the file's centres.")
+    if len(r) < 2:
+        return None
+    pairs = cKDTree(c).query_pairs(2.0 * float(r.max()), output_type="ndarray")
+    if len(pairs) == 0:
+        return None
+    a, b = pairs[:, 0], pairs[:, 1]
+    overlap = (r[a] + r[b] - np.linalg.norm(c[a] - c[b], axis=1)) / np.minimum(r[a], r[b])
+    worst = float(overlap.max())
+    if worst > OVERLAP_REFUSED:
+        raise ValueError(f"{where}: {int(np.sum(overlap > OVERLAP_REFUSED)):,} sphere pairs overlap by more than "
+                         f"{OVERLAP_REFUSED:g} of the smaller radius (worst {worst:.3g}); this is not a packing "
+                         "(duplicated spheres, or centres and radii in different units).")
+    if worst > OVERLAP_WARNED:
+        return (f"{where}: {int(np.sum(overlap > OVERLAP_WARNED)):,} sphere pairs overlap by more than "
+                f"{OVERLAP_WARNED:g} of the smaller radius (worst {worst:.3g}): their links start prestressed.")
+    return None
 
 
 # the file format as docs/REFERENCE.md shows it (dem_warp.reference)

@@ -16,6 +16,7 @@ import csv
 import itertools
 import json
 import os
+import re
 import sys
 import time
 import traceback
@@ -177,6 +178,7 @@ def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, schedule
     out_dir.mkdir(parents=True, exist_ok=True)
     cluster = None
     if scheduler:
+        probe_scheduler(scheduler, connect_timeout)
         try:
             client = Client(scheduler, timeout=connect_timeout)
         except (OSError, TimeoutError) as err:
@@ -294,14 +296,42 @@ def write_table(rows: list[dict], out_dir: Path) -> None:
             d.attrs["units"] = table_unit(k)
 
 
+SCHEDULER_ADDRESS = re.compile(r"(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
+
+
+def probe_scheduler(address: str, timeout: float) -> None:
+    """Refuses an address that is not HOST:PORT (tcp:// or tls://), a port nobody listens on,
+    and a service that speaks first (a dask scheduler waits for the client: anything it sends
+    unasked is another protocol, whose bytes dask would read as frame lengths)."""
+    import socket
+    found = SCHEDULER_ADDRESS.fullmatch(address.strip())
+    if found is None or not 0 < int(found.group(3)) < 65536:
+        raise SceneError(f"scheduler address {address!r} must be HOST:PORT or tcp://HOST:PORT (port 1-65535), "
+                         "e.g. tcp://10.0.0.5:8786.")
+    host, port = found.group(2).strip("[]"), int(found.group(3))
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as conn:
+            conn.settimeout(0.5)
+            try:
+                unasked = conn.recv(16)
+            except (TimeoutError, socket.timeout):
+                unasked = None
+    except OSError as err:
+        raise SceneError(f"cannot reach the dask scheduler at {address!r} ({err}); check the address and that "
+                         "the scheduler runs. Nothing was run.") from None
+    if unasked:
+        raise SceneError(f"{address!r} answers, but not as a dask scheduler (it sent {unasked[:16]!r} unasked); "
+                         "check the port. Nothing was run.")
+
+
 def load_sweep(path) -> tuple[dict, list[dict], Path]:
     """(base scene dict, task overrides, base folder) from a sweep TOML: ``[sweep] scene = FILE``
     (or the scene's sections inline), ``[sweep.grid]`` and/or ``[[sweep.variants]]``."""
-    import tomllib
+    from dem_warp.scene import read_scene_file
     path = Path(path)
     if not path.exists():
         raise SceneError(f"sweep file {path} does not exist.")
-    data = tomllib.loads(path.read_text())
+    data = read_scene_file(path)[0]
     sweep = data.pop("sweep", None)
     if sweep is None:
         raise SceneError(f"{path}: a sweep file needs a [sweep] section.")
@@ -314,7 +344,7 @@ def load_sweep(path) -> tuple[dict, list[dict], Path]:
         scene_path = scene_path if scene_path.is_absolute() else path.parent / scene_path
         if not scene_path.exists():
             raise SceneError(f"[sweep] scene {scene_path} does not exist.")
-        base = tomllib.loads(scene_path.read_text())
+        base = read_scene_file(scene_path)[0]
         base_dir = scene_path.parent
     tasks = variants_of(sweep.get("grid"), sweep.get("variants"))
     for t in tasks:        # every variant must make a valid scene before anything runs
