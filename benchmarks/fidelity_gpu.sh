@@ -5,8 +5,8 @@
 # the one-phase specimens are derived from them (same packing). Each job is one
 # `thesis.py variants` call, e.g. "large|identified|mortar,concrete|tension,compression"; its
 # rows land in $OUT/variants_SIZE.json as each test ends (a cut job keeps the finished rows).
-# BASE, an older tree (git archive <commit> dem_warp kernels benchmarks, unpacked), first times
-# the 1M-sphere compression step beside this tree's on the same GPU (gpu_scenes.py).
+# BASE, an older tree (git archive <commit> dem_warp kernels benchmarks, unpacked): with 150 s
+# left after the jobs, the 1M-sphere compression step of both trees on the same GPU (gpu_scenes.py).
 set -uo pipefail
 out=$(cd "${OUT:-.}" && pwd); budget=${BUDGET:-560}; work=/tmp/gpudata; t0=$SECONDS
 mkdir -p "$work"
@@ -16,14 +16,6 @@ for d in ${DATA:-.gpudata}; do
 done
 python3 benchmarks/thesis.py one-phase --out "$work"
 left() { echo $((budget - (SECONDS - t0))); }
-if [ -n "${BASE:-}" ]; then
-  tile=$(ls "$work"/specimen_fine_one_phase.h5 "$work"/specimen_large_one_phase.h5 2>/dev/null | head -1)
-  for tree in "$PWD" "$BASE"; do
-    tag=$( [ "$tree" = "$PWD" ] && echo head || echo base )
-    (cd "$tree" && PYTHONPATH="$tree:${PYTHONPATH:-}" timeout 120 python3 benchmarks/gpu_scenes.py --tile "$tile" \
-       --sizes 1000000 --scenes compression --steps 500 --json "$out/step_1m_$tag.json" 2>&1 | grep -v '^Module')
-  done
-fi
 for job in "$@"; do
   IFS='|' read -r size readings materials tests <<< "$job"
   l=$(left); [ "$l" -gt 30 ] || { echo "budget spent before: $job"; continue; }
@@ -31,5 +23,13 @@ for job in "$@"; do
     --variants "$readings" --only "$materials" --tests "$tests" --device "${DEVICE:-cuda}" --json "$out/variants_$size.json" 2>&1 \
     | grep -v -e '^Module' -e 'CUDA warning'
 done
+if [ -n "${BASE:-}" ] && [ "$(left)" -gt 150 ]; then
+  tile=$(ls "$work"/specimen_fine_one_phase.h5 "$work"/specimen_large_one_phase.h5 2>/dev/null | head -1)
+  for tree in "$PWD" "$BASE"; do
+    tag=$( [ "$tree" = "$PWD" ] && echo head || echo base )
+    (cd "$tree" && PYTHONPATH="$tree:${PYTHONPATH:-}" timeout 120 python3 benchmarks/gpu_scenes.py --tile "$tile" \
+       --sizes 1000000 --scenes compression --steps 500 --json "$out/step_1m_$tag.json" 2>&1 | grep -v '^Module')
+  done
+fi
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 echo "elapsed $((SECONDS - t0)) s"

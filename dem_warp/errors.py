@@ -35,7 +35,7 @@ def user_message(err: BaseException) -> str | None:
     if isinstance(err, ValueError):
         return str(err)
     if isinstance(err, MemoryError):
-        return "out of memory: take a smaller specimen, larger radii, or a machine with more memory."
+        return str(err) or "out of memory: take a smaller specimen, larger radii, or a machine with more memory."
     return None
 
 

@@ -52,6 +52,20 @@ def precision_label(precision: str) -> str:
     return precision if precision == "float64" else "float32 (float64 reference branch vectors, walls and sums)"
 
 
+def check_specimen_fits(scene: dict, device: str) -> None:
+    """Before meshing: the sphere count the [specimen] section asks for (dem_warp.build's
+    estimate) must fit the run's device memory (the host's is checked by the build itself)."""
+    from dem_warp.build import estimated_spheres
+    from dem_warp.model import check_device_memory
+    sp = scene["specimen"]
+    h = sp["height"] or (2.0 * sp["size"] if sp["shape"] == "cylinder" else sp["size"])
+    volume = sp["size"] ** 2 * h * (np.pi / 4.0 if sp["shape"] == "cylinder" else 1.0)
+    n = estimated_spheres(volume, sp["r_min"], sp["r_max"])
+    if n < 2**40:
+        check_device_memory(int(n), device, scene["model"]["links_per_sphere"], scene["solver"]["contact_capacity"],
+                            scene["solver"]["precision"])
+
+
 def specimen_of(scene: dict, out_dir: Path, resume: bool) -> Specimen:
     sp = scene["specimen"]
     saved = out_dir / "specimen.h5"
@@ -108,6 +122,8 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
     target.check()
     device = resolve_device(device or scene["solver"]["device"])
     fingerprint = scene_hash(scene)
+    if not (scene["specimen"]["file"] or resume):
+        check_specimen_fits(scene, device)
     specimen = specimen_of(scene, target.work, resume)
     job = Job(scene, specimen, device)
     target.check_overwrite()       # only now: the scene, specimen and model are good

@@ -77,7 +77,7 @@ def device_bytes_per_sphere(links_per_sphere: float = 12.0, contact_capacity: in
     sphere = 24 * f + 20 + 4                        # x0, radius, masses, inertias; phase, flags, offsets
     state = (60 + 24) * f + 4 + (4 + 12 * f) * contact_capacity     # u v w force torque, u_build u_chunk, rows
     search = 12 + 8 + 4 + (4 + 12 * f) * contact_capacity            # positions, grid, rebuild rows
-    link = (28 + 24) * f + 12 + 8 + shares           # static, history (floats; ids, state), adjacency
+    link = (28 + 24) * f + 12 + 4 + 8 + shares       # static, history (floats; ids, state, break step), adjacency
     return sphere + state + search + link * links_per_sphere / 2.0
 
 

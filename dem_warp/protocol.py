@@ -181,13 +181,15 @@ class Loading(Phase):
                               max_speed=caps[axis])
 
     def steps_left(self, run):
-        """The axial strain grows by strain_rate x dt a step (the platens move at a set speed)."""
-        p = run.protocol
-        per_step = p.strain_rate * run.sim.dt
-        if per_step <= 0.0 or not run.curve:
+        """The platens impose strain_rate x dt of axial strain a step: the limit is crossed after
+        the steps that take the imposed strain (rate x time in this phase) to max_strain. From the
+        clock, not the measured strain, so that round-off never moves the last step."""
+        p, sim = run.protocol, run.sim
+        per_step = p.strain_rate * sim.dt
+        if per_step <= 0.0:
             return None
-        strain = abs(run.curve["axial_strain"][-1] - run.phase_start_strain)
-        return max(1, math.ceil((p.max_strain - strain) / per_step - 1e-6))
+        imposed = p.strain_rate * (sim.state.time - run.rs.phase_start_time)
+        return max(1, math.ceil((p.max_strain - imposed) / per_step - 1e-6))
 
     def stop(self, run, point):
         p = run.protocol

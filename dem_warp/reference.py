@@ -35,7 +35,7 @@ def reference_markdown() -> str:
         "",
         specimen.FILE_TABLE.rstrip(),
         "",
-        "## Result file (HDF5, version 1)",
+        "## Result file (HDF5, version 2)",
         "",
         results.FILE_TABLE.rstrip(),
         "",

@@ -338,7 +338,7 @@ class VtkSeries:
 FILE_TABLE = """\
 | path | meaning |
 |---|---|
-| attribute `format`, `version` | `dem-warp-result`, 1 |
+| attribute `format`, `version` | `dem-warp-result`, 2 (version 1 files, without `cracks` and `spheres`, still read) |
 | attributes `protocol`, `n_spheres`, `n_links`, `links_per_sphere`, `dt` (s), `device`, `device_name` (e.g. the GPU model), `precision`, `wall_time_s` | the run |
 | attributes `steps`, `interaction_radius`, `shape`, `scene_hash`, `specimen_spheres` | more about the run |
 | `curve/step`, `curve/time` (s) | when each point was taken |
@@ -353,10 +353,24 @@ FILE_TABLE = """\
 | attribute `legend` of `curve/phase` | JSON: phase index -> the protocol phase's name (e.g. `{"0": "seating", "1": "compression"}`) |
 | `summary` (attributes) | stop reasons, peak stress and strains |
 | `scene` | the scene text |
+| `cracks/link`, `sphere_a`, `sphere_b` | every broken link, in the order they broke: its index, and the specimen rows of its spheres |
+| `cracks/step`, `cracks/time` (s) | when it broke (the step itself, not the curve point after it) |
+| `cracks/mode` | 0 tension (its softening ran out), 1 shear (`physics.shear_rupture`); attribute `modes` |
+| `cracks/link_type` | row of the link types (attribute `legend`: JSON, e.g. `{"0": "mortar", "2": "mortar-rock"}`) |
+| `cracks/position` (m), `cracks/normal`, `cracks/radius` (m) | contact point at the end of the run, unit vector from a to b, crack-disc radius sqrt(S_int / pi) |
+| `spheres/sphere_id`, `position` (m), `displacement` (m), `velocity` (m/s), `radius` (m), `phase`, `damage` | the final state of every sphere, by specimen row (damage: broken / initial links) |
 
 All curve datasets have the same length; SI units, compression positive. `curve.csv` has
 the same columns, in the same order; a column with a unit carries it after an underscore
 (`axial_stress_Pa`, `lateral_stress_Pa`, `time_s`, `energy_kinetic_J`), dimensionless ones keep
 their names (`axial_strain`, `phase`): `pandas.read_csv` and spreadsheets read the header as is.
 Files written before the `units` and `legend` attributes existed read the same.
+
+Beside `result.h5`: `cracks.vtu` (once a link broke), the broken links as 12-sided discs with
+cell data `step`, `time`, `mode`, `link_type`, `sphere_a`, `sphere_b`, `normal`; with
+`output.snapshot_every`, `snapshot_*.vtu` (spheres as points: `sphere_id`, `radius`, `phase`,
+`aggregate`, `damage`, `displacement`, `velocity`) and `cracks_*.vtu` (the discs so far), each
+series ordered in time by `snapshot.pvd` and `cracks.pvd`. All are VTK XML unstructured grids:
+ParaView, pyvista and meshio read them (meshio reads no empty file, so the crack series starts
+at the first crack).
 """

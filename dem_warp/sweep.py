@@ -180,7 +180,7 @@ def run_sweep(base: dict, tasks: list[dict], out_dir, *, base_dir=None, schedule
     if scheduler:
         probe_scheduler(scheduler, connect_timeout)
         try:
-            client = Client(scheduler, timeout=connect_timeout)
+            client = client_within(Client, scheduler, connect_timeout)
         except (OSError, TimeoutError) as err:
             raise SceneError(f"cannot reach the dask scheduler at {scheduler!r} within {connect_timeout:g} s ({err}); "
                              "check the address (tcp://HOST:PORT) and that the scheduler runs. Nothing was run; "
@@ -322,6 +322,28 @@ def probe_scheduler(address: str, timeout: float) -> None:
     if unasked:
         raise SceneError(f"{address!r} answers, but not as a dask scheduler (it sent {unasked[:16]!r} unasked); "
                          "check the port. Nothing was run.")
+
+
+def client_within(client_class, address: str, timeout: float):
+    """A dask Client of ``address``, or TimeoutError: a service that accepts the connection but
+    never completes dask's handshake (an HTTP server, say) would otherwise hang the client."""
+    import threading
+    box: dict = {}
+
+    def connect():
+        try:
+            box["client"] = client_class(address, timeout=timeout)
+        except BaseException as err:      # noqa: BLE001 - handed to the caller
+            box["error"] = err
+    worker = threading.Thread(target=connect, daemon=True)
+    worker.start()
+    worker.join(timeout + 5.0)
+    if "error" in box:
+        raise box["error"]
+    if "client" not in box:
+        raise TimeoutError(f"no dask handshake from {address} within {timeout + 5.0:g} s: it does not speak the "
+                           "dask protocol")
+    return box["client"]
 
 
 def load_sweep(path) -> tuple[dict, list[dict], Path]:

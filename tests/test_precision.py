@@ -105,8 +105,10 @@ def tension_after_a_rigid_motion(spec, precision, offset, strain=2e-6, steps=300
     frame = GluedPlatens(model)
     sim.add_load(frame)
     sim.state.u.assign(np.tile(np.asarray(offset, dtype=np.float64), (model.n_spheres, 1)))
-    p = Protocol(kind="uniaxial_tension", strain_rate=strain / (steps * sim.dt), max_strain=strain, peak_drop=0.0,
-                 max_steps=int(1.2 * steps))      # float32 may never reach the strain
+    # every run ends on its step limit, 1.1 steps (float32 may never reach the strain): at the
+    # same step whatever the precision (a strain limit stops on the step it is crossed)
+    p = Protocol(kind="uniaxial_tension", strain_rate=strain / (steps * sim.dt), max_strain=1.2 * strain,
+                 peak_drop=0.0, max_steps=int(1.1 * steps))
     runner = Runner(sim, p, frame, Measurement(sim, frame), record_every=300)
     summary = runner.run()
     with np.errstate(divide="ignore"):     # a float32 run may not move at all

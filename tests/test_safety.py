@@ -333,3 +333,39 @@ def test_a_failed_write_is_reported_and_leaves_no_temporary_file(tmp_path):
     last = p.stderr.strip().splitlines()[-1]
     assert last.startswith("dem-warp run: writing") and "file size limit" in last, last
     assert not list((tmp_path / "out").glob(".*.tmp-*"))
+
+
+def test_a_kill_during_a_write_leaves_a_resumable_folder_and_the_next_run_removes_its_temporaries(tmp_path):
+    """A SIGKILL inside any write leaves its temporary (``.NAME.tmp-PID``) and the last good
+    files; the next run on the folder resumes and removes the temporaries of dead processes."""
+    from dem_warp.job import run_scene
+    from dem_warp.scene import load_scene
+    scene = scene_file(tmp_path, SMALL_SCENE)
+    out = tmp_path / "out"
+    assert run_scene(load_scene(scene)[0], out, progress=False, stop_after_points=3)["stopped_early"]
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    for name in ("checkpoint.h5", "result.h5", "curve.csv", "specimen.h5", "snapshot.pvd", "cracks.vtu"):
+        (out / f".{name}.tmp-{dead.pid}{'.vtu' if name.endswith('.vtu') else ''}").write_bytes(b"half a file")
+    assert main(["run", str(scene), "--out", str(out), "--quiet", "--resume"]) == 0
+    assert not list(out.glob(".*.tmp-*")) and (out / "result.h5").exists()
+
+
+def test_a_scheduler_address_that_never_completes_the_handshake_times_out(tmp_path):
+    """An HTTP server accepts the connection and waits for a request: dask's handshake would hang."""
+    import http.server
+    import threading
+    pytest.importorskip("distributed")
+    from dem_warp.scene import SceneError
+    from dem_warp.sweep import run_sweep
+    import tomllib
+    server = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    t0 = time.perf_counter()
+    try:
+        with pytest.raises(SceneError, match="does not speak the dask protocol"):
+            run_sweep(tomllib.loads(QUICK), [{}], tmp_path / "sw", scheduler=f"tcp://127.0.0.1:{server.server_port}",
+                      connect_timeout=1.0)
+    finally:
+        server.shutdown()
+    assert time.perf_counter() - t0 < 30
