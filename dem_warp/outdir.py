@@ -17,6 +17,7 @@ import re
 import shutil
 import socket
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -64,6 +65,12 @@ def check_writable(path: Path) -> None:
         raise SceneError(f"--out {path}: {probe} is a file, so the folder cannot be made there.")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise SceneError(f"--out {path}: no permission to write in {probe}; choose a folder you can write to.")
+    try:        # permissions are not all: read-only mounts, /sys, immutable folders refuse a file
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as err:
+        raise SceneError(f"--out {path}: cannot write in {probe} ({err.strerror}); choose a folder you can "
+                         "write to.") from None
 
 
 class OutputDir:

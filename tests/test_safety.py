@@ -222,6 +222,8 @@ def test_resume_from_a_damaged_checkpoint_says_so(tmp_path):
     (["run", "{scene}", "--out", "{t}/file.txt", "--quiet"], "is a file"),
     (["run", "{scene}", "--out", "{t}/file.txt/sub", "--quiet"], "is a file"),
     (["run", "{scene}", "--out", "{t}/x", "--resume", "--overwrite"], "exclude each other"),
+    (["run", "{scene}", "--out", "/sys/dem-warp-out", "--quiet"], "cannot write in /sys"),
+    (["specimen", "--out", "/sys/s.h5"], "cannot write in /sys"),
     (["run", "{scene}", "--set", "protocol.strain_rate", "--quiet"], "SECTION.KEY=VALUE"),
     (["run", "{scene}", "--device", "cuda:7", "--quiet", "--out", "{t}/x"], "cuda:7"),
     (["run", "{utf16}", "--quiet"], "not UTF-8"),
