@@ -361,7 +361,11 @@ def test_a_scheduler_address_that_never_completes_the_handshake_times_out(tmp_pa
     from dem_warp.scene import SceneError
     from dem_warp.sweep import run_sweep
     import tomllib
-    server = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+    class Quiet(http.server.BaseHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+    server.daemon_threads = True      # its handler waits for a request line that never comes
     threading.Thread(target=server.serve_forever, daemon=True).start()
     t0 = time.perf_counter()
     try:
