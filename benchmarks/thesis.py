@@ -395,7 +395,7 @@ def resolution(args) -> None:
     ax.set_xscale("log")
     ax.set_xlabel("spheres in the 2.5 cm cube")
     ax.set_ylabel("peak axial stress (MPa)")
-    ax.set_title("Peaks against resolution (CPU; larger cubes need a GPU)", fontsize=10)
+    ax.set_title("Peaks against resolution, one 2.5 cm cube per size (devices: docs/THESIS.md)", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
