@@ -242,7 +242,6 @@ def run_variant(material: str, test: str, variant: str, spec_file: Path, device:
     def on_record(run, point):
         if run.rs.peak_index == len(run.curve["step"]) - 1:      # a new peak: keep the link states
             state_at_peak["state"] = job.sim.state.link_state.numpy().copy()
-            state_at_peak["z"] = link_geometry(job)[0][:, 2]
     job.runner.on_record = on_record
     t0 = time.perf_counter()
     summary = job.runner.run()
