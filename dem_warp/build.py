@@ -30,6 +30,13 @@ def estimated_spheres(volume: float, r_min: float, r_max: float) -> float:
     return SOLID_FRACTION * volume / (4.0 / 3.0 * math.pi * mean_r3)
 
 
+def specimen_volume(shape: str, size: float, height: float | None) -> float:
+    """m3 of a box (size x size x height, default a cube) or a cylinder (diameter size, height
+    default 2 x size)."""
+    h = height or (2.0 * size if shape == "cylinder" else size)
+    return size * size * h * (math.pi / 4.0 if shape == "cylinder" else 1.0)
+
+
 def host_memory() -> float:
     """Bytes of memory this host has available (Linux), or inf where it cannot be read."""
     try:
@@ -52,8 +59,7 @@ def check_build_inputs(shape, size, height, r_min, r_max, k1, voxel_size, mesost
     if mesh_file is not None:
         return
     h = height or (2.0 * size if shape == "cylinder" else size)
-    volume = size * size * h * (math.pi / 4.0 if shape == "cylinder" else 1.0)
-    n = estimated_spheres(volume, r_min, r_max)
+    n = estimated_spheres(specimen_volume(shape, size, h), r_min, r_max)
     need = n * HOST_BYTES_PER_SPHERE
     if mesostructure == "synthetic":
         need += 8.0 * size * size * h / voxel_size ** 3       # the labelled volume and its work arrays

@@ -57,10 +57,6 @@ def empty_table() -> dict[str, np.ndarray]:
     return {k: np.zeros(shapes.get(k, (0,))) for k in COLUMNS}
 
 
-def link_type_names(model) -> list[str]:
-    return [r.name for r in model.law_rows]
-
-
 def disc_grid(table: dict):
     """The cracks as a pyvista UnstructuredGrid of polygons (one disc per broken link) with cell
     data step, time, mode, link_type, sphere_a, sphere_b and normal. No string arrays: meshio

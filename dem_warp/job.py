@@ -21,7 +21,7 @@ import warp as wp
 from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
 from dem_warp.errors import Interrupted
 from dem_warp.outdir import OutputDir
-from dem_warp.cracks import crack_table, link_type_names, write_discs
+from dem_warp.cracks import crack_table, write_discs
 from dem_warp.results import VtkSeries, plot_result, sphere_table, write_csv, write_result
 from dem_warp.scene import SceneError, materials_of, micro_macro_of, protocol_of, scene_hash, simulator_options
 from dem_warp.run import make_run
@@ -55,12 +55,10 @@ def precision_label(precision: str) -> str:
 def check_specimen_fits(scene: dict, device: str) -> None:
     """Before meshing: the sphere count the [specimen] section asks for (dem_warp.build's
     estimate) must fit the run's device memory (the host's is checked by the build itself)."""
-    from dem_warp.build import estimated_spheres
+    from dem_warp.build import estimated_spheres, specimen_volume
     from dem_warp.model import check_device_memory
     sp = scene["specimen"]
-    h = sp["height"] or (2.0 * sp["size"] if sp["shape"] == "cylinder" else sp["size"])
-    volume = sp["size"] ** 2 * h * (np.pi / 4.0 if sp["shape"] == "cylinder" else 1.0)
-    n = estimated_spheres(volume, sp["r_min"], sp["r_max"])
+    n = estimated_spheres(specimen_volume(sp["shape"], sp["size"], sp["height"] or None), sp["r_min"], sp["r_max"])
     if n < 2**40:
         check_device_memory(int(n), device, scene["model"]["links_per_sphere"], scene["solver"]["contact_capacity"],
                             scene["solver"]["precision"])
@@ -143,7 +141,7 @@ def _run_job(job, scene, specimen, target, fingerprint, scene_text, resume, prog
     out = scene["output"]
     vtk = VtkSeries(out_dir) if out["snapshot_every"] > 0 else None
     crack_vtk = VtkSeries(out_dir, "cracks") if out["snapshot_every"] > 0 else None
-    link_types = link_type_names(job.model)
+    link_types = job.measurement.damage.names
     wall_before = 0.0
     if resume:
         extra = restore_checkpoint(out_dir / "checkpoint.h5", sim, runner, fingerprint)

@@ -109,15 +109,20 @@ def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, sc
         f.create_dataset("scene", data=scene_text)
         if cracks is not None:
             from dem_warp.cracks import COLUMNS, MODES
-            g = f.create_group("cracks")
-            for k, (unit, _) in COLUMNS.items():
-                g.create_dataset(k, data=np.asarray(cracks[k])).attrs["units"] = unit
+            g = write_table(f, "cracks", COLUMNS, cracks)
             g.attrs["legend"] = json.dumps(dict(enumerate(link_types or [])))
             g.attrs["modes"] = json.dumps(dict(enumerate(MODES)))
         if spheres is not None:
-            g = f.create_group("spheres")
-            for k, (unit, _) in SPHERE_COLUMNS.items():
-                g.create_dataset(k, data=np.asarray(spheres[k])).attrs["units"] = unit
+            write_table(f, "spheres", SPHERE_COLUMNS, spheres)
+
+
+def write_table(f, name: str, columns: dict, table: dict):
+    """A group of equal-length datasets, one per column of ``columns`` (name -> (unit, meaning)),
+    each with its ``units`` attribute."""
+    g = f.create_group(name)
+    for k, (unit, _) in columns.items():
+        g.create_dataset(k, data=np.asarray(table[k])).attrs["units"] = unit
+    return g
 
 
 # the final per-sphere state in result.h5 (group ``spheres``), in the order of the specimen's rows

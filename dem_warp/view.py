@@ -14,7 +14,6 @@ Pictures (PNG, in RESULT_DIR or ``--out``):
 """
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -261,9 +260,6 @@ def _render_matplotlib(end: dict, out_dir: Path) -> list[Path]:
         paths.append(out_dir / name)
     return paths
 
-
-def summary_line(paths: list[Path], how: str) -> str:
-    return json.dumps({"pictures": [str(p) for p in paths], "drawn_with": how})
 
 
 def specimen_picture(spec, path, *, backend: str = "auto") -> tuple[Path, str]:
