@@ -421,6 +421,44 @@ def micro_macro(args) -> None:
                                "strain_rate": args.rate, "n_spheres": len(spec.radius)}, indent=1))
 
 
+# the experimental values the thesis quotes for concrete R30A7 (MODEL.md §8), platen strains
+CONCRETE_TARGETS = {"tensile_strength": 3.5e6, "compressive_strength": 40e6, "tension_peak_strain": 1.2e-4,
+                    "compression_peak_strain": 2e-3}
+
+
+def identify_concrete(args) -> None:
+    """The concrete's mortar E, T, C0 and zeta from the experimental values (MODEL.md §8): both
+    strengths and both peak strains, on a 1 cm concrete cube first, then confirmed on the
+    coarse cube; the rock keeps Table 3, the interfaces follow the mortar (MODEL.md §2)."""
+    import time
+
+    from dem_warp.build import build_specimen
+    from dem_warp.identify import Targets, identify
+    from dem_warp.job import resolve_device
+    from dem_warp.materials import MORTAR
+    from dem_warp.specimen import Specimen
+    full = Specimen.load(specimen_files(args.out, args.size)["concrete"])
+    small, _ = build_specimen("box", 0.01, r_min=0.25e-3, r_max=0.75e-3, mesostructure="synthetic",
+                              voxel_size=VOXEL["coarse"], seed=1)
+    targets = Targets(None, None, **{k: v for k, v in CONCRETE_TARGETS.items()
+                                     if k != "compression_peak_strain" or not args.no_compression_strain})
+    t = time.perf_counter()
+    rep = identify(full, targets, MORTAR.with_(softening=args.softening), small=small, strain_rate=COMPRESSION_RATE,
+                   tension_rate=IDENTIFIED_TENSION_RATE, record_every=10, device=resolve_device(args.device or "auto"))
+    wall = time.perf_counter() - t
+    print(rep.format())
+    m = rep.material
+    full_runs = [r for r in rep.runs if r.specimen == "full"]
+    last = {r.test: r.result for r in full_runs}           # the confirming runs on the coarse cube
+    args.json.write_text(json.dumps({
+        "material": {k: getattr(m, k) for k in ("young", "poisson", "cohesion", "tensile_strength", "softening",
+                                               "internal_friction_angle", "contact_friction_angle", "density")},
+        "targets": {k: getattr(targets, k) for k in CONCRETE_TARGETS}, "residuals": rep.residuals,
+        "confirmed": rep.confirmed, "coarse": last, "runs": len(rep.runs), "seconds": rep.seconds, "wall": wall,
+        "n_spheres": {"small": len(small.radius), "full": len(full.radius)}}, indent=1))
+    print(f"{args.json} written")
+
+
 def format_variant(r: dict) -> str:
     if "error" in r:
         return f"{r['variant']:<16} {r['material']:<9} {r['test']:<12} ERROR {r['error']}"
@@ -688,6 +726,14 @@ def main(argv=None) -> None:
     mm.add_argument("--size", default="coarse", choices=list(SIZES))
     mm.add_argument("--rate", type=float, default=1.0, help="strain rate of the elastic tests, 1/s")
     mm.add_argument("--device", default=None)
+    ic = sub.add_parser("identify-concrete", help="the concrete's mortar from the experimental values (MODEL.md §8)")
+    ic.add_argument("--out", type=Path, required=True)
+    ic.add_argument("--size", default="coarse", choices=list(SIZES))
+    ic.add_argument("--softening", type=float, default=0.1, help="zeta to start from (identified with both strains)")
+    ic.add_argument("--no-compression-strain", action="store_true",
+                    help="leave the compression peak's strain out of the targets (zeta then kept)")
+    ic.add_argument("--device", default=None)
+    ic.add_argument("--json", type=Path, default=Path("identified_concrete.json"))
     p = sub.add_parser("report")
     p.add_argument("--out", type=Path, nargs="+", required=True, help="result roots (a later one wins)")
     p.add_argument("--compare", type=Path, nargs=2, metavar=("ROOT_A", "ROOT_B"),
@@ -696,7 +742,7 @@ def main(argv=None) -> None:
     p.add_argument("--figures", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
     {"build": build, "one-phase": one_phase, "run": run, "variants": variants, "variants-report": variants_report, "localisation": localisation_figure, "resolution": resolution, "micro-macro": micro_macro,
-     "report": report}[args.cmd](args)
+     "identify-concrete": identify_concrete, "report": report}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -101,6 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--poisson", type=float, help="macro Poisson ratio (omitted: micro nu kept)")
     idf.add_argument("--tension-strain", type=float, help="axial strain at the tension peak (sets E when --young "
                      "is not given)")
+    idf.add_argument("--compression-strain", type=float, help="axial strain at the compression peak (then E "
+                     "is found from it, and zeta from --tension-strain)")
     idf.add_argument("--tensile", type=float, help="tensile strength, Pa")
     idf.add_argument("--compressive", type=float, help="compressive strength, Pa")
     idf.add_argument("--triaxial", type=float, nargs=2, metavar=("CONFINEMENT", "PEAK"),
@@ -251,8 +253,10 @@ def _identify(args) -> int:
         sys.exit(f"dem-warp identify: --poisson {args.poisson} must be in [0, 0.5).")
     if args.tension_strain is not None and not (args.tension_strain > 0 and args.tensile):
         sys.exit("dem-warp identify: --tension-strain must be > 0 and needs --tensile.")
+    if args.compression_strain is not None and not (args.compression_strain > 0 and args.compressive):
+        sys.exit("dem-warp identify: --compression-strain must be > 0 and needs --compressive.")
     targets = Targets(args.young, args.poisson, args.tensile, args.compressive,
-                      tuple(args.triaxial) if args.triaxial else None, args.tension_strain)
+                      tuple(args.triaxial) if args.triaxial else None, args.tension_strain, args.compression_strain)
     small = Specimen.load(args.small) if args.small else None
 
     def runs_of(runs):

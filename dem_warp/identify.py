@@ -35,7 +35,8 @@ class Targets:
     tensile_strength: float | None = None
     compressive_strength: float | None = None
     triaxial: tuple[float, float] | None = None      # (confinement, peak axial stress), Pa
-    tension_peak_strain: float | None = None         # axial strain at the tension peak
+    tension_peak_strain: float | None = None         # axial (platen) strain at the tension peak
+    compression_peak_strain: float | None = None     # axial (platen) strain at the compression peak
 
 
 class UnreachableTarget(ValueError):
@@ -130,7 +131,8 @@ class Tester:
         if "peak_axial_strain" in summary:    # post-peak: mean slope from the peak to the end
             i = int(np.argmax(np.abs(c["axial_stress"])))
             d_strain = abs(c["axial_strain"][-1] - c["axial_strain"][i])
-            out["strain_at_peak"] = abs(float(summary["peak_axial_strain"]))
+            out["strain_at_peak"] = abs(float(summary["peak_axial_strain"]))          # platens
+            out["gauge_strain_at_peak"] = abs(float(c["gauge_axial_strain"][i]))      # inside (MODEL.md §6)
             out["post_peak_slope"] = float((abs(c["axial_stress"][-1]) - out["peak"]) / d_strain) if d_strain else np.nan
         if test == "elastic":
             ea, sa, el = c["axial_strain"][load], c["axial_stress"][load], c["lateral_strain"][load]
@@ -170,9 +172,18 @@ def _secant_log(f, x0: float, target: float, tol: float, max_iter: int = 8) -> t
 
 
 def _strength_goals(targets: Targets) -> list[tuple[str, str, str]]:
-    """(parameter, test, measured key) of each strength-stage target, in the thesis' order."""
+    """(parameter, test, measured key) of each strength-stage target, in the thesis' order.
+
+    A strain at a peak is set by E (stiffer links, earlier peak). With both strains as targets,
+    E takes the compression one and the softening zeta the tension one: zeta moves the tension
+    peak's strain (the links' post-elastic stretch) far more than the compression peak's, which
+    sliding sets."""
     goals = []
-    if targets.tension_peak_strain:      # stiffer links, earlier peak
+    if targets.compression_peak_strain:
+        goals.append(("young", "compression", "inverse_strain"))
+        if targets.tension_peak_strain:
+            goals.append(("softening", "tension", "strain"))
+    elif targets.tension_peak_strain:
         goals.append(("young", "tension", "inverse_strain"))
     if targets.tensile_strength:
         goals.append(("tensile_strength", "tension", "peak"))
@@ -182,14 +193,29 @@ def _strength_goals(targets: Targets) -> list[tuple[str, str, str]]:
 
 
 def _goal_value(targets: Targets, key: str, test: str) -> float:
+    strain = targets.tension_peak_strain if test == "tension" else targets.compression_peak_strain
     if key == "inverse_strain":
-        return 1.0 / targets.tension_peak_strain
+        return 1.0 / strain
+    if key == "strain":
+        return strain
     return targets.tensile_strength if test == "tension" else targets.compressive_strength
 
 
+def _value(out: dict, key: str) -> float:
+    if key == "inverse_strain":
+        return 1.0 / out["strain_at_peak"]
+    return out["strain_at_peak"] if key == "strain" else out.get("peak")
+
+
 def _measure(tester: Tester, test: str, key: str, material: Material) -> float:
-    out = tester.run(test, material)
-    return 1.0 / out["strain_at_peak"] if key == "inverse_strain" else out["peak"]
+    return _value(tester.run(test, material), key)
+
+
+def _label(test: str, key: str) -> str:
+    """The residual's name: the target a (test, key) goal aims at."""
+    if key == "peak":
+        return "tensile_strength" if test == "tension" else "compressive_strength"
+    return f"{test}_peak_strain"
 
 
 def _joint_newton(tester: Tester, mat: Material, targets: Targets, goals, tol: float, max_iter: int = 6) -> Material:
@@ -207,7 +233,7 @@ def _joint_newton(tester: Tester, mat: Material, targets: Targets, goals, tol: f
         xs, ys = [], []
         for (t, m), out in tester.results():
             if t == test and all(getattr(m, f) == getattr(mat, f) for f in fixed):
-                y = 1.0 / out["strain_at_peak"] if key == "inverse_strain" else out.get("peak")
+                y = _value(out, key)
                 if y and y > 0 and math.isfinite(y):
                     xs.append([math.log(getattr(m, n)) for n in names])
                     ys.append(math.log(y))
@@ -276,8 +302,7 @@ def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 
     if len(goals) > 1:
         mat = _joint_newton(tester, mat, targets, goals, tol / 2)
     for name, test, key in goals:
-        label = {"young": "tension_peak_strain", "tensile_strength": "tensile_strength",
-                 "cohesion": "compressive_strength"}[name]
+        label = _label(test, key)
         residuals[label] = _measure(tester, test, key, mat) / _goal_value(targets, key, test) - 1.0
         if key == "inverse_strain":
             residuals[label] = 1.0 / (1.0 + residuals[label]) - 1.0      # reported on the strain itself
@@ -305,6 +330,9 @@ def confirm(tester: Tester, targets: Targets, mat: Material) -> dict:
         res["tension_peak_strain"] = tester.run("tension", mat)["strain_at_peak"] / targets.tension_peak_strain - 1.0
     if targets.compressive_strength:
         res["compressive_strength"] = tester.run("compression", mat)["peak"] / targets.compressive_strength - 1.0
+    if targets.compression_peak_strain:
+        res["compression_peak_strain"] = (tester.run("compression", mat)["strain_at_peak"] /
+                                          targets.compression_peak_strain - 1.0)
     if targets.triaxial:
         conf, peak = targets.triaxial
         res["triaxial_peak"] = tester.run(f"triaxial:{conf}", mat)["peak"] / peak - 1.0

@@ -74,8 +74,9 @@ def device_bytes_per_sphere(links_per_sphere: float = 12.0, contact_capacity: in
     A float64 run doubles every float array (the hash grid keeps float32 positions)."""
     f = 2 if precision == "float64" else 1
     shares = share_bytes_per_link(link_kernel, precision)
-    sphere = 24 * f + 20 + 4                        # x0, radius, masses, inertias; phase, flags, offsets
-    state = (60 + 24) * f + 4 + (4 + 12 * f) * contact_capacity     # u v w force torque, u_build u_chunk, rows
+    sphere = 24 * f + 20 + 4 + 4                    # x0, radius, masses, inertias; phase, flags, offsets; scene base
+    state = (60 + 24 + 4) * f + 4 + 4 + (4 + 12 * f) * contact_capacity     # u v w force torque, u_build u_chunk,
+    #                                                                  dt; count, clock; rows
     search = 12 + 8 + 4 + (4 + 12 * f) * contact_capacity            # positions, grid, rebuild rows
     link = (28 + 24) * f + 12 + 4 + 8 + shares       # static, history (floats; ids, state, break step), adjacency
     return sphere + state + search + link * links_per_sphere / 2.0
@@ -204,6 +205,9 @@ class Model:
         self.inv_inertia = wp.array((1.0 / inertia).astype(fp), dtype=real, device=dev)
         self.phase = wp.array(phase.astype(np.int32), dtype=wp.int32, device=dev)
         self.flags = wp.zeros(n, dtype=wp.int32, device=dev)
+        # index of the first sphere of each sphere's scene: contact rows hold partners relative to
+        # it, so a batch of scenes (dem_warp.batch) shares the contact kernel; 0 for one scene
+        self.scene_base = wp.zeros(n, dtype=wp.int32, device=dev)
         self.n_phases = len(self.materials)
         self.pair_law = wp.array(np.array(pair, dtype=np.int32).ravel(), dtype=wp.int32, device=dev)
         InteractionLaw = interaction_law(real)

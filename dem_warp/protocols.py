@@ -152,6 +152,18 @@ class Runner:
             self.warn(too_fast_message(ratio, point["axial_strain"], self.protocol.strain_rate, self.sim.damping))
 
     def run(self) -> dict:
+        """Runs the protocol to its end; returns :meth:`summary`."""
+        steps = self.steps()
+        try:
+            while True:
+                self.sim.launch_steps(next(steps))
+        except StopIteration as done:
+            return done.value
+
+    def steps(self):
+        """The protocol as a generator of chunk lengths: the caller launches each chunk (one
+        scene: :meth:`run`; a batch: dem_warp.batch), the runner does everything between them;
+        returns :meth:`summary` at the end."""
         sim, p = self.sim, self.protocol
         if not self.curve:
             self.record()
@@ -172,7 +184,7 @@ class Runner:
                 break
             steps = min(self.record_every, p.max_steps - sim.state.step)
             left = phase.steps_left(self)
-            sim.run(steps if left is None else min(steps, left))
+            yield from sim.chunks(steps if left is None else min(steps, left))
             point = self.record()
             reason = phase.stop(self, point)
             self.check_quasi_static(phase, point, ending=reason is not None)

@@ -123,6 +123,7 @@ class Simulator:
         self.energy_growth = energy_growth
         self.use_graph = use_graph and self.device.is_cuda
         self.loads: list = []   # loading devices (dem_warp.loading.LoadingDevice)
+        self.on_invalidate: Callable[[], None] | None = None
         self._graphs: dict[int, object] = {}   # captured graphs by step count (chunk, remainders)
         self._commands = None
         self._pinned: dict = {}        # host buffers of the small read-backs
@@ -180,9 +181,12 @@ class Simulator:
                                       1 if self.rotations else 0, s.u, s.v, s.w, s.status, s.damping_work,
                                       s.driver_work, s.clock],
                               device=self.device, record_cmd=True).launch)
-        for load in self.loads:
-            cmds += load.update_commands(self)
+        cmds += self._load_commands("update_commands")
         return cmds
+
+    def _load_commands(self, which: str) -> list[Callable[[], None]]:
+        """The loading devices' recorded launches (``force_commands`` or ``update_commands``)."""
+        return [cmd for load in self.loads for cmd in getattr(load, which)(self)]
 
     def _force_commands(self) -> list[Callable[[], None]]:
         m, s = self.model, self.state
@@ -207,12 +211,11 @@ class Simulator:
             mm = m.micro_macro
             cmds.append(wp.launch(
                 contact_kernel(self.track_work, m.real), m.n_spheres,
-                inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.x0, s.u, s.v,
+                inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.scene_base, m.x0, s.u, s.v,
                         s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
                         mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque, s.friction_work],
                 device=dev, record_cmd=True).launch)
-        for load in self.loads:
-            cmds += load.force_commands(self)
+        cmds += self._load_commands("force_commands")
         return cmds
 
     def _link_shares(self) -> tuple:
@@ -306,6 +309,8 @@ class Simulator:
         """Call after changing what the step launches (hooks, physics switches, damping)."""
         self._graphs.clear()
         self._commands = None
+        if self.on_invalidate is not None:      # a scene of a batch: the batch's step changes too
+            self.on_invalidate()
 
     def kinetic_energy(self, free_only: bool = False) -> float:
         """Kinetic energy, J; ``free_only`` leaves out the degrees of freedom a protocol drives."""
@@ -398,6 +403,13 @@ class Simulator:
 
     def run(self, steps: int, on_chunk: Callable[["Simulator"], None] | None = None) -> None:
         """Advance ``steps`` steps; ``on_chunk(sim)`` is called after every chunk (protocols, output)."""
+        for n in self.chunks(steps, on_chunk):
+            self.launch_steps(n)
+
+    def chunks(self, steps: int, on_chunk: Callable[["Simulator"], None] | None = None):
+        """``steps`` steps as chunks: yields each chunk's length for the caller to launch (one
+        scene: :meth:`run`; a batch of scenes: dem_warp.batch, which steps them all at once),
+        then does the host check after it. Rebuilds and time-step changes happen between chunks."""
         s = self.state
         done = 0
         if self._last_energy is None:
@@ -411,7 +423,7 @@ class Simulator:
             n = min(self.chunk, steps - done)
             if self.contacts:
                 wp.copy(s.u_chunk, s.u)
-            self.launch_steps(n)
+            yield n
             done += n
             s.step += n
             s.time += n * self.dt
@@ -436,7 +448,7 @@ class Simulator:
         self.state.step = int(d["step"])
         self.state.time = float(d["time"])
         if "clock" not in d["arrays"]:       # a checkpoint written before the device clock
-            self.state.clock.assign(np.array([self.state.step], dtype=np.int32))
+            self.state.clock.fill_(self.state.step)
         sc = d["scalars"]
         self.dt_critical = float(sc["dt_critical"])
         self._chunk, self._chunk_max = int(sc["chunk"]), int(sc["chunk_max"])
@@ -463,7 +475,7 @@ class Simulator:
     def set_time_step(self, dt: float) -> None:
         """dt (s) for the steps from now on; ``dt_history`` keeps (step, time, dt) of each change."""
         self.dt = float(dt)
-        self.state.dt.assign(np.array([self.dt], dtype=self._np_real))
+        self.state.dt.fill_(self._np_real(self.dt))
         s = self.state
         history = self.dt_history
         if history and history[-1][0] == s.step:

@@ -55,7 +55,7 @@ class State:
         self.link_u_max = wp.zeros(L, dtype=real, device=dev)
         self.link_f_n = wp.zeros(L, dtype=real, device=dev)
         self.link_broken_step = wp.zeros(L, dtype=wp.int32, device=dev)
-        self.clock = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.clock = wp.zeros(n, dtype=wp.int32, device=dev)    # per sphere, as dt: a batch's scenes count apart
         # physics a scene may switch off: a one-element placeholder when off (never read)
         self.compaction = compaction
         self.track_work = track_work
@@ -71,7 +71,7 @@ class State:
         self.u_build = wp.zeros(n, dtype=vec3, device=dev)   # u at the last contact rebuild
         self.u_chunk = wp.zeros(n, dtype=vec3, device=dev)   # u at the start of the chunk
         self.status = wp.zeros(STATUS_SIZE, dtype=float, device=dev)
-        self.dt = wp.zeros(1, dtype=real, device=dev)
+        self.dt = wp.zeros(n, dtype=real, device=dev)       # s, per sphere: a batch of scenes has one dt each
         self.step = 0
         self.time = 0.0
 
@@ -111,6 +111,8 @@ class State:
                 target.zero_()
                 continue
             value = np.asarray(arrays[k])
+            if k in ("dt", "clock") and value.shape == (1,):     # a version with one value for all spheres
+                value = np.full(target.shape, value[0], dtype=value.dtype)
             if value.shape != target.numpy().shape:
                 raise ValueError(f"checkpoint array {k} has shape {value.shape}, the run needs {target.shape}.")
             target.assign(value)

@@ -85,7 +85,7 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
     @kernel(module="unique")
     def contact_forces(
         capacity: int, contact_other: wp.array(dtype=wp.int32), contact_count: wp.array(dtype=wp.int32),
-        contact_shear: wp.array(dtype=vec3),
+        contact_shear: wp.array(dtype=vec3), base: wp.array(dtype=wp.int32),
         x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
         radius: wp.array(dtype=real), phase: wp.array(dtype=wp.int32), n_phases: int,
         pair_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
@@ -102,7 +102,7 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
         count = contact_count[a]
         if count == 0:
             return
-        dt = dt_value[0]
+        dt = dt_value[a]
         ra = radius[a]
         xa = x0[a]
         ua = u[a]
@@ -115,7 +115,7 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
         dissipated = real(0.0)
         for k in range(count):
             s = a * capacity + k
-            b = contact_other[s]
+            b = base[a] + contact_other[s]      # rows hold partners within the sphere's scene
             rb = radius[b]
             d = (x0[b] - xa) + (u[b] - ua)
             d_c = contact_radius * (ra + rb)

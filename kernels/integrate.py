@@ -72,9 +72,8 @@ def leapfrog_kernel(track_work: bool = False, real=wp.float32):
         driver_work: wp.array(dtype=wp.float64), clock: wp.array(dtype=wp.int32),
     ):
         i = wp.tid()
-        if i == 0:      # the step count the link laws stamp on a rupture (read in the next launch)
-            clock[0] = clock[0] + 1
-        dt = dt_value[0]
+        clock[i] = clock[i] + 1     # the step count the link laws stamp on a rupture (read in the next launch)
+        dt = dt_value[i]
         mask = flags[i]
         lost = real(0.0)
         driven = real(0.0)

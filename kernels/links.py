@@ -79,7 +79,7 @@ def link_arrays(real=wp.float32):
         f_n: wp.array(dtype=real)
         slip: wp.array(dtype=real)          # compaction slider slip, m (read only with compaction on)
         broken_step: wp.array(dtype=wp.int32)   # the step at which the link broke (0: never)
-        clock: wp.array(dtype=wp.int32)         # steps done (one element, counted by the leapfrog)
+        clock: wp.array(dtype=wp.int32)         # steps done, per sphere (counted by the leapfrog; one per scene of a batch)
 
     return LinkArrays
 
@@ -164,7 +164,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
             if broken == 1:
                 state = BROKEN
                 shear = zero
-                L.broken_step[l] = L.clock[0] + 1
+                L.broken_step[l] = L.clock[L.a[l]] + 1
             else:
                 f_n = f
                 if memory != u_max:
@@ -185,7 +185,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                         shear = zero
                         f_n = real(0.0)
                         L.u_max[l] = -wp.max(memory, real(1.0e-30))
-                        L.broken_step[l] = L.clock[0] + 1
+                        L.broken_step[l] = L.clock[L.a[l]] + 1
         if wp.static(compaction):
             if state != BROKEN:
                 f_n -= compaction_spring_force(u_n, d_eq, k_n, compaction_law)
@@ -214,7 +214,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
             l = wp.tid()
             ia = L.a[l]
             ib = L.b[l]
-            fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt_value[0],
+            fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt_value[ia],
                                           rotations)
             if wp.static(store):
                 share_f[l] = fa
@@ -251,7 +251,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
             if not wp.static(store):
                 if start == end:
                     return
-            dt = dt_value[0]
+            dt = dt_value[ia]
             f_sum = vec3()
             t_sum = vec3()
             dissipated = real(0.0)

@@ -137,7 +137,7 @@ def wall_kernels(real=wp.float32):
         f = -(total * weight[k] / rr) * h
         force[i] = force[i] + f
         if track_work != 0:
-            driver_work[i] = driver_work[i] + wp.float64(wp.dot(f, v[i]) * dt_value[0])
+            driver_work[i] = driver_work[i] + wp.float64(wp.dot(f, v[i]) * dt_value[i])
 
     @kernel(module=module)
     def wall_energy(W: WallSet, x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),

@@ -244,9 +244,11 @@ def test_a_specimen_too_large_for_the_gpu_is_refused_before_allocation():
     from dem_warp.model import check_device_memory, device_bytes_per_sphere
     # the layout's Model + State + links part is what throughput.py measured on the GPU (822 B,
     # per-sphere kernel, 16 slots), plus the break step of each link added since (int32, 6 links
-    # per sphere); the per-link gather adds its shares, 40 B per link
+    # per sphere) and the per-sphere time step, step clock and scene base (4 B each) of batches;
+    # the per-link gather adds its shares, 40 B per link
     search = 12 + 8 + 4 + 16 * 16
-    assert device_bytes_per_sphere(12.0, 16, link_kernel="per_sphere") - search == pytest.approx(822 + 6 * 4, abs=5)
+    assert device_bytes_per_sphere(12.0, 16, link_kernel="per_sphere") - search == pytest.approx(822 + 6 * 4 + 12,
+                                                                                                   abs=5)
     assert device_bytes_per_sphere(12.0, 16) - device_bytes_per_sphere(12.0, 16, link_kernel="per_sphere") == 6 * 40
     gpu = SimpleNamespace(is_cuda=True, alias="cuda:0", free_memory=8 * 2**30, total_memory=80 * 2**30)
     check_device_memory(5_000_000, gpu)                         # ~6.4 GiB fits in 8 GiB free

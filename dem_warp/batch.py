@@ -1,0 +1,334 @@
+"""Many scenes in one launch: a batch packs B scenes into one Model and one State (MODEL.md §5).
+
+A small specimen leaves a GPU idle between its launches; B of them stepped together make one
+launch of B times the work. Each scene keeps everything a run alone has: its own specimen,
+materials, protocol, loading device, servo, measurement, stop rules, time step, contact rows,
+divergence guard, checkpoint and result folder. Only the stepping is shared:
+
+- the batch's Model and State are the scenes' arrays end to end (spheres, then links), each
+  scene in its own frame: sphere positions are relative to the scene's own origin, so a scene's
+  floats are those of the same scene alone;
+- each scene's :class:`~dem_warp.simulator.Simulator` works on views (slices) of the batch's
+  arrays: its contact rows, skin test, guard, time step and loading device are its own, and the
+  rows hold partners relative to the scene's first sphere (``Model.scene_base``);
+- the time step and the step clock are per sphere (one value per scene), so each scene steps
+  with its own dt;
+- one step of the batch is the link kernel, the contact kernel and the leapfrog over every
+  sphere and link, with each scene's loading device between them; each scene's runner is a
+  generator of chunk lengths (:meth:`~dem_warp.protocols.Runner.steps`), and the batch launches
+  up to the next chunk end of any scene, so every scene's host checks, records, rebuilds and
+  phase changes fall on the steps they fall on alone.
+
+On the CPU (one thread, the same summation order) a scene of a batch gives the curve it gives
+alone, bit for bit; on CUDA within float32 round-off (atomics). A scene that diverges or fails is
+reported and frozen; its neighbours, which share no link, contact or wall with it, go on. A
+scene that ends is frozen too (its spheres still cost a step until the batch is packed again).
+
+What every scene of one batch must share, since the kernels take it once: the device, the
+precision, the micro-macro constants, the law's readings and compaction law, damping,
+rotations, contacts, their interaction radius, and work tracking (:func:`batch_key`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from dem_warp.kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z, STATUS_NONFINITE, STATUS_SIZE
+from dem_warp.model import Links, Model
+from dem_warp.simulator import Simulator
+from dem_warp.state import State
+
+FROZEN = int(DRIVEN_X | DRIVEN_Y | DRIVEN_Z | DRIVEN_ROT)
+# Simulator options every scene of a batch must share (the kernels take them once)
+SHARED = ("damping", "rotations", "contacts", "contact_interaction_radius", "compaction", "track_work", "law",
+          "link_kernel")
+
+
+def batch_key(model, solver: dict) -> tuple:
+    """What scenes must have in common to share a batch (device, precision, micro-macro
+    constants and the shared Simulator options); scenes with equal keys can be batched."""
+    return (str(model.device), model.precision, model.micro_macro) + tuple(
+        (k, repr(solver.get(k))) for k in SHARED)
+
+
+# ---------------------------------------------------------------------------------------------
+# the packed model and state
+
+def _cat(arrays, dtype, device):
+    return wp.array(np.concatenate([a.numpy() for a in arrays]), dtype=dtype, device=device)
+
+
+def packed_model(models: list) -> tuple[Model, list[tuple[int, int]], list[tuple[int, int]]]:
+    """One Model of the scenes' models end to end (each in its own frame), with the sphere and
+    link ranges of each scene. Only what the step kernels read is packed; each scene's own
+    Model stays for everything else (loading devices, measurement, outputs)."""
+    first = models[0]
+    dev, real, vec3 = first.device, first.real, first.vec3
+    m = Model.__new__(Model)
+    m.device, m.precision, m.real, m.vec3 = dev, first.precision, real, vec3
+    m.micro_macro = first.micro_macro
+    spheres, links, n, nl, rows = [], [], 0, 0, 0
+    for s in models:
+        spheres.append((n, n + s.n_spheres))
+        links.append((nl, nl + s.links.count))
+        n, nl = n + s.n_spheres, nl + s.links.count
+    m.n_spheres = n
+    m.radii = np.concatenate([s.radii for s in models])
+    m.r_min, m.r_max = float(m.radii.min()), float(m.radii.max())
+    m.materials = [mat for s in models for mat in s.materials]
+    m.law_rows = [r for s in models for r in s.law_rows]
+    for name in ("x0", "radius", "mass", "inertia", "inv_mass", "inv_inertia", "flags"):
+        a = getattr(first, name)
+        setattr(m, name, _cat([getattr(s, name) for s in models], a.dtype, dev))
+    m.scene_base = wp.array(np.concatenate([np.full(s.n_spheres, lo, np.int32) for s, (lo, _) in zip(models, spheres)]),
+                            dtype=wp.int32, device=dev)
+    # phases and law rows are numbered per scene: offset them, and make the pair table block-diagonal
+    phase, law, pair_blocks, phase0, row0 = [], [], [], 0, 0
+    for s in models:
+        phase.append(s.phase.numpy() + phase0)
+        law.append(s.links.law.numpy() + row0)
+        pair_blocks.append(s.pair_law.numpy().reshape(s.n_phases, s.n_phases) + row0)
+        phase0 += s.n_phases
+        row0 += len(s.law_rows)
+    m.n_phases = phase0
+    pair = np.zeros((phase0, phase0), np.int32)
+    p0 = 0
+    for block in pair_blocks:
+        k = len(block)
+        pair[p0:p0 + k, p0:p0 + k] = block
+        p0 += k
+    m.phase = wp.array(np.concatenate(phase).astype(np.int32), dtype=wp.int32, device=dev)
+    m.pair_law = wp.array(pair.ravel(), dtype=wp.int32, device=dev)
+    m.laws = _cat([s.laws for s in models], first.laws.dtype, dev)
+    La = [s.links for s in models]
+    a = np.concatenate([L.a.numpy() + lo for L, (lo, _) in zip(La, spheres)]).astype(np.int32)
+    b = np.concatenate([L.b.numpy() + lo for L, (lo, _) in zip(La, spheres)]).astype(np.int32)
+    csr = np.concatenate([L.first.numpy()[:-1] + l0 for L, (l0, _) in zip(La, links)] + [np.array([nl])])
+    m.links = Links(a=wp.array(a, dtype=wp.int32, device=dev), b=wp.array(b, dtype=wp.int32, device=dev),
+                    d0=_cat([L.d0 for L in La], vec3, dev), d_eq=_cat([L.d_eq for L in La], real, dev),
+                    k_n=_cat([L.k_n for L in La], real, dev), k_s=_cat([L.k_s for L in La], real, dev),
+                    s_int=_cat([L.s_int for L in La], real, dev),
+                    law=wp.array(np.concatenate(law).astype(np.int32), dtype=wp.int32, device=dev),
+                    first=wp.array(csr.astype(np.int32), dtype=wp.int32, device=dev))
+    return m, spheres, links
+
+
+class SceneState(State):
+    """The State of one scene of a batch: every array a view (slice) of the batch's, except the
+    status (the scene's own guard and contact-row overflow), and the placeholders of physics
+    that is off. ``step`` and ``time`` are the scene's own."""
+
+    SPHERE = ("u", "v", "w", "force", "torque", "contact_count", "u_build", "u_chunk", "dt", "clock")
+    LINK = ("link_state", "link_shear", "link_u_max", "link_f_n", "link_broken_step")
+
+    def __init__(self, batch: "Batch", spheres: tuple[int, int], links: tuple[int, int]):
+        self.batch, self.spheres, self.links = batch, spheres, links
+        whole = batch.state
+        self.device = whole.device
+        self.compaction, self.track_work = whole.compaction, whole.track_work
+        self.status = wp.zeros(STATUS_SIZE, dtype=float, device=whole.device)
+        self.step, self.time = 0, 0.0
+        self.attach()
+
+    def attach(self) -> None:
+        """(Again) the views of the batch's arrays, after the batch's contact rows were widened."""
+        whole = self.batch.state
+        (s0, s1), (l0, l1) = self.spheres, self.links
+        for k in self.SPHERE:
+            setattr(self, k, getattr(whole, k)[s0:s1])
+        for k in self.LINK:
+            setattr(self, k, getattr(whole, k)[l0:l1])
+        self.link_slip = whole.link_slip[l0:l1] if whole.compaction else wp.zeros(1, dtype=whole.link_slip.dtype,
+                                                                                  device=self.device)
+        for k in ("friction_work", "damping_work", "driver_work"):
+            setattr(self, k, getattr(whole, k)[s0:s1] if whole.track_work else
+                    wp.zeros(1, dtype=wp.float64, device=self.device))
+        cap = whole.contact_capacity
+        self.contact_capacity = cap
+        self.contact_other = whole.contact_other[s0 * cap:s1 * cap]
+        self.contact_shear = whole.contact_shear[s0 * cap:s1 * cap]
+
+    def grow_contact_rows(self, capacity: int) -> None:
+        """The rows of every scene share one width: the batch widens them all."""
+        self.batch.widen_rows(capacity)
+
+
+class BatchStepper(Simulator):
+    """The shared step of a batch: the link, contact and leapfrog kernels over every sphere and
+    link of the packed model, each scene's loading device between them. It only steps; each
+    scene's own Simulator does everything else (its __init__ is not run: the packed model has
+    no contact rows or time step of its own)."""
+
+    def __init__(self, batch: "Batch", model, state, like: Simulator, link_kernel: str):
+        self.batch = batch
+        self.model, self.state, self.device = model, state, model.device
+        for k in ("rotations", "track_work", "compaction", "compaction_law", "law", "contacts", "contact_radius",
+                  "damping", "D", "_np_real"):
+            setattr(self, k, getattr(like, k))
+        self.link_kernel = link_kernel
+        self.use_graph = self.device.is_cuda
+        self.loads, self.on_invalidate = [], None
+        self._graphs, self._commands = {}, None
+        self.shares = self._link_shares()
+
+    def _load_commands(self, which: str) -> list:
+        return [cmd for scene in self.batch.scenes if scene.active
+                for load in scene.sim.loads for cmd in getattr(load, which)(scene.sim)]
+
+
+@dataclass
+class BatchScene:
+    """One scene of a batch: its run (``make_run``'s objects on views), where its arrays are in
+    the batch, and how it ended."""
+    run: object
+    spheres: tuple[int, int]
+    links: tuple[int, int]
+    name: str = ""
+    active: bool = True
+    summary: dict | None = None
+    error: BaseException | None = None
+    steps: object = None            # the runner's generator of chunk lengths
+    left: int = 0                   # steps to the end of its current chunk
+    on_end: object = None
+
+    @property
+    def sim(self):
+        return self.run.sim
+
+
+@dataclass
+class SceneSpec:
+    """What a batch needs of one scene: a model (made on the batch's device), a protocol and
+    the keyword arguments of ``dem_warp.run.make_run``."""
+    model: object
+    protocol: object
+    options: dict = field(default_factory=dict)
+    name: str = ""
+
+
+class Batch:
+    """B scenes stepped together (see the module's docstring). ``run()`` runs them all to their
+    ends; ``scenes[k].summary`` (or ``.error``) is each one's outcome, ``scenes[k].run`` its
+    objects, as ``make_run`` gives them for a scene alone."""
+
+    def __init__(self, specs: list[SceneSpec], link_kernel: str = "auto"):
+        from dem_warp.run import make_run
+        if not specs:
+            raise ValueError("a batch needs at least one scene.")
+        keys = [batch_key(s.model, {k: v for k, v in s.options.items()}) for s in specs]
+        for k, (spec, key) in enumerate(zip(specs, keys)):
+            if key != keys[0]:
+                diff = [a[0] if isinstance(a, tuple) else a for a, b in zip(key, keys[0]) if a != b]
+                raise ValueError(f"scene {spec.name or k} cannot share a batch with scene {specs[0].name or 0}: "
+                                 f"they differ in {diff} (the kernels take them once for the batch); run them in "
+                                 "separate batches.")
+        models = [s.model for s in specs]
+        self.model, spheres, links = packed_model(models)
+        first = specs[0].options
+        self.state = State(self.model, int(max(s.options.get("contact_capacity", 8) for s in specs)),
+                           compaction=first.get("compaction") is not None, track_work=bool(first.get("track_work")))
+        # the scenes' own models now see the batch's flags (glued platens set them) and its
+        # static floats (one copy in memory)
+        for model, (s0, s1) in zip(models, spheres):
+            for name in ("x0", "radius", "mass", "inertia", "inv_mass", "inv_inertia", "flags"):
+                setattr(model, name, getattr(self.model, name)[s0:s1])
+        self.scenes: list[BatchScene] = []
+        for spec, sph, lk in zip(specs, spheres, links):
+            opts = dict(spec.options)
+            opts.pop("contact_capacity", None)
+            scene = BatchScene(None, sph, lk, spec.name)
+            self.scenes.append(scene)
+            view = SceneState(self, sph, lk)
+            # the scene's own simulator steps nothing: the per-sphere kernel needs no shares
+            scene.run = make_run(spec.model, spec.protocol, state=view, contact_capacity=view.contact_capacity,
+                                 use_graph=False, **{**opts, "link_kernel": "per_sphere"})
+            scene.sim.on_invalidate = self.invalidate_graph
+        kernel = first.get("link_kernel", "auto")
+        if kernel == "auto":
+            kernel = "per_link_gather" if self.model.device.is_cuda else "per_sphere"
+        self.stepper = BatchStepper(self, self.model, self.state, self.scenes[0].sim, kernel)
+
+    # the packed arrays -------------------------------------------------------------------------
+    def widen_rows(self, capacity: int) -> None:
+        """Every scene's contact rows to ``capacity`` slots (the packed rows are one array)."""
+        if capacity <= self.state.contact_capacity:
+            return
+        self.state.grow_contact_rows(capacity)
+        for scene in self.scenes:
+            view = scene.sim.state
+            view.attach()
+            rows = scene.sim.contact_rows
+            if rows is not None:
+                rows._new_rows = rows._spare_rows()
+        self.invalidate_graph()
+
+    def invalidate_graph(self) -> None:
+        if hasattr(self, "stepper"):
+            self.stepper._graphs.clear()
+            self.stepper._commands = None
+
+    def freeze(self, scene: BatchScene) -> None:
+        """A scene that ended or failed: its spheres held still (their velocities zero, every
+        degree of freedom driven, non-finite values cleared) and its loading device off the step."""
+        s0, s1 = scene.spheres
+        st = self.state
+        for name in ("u", "v", "w"):
+            a = getattr(st, name)[s0:s1]
+            values = a.numpy()
+            if name != "u" or not np.all(np.isfinite(values)):
+                a.zero_()
+        self.model.flags[s0:s1].fill_(FROZEN)
+        scene.active = False
+        self.invalidate_graph()
+
+    # the loop ----------------------------------------------------------------------------------
+    def _check_finite(self) -> None:
+        """After a launch: a non-finite value anywhere is traced to its scenes, whose own guard
+        then stops them; the others are left alone."""
+        status = self.state.status.numpy()
+        if status[STATUS_NONFINITE] <= 0:
+            return
+        for scene in self.scenes:
+            if not scene.active:
+                continue
+            v = scene.sim.state
+            if not all(np.all(np.isfinite(getattr(v, k).numpy())) for k in ("u", "v", "w")):
+                mark = v.status.numpy()
+                mark[STATUS_NONFINITE] = 1.0
+                v.status.assign(mark)
+        status[STATUS_NONFINITE] = 0.0
+        self.state.status.assign(status)
+
+    def _advance(self, scene: BatchScene) -> None:
+        """Resumes a scene's runner after its chunk: its host check, and its next chunk or its end."""
+        try:
+            scene.left = next(scene.steps)
+        except StopIteration as done:
+            scene.summary = done.value
+            self.freeze(scene)
+            if scene.on_end is not None:
+                scene.on_end(scene)
+        except Exception as err:      # noqa: BLE001 - one scene's failure must not stop its neighbours
+            scene.error = err
+            self.freeze(scene)
+            if scene.on_end is not None:
+                scene.on_end(scene)
+
+    def run(self) -> list[BatchScene]:
+        for scene in self.scenes:
+            if scene.active and scene.steps is None:
+                scene.steps = scene.run.runner.steps()
+                self._advance(scene)
+        while True:
+            live = [s for s in self.scenes if s.active]
+            if not live:
+                return self.scenes
+            n = min(s.left for s in live)
+            self.stepper.launch_steps(n)
+            self._check_finite()
+            for scene in live:
+                scene.left -= n
+                if scene.left == 0:
+                    self._advance(scene)
