@@ -21,8 +21,9 @@ divergence guard, checkpoint and result folder. Only the stepping is shared:
 
 On the CPU (one thread, the same summation order) a scene of a batch gives the curve it gives
 alone, bit for bit; on CUDA within float32 round-off (atomics). A scene that diverges or fails is
-reported and frozen; its neighbours, which share no link, contact or wall with it, go on. A
-scene that ends is frozen too (its spheres still cost a step until the batch is packed again).
+reported and held (every kernel skips its spheres, links and contacts); its neighbours, which
+share no link, contact or wall with it, go on. A scene that ends is held too: it costs a test
+per sphere and link in each step until the batch is packed again.
 
 What every scene of one batch must share, since the kernels take it once: the device, the
 precision, the micro-macro constants, the law's readings and compaction law, damping,
@@ -30,17 +31,17 @@ rotations, contacts, their interaction radius, and work tracking (:func:`batch_k
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
 import warp as wp
 
-from dem_warp.kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z, STATUS_NONFINITE, STATUS_SIZE
+from dem_warp.kernels.constants import HELD, STATUS_NONFINITE, STATUS_SIZE
 from dem_warp.model import Links, Model
 from dem_warp.simulator import Simulator
 from dem_warp.state import State
 
-FROZEN = int(DRIVEN_X | DRIVEN_Y | DRIVEN_Z | DRIVEN_ROT)
 # Simulator options every scene of a batch must share (the kernels take them once)
 SHARED = ("damping", "rotations", "contacts", "contact_interaction_radius", "compaction", "track_work", "law",
           "link_kernel")
@@ -51,6 +52,14 @@ def batch_key(model, solver: dict) -> tuple:
     constants and the shared Simulator options); scenes with equal keys can be batched."""
     return (str(model.device), model.precision, model.micro_macro) + tuple(
         (k, repr(solver.get(k))) for k in SHARED)
+
+
+def copy_model(model):
+    """Another scene on the same model: its static arrays shared, its flags (which a loading
+    device sets) its own. Copies made this way cost no memory until a batch packs them."""
+    other = copy.copy(model)
+    other.flags = wp.clone(model.flags)
+    return other
 
 
 # ---------------------------------------------------------------------------------------------
@@ -69,7 +78,7 @@ def packed_model(models: list) -> tuple[Model, list[tuple[int, int]], list[tuple
     m = Model.__new__(Model)
     m.device, m.precision, m.real, m.vec3 = dev, first.precision, real, vec3
     m.micro_macro = first.micro_macro
-    spheres, links, n, nl, rows = [], [], 0, 0, 0
+    spheres, links, n, nl = [], [], 0, 0
     for s in models:
         spheres.append((n, n + s.n_spheres))
         links.append((nl, nl + s.links.count))
@@ -269,17 +278,13 @@ class Batch:
             self.stepper._graphs.clear()
             self.stepper._commands = None
 
-    def freeze(self, scene: BatchScene) -> None:
-        """A scene that ended or failed: its spheres held still (their velocities zero, every
-        degree of freedom driven, non-finite values cleared) and its loading device off the step."""
+    def hold(self, scene: BatchScene) -> None:
+        """A scene that ended or failed: its spheres, links and contacts are skipped by every
+        kernel from now on (flag HELD), so its state stays as it ended, and its loading device
+        leaves the step."""
         s0, s1 = scene.spheres
-        st = self.state
-        for name in ("u", "v", "w"):
-            a = getattr(st, name)[s0:s1]
-            values = a.numpy()
-            if name != "u" or not np.all(np.isfinite(values)):
-                a.zero_()
-        self.model.flags[s0:s1].fill_(FROZEN)
+        flags = self.model.flags[s0:s1]
+        flags.assign(flags.numpy() | int(HELD))
         scene.active = False
         self.invalidate_graph()
 
@@ -307,12 +312,12 @@ class Batch:
             scene.left = next(scene.steps)
         except StopIteration as done:
             scene.summary = done.value
-            self.freeze(scene)
+            self.hold(scene)
             if scene.on_end is not None:
                 scene.on_end(scene)
         except Exception as err:      # noqa: BLE001 - one scene's failure must not stop its neighbours
             scene.error = err
-            self.freeze(scene)
+            self.hold(scene)
             if scene.on_end is not None:
                 scene.on_end(scene)
 

@@ -211,7 +211,7 @@ class Simulator:
             mm = m.micro_macro
             cmds.append(wp.launch(
                 contact_kernel(self.track_work, m.real), m.n_spheres,
-                inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.scene_base, m.x0, s.u, s.v,
+                inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.scene_base, m.flags, m.x0, s.u, s.v,
                         s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
                         mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque, s.friction_work],
                 device=dev, record_cmd=True).launch)
@@ -244,7 +244,7 @@ class Simulator:
         arrays.k_n, arrays.k_s, arrays.s_int, arrays.law = L.k_n, L.k_s, L.s_int, L.law
         arrays.state, arrays.shear, arrays.u_max, arrays.f_n = s.link_state, s.link_shear, s.link_u_max, s.link_f_n
         arrays.slip = s.link_slip
-        arrays.broken_step, arrays.clock = s.link_broken_step, s.clock
+        arrays.broken_step, arrays.clock, arrays.flags = s.link_broken_step, s.clock, self.model.flags
         return arrays
 
     def _step_kernels(self) -> None:

@@ -12,6 +12,8 @@ DRIVEN_X = wp.constant(1)
 DRIVEN_Y = wp.constant(2)
 DRIVEN_Z = wp.constant(4)
 DRIVEN_ROT = wp.constant(8)
+# held: a scene of a batch that ended; its spheres, links and contacts are left as they are
+HELD = wp.constant(16)
 
 # Slots of the status array read back once per chunk
 STATUS_NONFINITE = wp.constant(0)

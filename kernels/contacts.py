@@ -9,7 +9,7 @@ import functools
 import warp as wp
 
 from . import kernel
-from .constants import STATUS_CONTACT_OVERFLOW
+from .constants import HELD, STATUS_CONTACT_OVERFLOW
 from .geometry import arms_at, relative_velocity, step_geometry
 from .laws import interaction_law
 from .normal_law import contact_normal_force
@@ -85,7 +85,7 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
     @kernel(module="unique")
     def contact_forces(
         capacity: int, contact_other: wp.array(dtype=wp.int32), contact_count: wp.array(dtype=wp.int32),
-        contact_shear: wp.array(dtype=vec3), base: wp.array(dtype=wp.int32),
+        contact_shear: wp.array(dtype=vec3), base: wp.array(dtype=wp.int32), flags: wp.array(dtype=wp.int32),
         x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
         radius: wp.array(dtype=real), phase: wp.array(dtype=wp.int32), n_phases: int,
         pair_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
@@ -100,7 +100,7 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
         """
         a = wp.tid()
         count = contact_count[a]
-        if count == 0:
+        if count == 0 or (flags[a] & HELD) != 0:
             return
         dt = dt_value[a]
         ra = radius[a]

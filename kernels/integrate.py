@@ -12,7 +12,7 @@ from typing import Any
 import warp as wp
 
 from . import kernel
-from .constants import DRIVEN_ROT, DRIVEN_X, STATUS_NONFINITE
+from .constants import DRIVEN_ROT, DRIVEN_X, HELD, STATUS_NONFINITE
 from .precision import vec3_of
 
 
@@ -72,9 +72,11 @@ def leapfrog_kernel(track_work: bool = False, real=wp.float32):
         driver_work: wp.array(dtype=wp.float64), clock: wp.array(dtype=wp.int32),
     ):
         i = wp.tid()
+        mask = flags[i]
+        if (mask & HELD) != 0:
+            return
         clock[i] = clock[i] + 1     # the step count the link laws stamp on a rupture (read in the next launch)
         dt = dt_value[i]
-        mask = flags[i]
         lost = real(0.0)
         driven = real(0.0)
         vi = v[i]

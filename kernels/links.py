@@ -5,7 +5,7 @@ import warp as wp
 
 from . import kernel
 from .compaction import compaction_law, compaction_slider, compaction_spring_force
-from .constants import BROKEN, CONTACT, SOFTENING, STATUS_PAIR_ERROR
+from .constants import BROKEN, CONTACT, HELD, SOFTENING, STATUS_PAIR_ERROR
 from .geometry import arms_at, relative_velocity, step_geometry, stretch_at
 from .laws import interaction_law
 from .normal_law import cohesive_normal_force, contact_normal_force, remaining_capacity
@@ -80,6 +80,7 @@ def link_arrays(real=wp.float32):
         slip: wp.array(dtype=real)          # compaction slider slip, m (read only with compaction on)
         broken_step: wp.array(dtype=wp.int32)   # the step at which the link broke (0: never)
         clock: wp.array(dtype=wp.int32)         # steps done, per sphere (counted by the leapfrog; one per scene of a batch)
+        flags: wp.array(dtype=wp.int32)         # sphere flags: links of HELD spheres are skipped
 
     return LinkArrays
 
@@ -214,6 +215,8 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
             l = wp.tid()
             ia = L.a[l]
             ib = L.b[l]
+            if (L.flags[ia] & HELD) != 0:
+                return
             fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt_value[ia],
                                           rotations)
             if wp.static(store):
@@ -246,6 +249,8 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
             with ``store`` (compile-time), is stored per link for the gather, and a's sum is
             written, not added: the step's forces start from it."""
             ia = wp.tid()
+            if (L.flags[ia] & HELD) != 0:
+                return
             start = L.first[ia]
             end = L.first[ia + 1]
             if not wp.static(store):

@@ -1,0 +1,111 @@
+"""Many specimens on one device: a batch of B scenes (dem_warp.batch) against one scene alone.
+
+    python benchmarks/batch.py --specimen SPEC.h5 --sizes 1 4 16 64 --steps 3000 --device cuda --json out.json
+
+Each scene is a simple compression of the specimen (mortar, Table 4, 5 /s between
+frictionless walls, damping 0.4), stopped after ``--steps`` steps; the scenes of a batch are
+copies of one model (the same floats, so every scene should give the curve of the scene
+alone). Columns: B, spheres in the batch, wall time of the batch, of one scene alone (the same
+steps), their ratio, the batch's particle-steps/s, its throughput over that of the scenes
+run one after another (B x the measured time alone), and the largest difference of any
+scene's axial-stress curve from the scene alone, over its peak (0 on the CPU: bit for bit).
+``--mixed`` gives the scenes of a batch different protocols instead (compression, tension,
+triaxials at 10 to 100 MPa), each compared with its own run alone.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+
+def protocols(n: int, steps: int, mixed: bool):
+    from dem_warp.protocol import Protocol
+    out = []
+    for k in range(n):
+        if not mixed or k % 4 == 0:
+            out.append(Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0, max_steps=steps))
+        elif k % 4 == 1:
+            out.append(Protocol(kind="uniaxial_tension", strain_rate=5.0, max_strain=0.05, peak_drop=0.0,
+                                max_steps=steps))
+        else:
+            out.append(Protocol(kind="triaxial_compression", confinement=10e6 * (1 + k % 10), stress_rate=5e11,
+                                strain_rate=5.0, max_strain=0.05, peak_drop=0.0, max_steps=steps))
+    return out
+
+
+def main(argv=None) -> None:
+    from dem_warp.batch import Batch, SceneSpec, copy_model
+    from dem_warp.concrete import concrete_model
+    from dem_warp.job import resolve_device
+    from dem_warp.run import make_run
+    from dem_warp.specimen import Specimen
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--specimen", type=Path, required=True)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 4, 16, 64])
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--mixed", action="store_true")
+    ap.add_argument("--record-every", type=int, default=500)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    device = resolve_device(args.device)
+    spec = Specimen.load(args.specimen)
+    base = concrete_model(spec, device=device)
+    opts = {"record_every": args.record_every, "track_energy": False, "damping": 0.4}
+
+    def alone(protocol):
+        run = make_run(copy_model(base), protocol, **opts)
+        wp.synchronize_device(device)
+        t = time.perf_counter()
+        run.runner.run()
+        wp.synchronize_device(device)
+        return time.perf_counter() - t, run
+
+    alone(protocols(1, 200, False)[0])        # compiles the kernels
+    kinds = protocols(max(args.sizes), args.steps, args.mixed)
+    solo = {}
+    for p in kinds:
+        if repr(p) not in solo:
+            solo[repr(p)] = alone(p)
+    rows = []
+    print(f"{'B':>4} {'spheres':>9} {'batch s':>8} {'alone s':>8} {'ratio':>6} {'particle-steps/s':>17} "
+          f"{'vs one by one':>13} {'curve diff':>10}")
+    for n in args.sizes:
+        specs = [SceneSpec(copy_model(base), p, opts, f"scene{k}") for k, p in enumerate(kinds[:n])]
+        t = time.perf_counter()
+        batch = Batch(specs)
+        pack = time.perf_counter() - t
+        wp.synchronize_device(device)
+        t = time.perf_counter()
+        batch.run()
+        wp.synchronize_device(device)
+        wall = time.perf_counter() - t
+        errors = [s.error for s in batch.scenes if s.error is not None]
+        diff = 0.0
+        for s in batch.scenes:
+            ref = solo[repr(s.run.runner.protocol)][1].runner.curve["axial_stress"]
+            got = s.run.runner.curve["axial_stress"]
+            m = min(len(ref), len(got))
+            scale = max(np.max(np.abs(ref)), 1e-30)
+            diff = max(diff, float(np.max(np.abs(np.asarray(ref[:m]) - np.asarray(got[:m])))) / scale)
+        one = np.mean([solo[repr(s.run.runner.protocol)][0] for s in batch.scenes])
+        spheres = batch.model.n_spheres
+        row = {"scenes": n, "spheres": spheres, "batch_s": wall, "alone_s": float(one), "pack_s": pack,
+               "particle_steps_per_s": spheres * args.steps / wall, "speedup": n * one / wall,
+               "curve_diff": diff, "errors": [repr(e) for e in errors], "device": str(wp.get_device(device).name),
+               "steps": args.steps, "mixed": args.mixed}
+        rows.append(row)
+        print(f"{n:>4} {spheres:>9,} {wall:>8.2f} {one:>8.2f} {wall / one:>6.2f} {row['particle_steps_per_s']:>17.3e} "
+              f"{row['speedup']:>12.1f}x {diff:>10.1e} {' '.join(row['errors'])}", flush=True)
+        del batch
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,94 @@
+"""Batches of scenes (dem_warp.batch): each scene of a batch gives the curve it gives alone, bit
+for bit on the CPU; a diverging scene is stopped without touching its neighbours."""
+import numpy as np
+import pytest
+
+from dem_warp.batch import Batch, SceneSpec, copy_model
+from dem_warp.build import small_cube
+from dem_warp.concrete import concrete_model
+from dem_warp.protocol import Protocol
+from dem_warp.run import make_run
+
+OPTS = {"record_every": 100, "track_energy": True, "damping": 0.4}
+
+
+def three_protocols():
+    return [Protocol(strain_rate=20.0, max_strain=0.01, peak_drop=0.5),
+            Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=0.004, peak_drop=0.5),
+            Protocol(kind="triaxial_compression", confinement=20e6, stress_rate=1e12, strain_rate=20.0,
+                     max_strain=0.006, peak_drop=0.8)]
+
+
+def alone(model, protocol, **opts):
+    run = make_run(model, protocol, **{**OPTS, **opts})
+    run.runner.run()
+    return run
+
+
+def assert_same_run(a, b):
+    assert a.sim.state.step == b.sim.state.step
+    assert a.runner.rs.stops == b.runner.rs.stops
+    for k in a.runner.curve:
+        assert np.array_equal(np.asarray(a.runner.curve[k]), np.asarray(b.runner.curve[k])), k
+    for k in ("u", "v", "w", "link_state", "link_broken_step", "contact_count"):
+        assert np.array_equal(getattr(a.sim.state, k).numpy(), getattr(b.sim.state, k).numpy()), k
+
+
+def test_three_protocols_on_three_specimens_give_their_curves_alone_bit_for_bit():
+    protocols = three_protocols()
+    solo = [alone(concrete_model(small_cube(seed)), p) for seed, p in enumerate(protocols)]
+    batch = Batch([SceneSpec(concrete_model(small_cube(seed)), p, OPTS, f"seed {seed}")
+                   for seed, p in enumerate(protocols)])
+    assert batch.model.n_spheres == sum(r.model.n_spheres for r in solo)
+    batch.run()
+    for a, scene in zip(solo, batch.scenes):
+        assert scene.error is None and scene.summary is not None
+        assert scene.summary["stops"] == a.runner.summary()["stops"]
+        assert_same_run(a, scene.run)
+    # each scene kept its own time step (three packings, three critical estimates)
+    assert len({s.sim.dt for s in batch.scenes}) == 3
+    assert [s.sim.dt for s in batch.scenes] == [r.sim.dt for r in solo]
+
+
+def test_a_diverging_scene_is_reported_and_stopped_without_touching_its_neighbours():
+    model = concrete_model(small_cube(0))
+    p = Protocol(strain_rate=20.0, max_strain=0.004, peak_drop=0.0)
+    good = alone(copy_model(model), p)
+    batch = Batch([SceneSpec(copy_model(model), p, OPTS, "left"),
+                   SceneSpec(copy_model(model), p, {**OPTS, "time_step": 4.0 * good.sim.dt_critical}, "unstable"),
+                   SceneSpec(copy_model(model), p, OPTS, "right")])
+    batch.run()
+    left, bad, right = batch.scenes
+    from dem_warp.guard import DivergenceError
+    assert isinstance(bad.error, DivergenceError) and bad.summary is None
+    assert "time step too large" in str(bad.error)
+    assert not bad.active and bad.sim.state.step < good.sim.state.step
+    for scene in (left, right):
+        assert scene.error is None
+        assert_same_run(good, scene.run)
+
+
+def test_contact_rows_widened_for_one_scene_change_no_curve():
+    """A scene whose contacts outgrow the rows widens every scene's rows (one packed array);
+    no scene's curve moves."""
+    p = Protocol(strain_rate=20.0, max_strain=0.03, peak_drop=0.0)
+    tight = {**OPTS, "contact_capacity": 1}
+    solo = [alone(concrete_model(small_cube(0)), p, contact_capacity=1),
+            alone(concrete_model(small_cube(1)), p, contact_capacity=1)]
+    assert solo[0].sim.state.contact_capacity > 1          # the rows did widen alone
+    batch = Batch([SceneSpec(concrete_model(small_cube(0)), p, tight), SceneSpec(concrete_model(small_cube(1)), p, tight)])
+    batch.run()
+    assert batch.state.contact_capacity >= max(r.sim.state.contact_capacity for r in solo)
+    for a, scene in zip(solo, batch.scenes):
+        assert scene.error is None
+        for k in a.runner.curve:
+            assert np.array_equal(np.asarray(a.runner.curve[k]), np.asarray(scene.run.runner.curve[k])), k
+
+
+def test_scenes_that_cannot_share_the_kernels_are_refused_with_what_differs():
+    model = concrete_model(small_cube(0))
+    p = Protocol(strain_rate=20.0, max_strain=0.002)
+    with pytest.raises(ValueError, match="differ in .*damping"):
+        Batch([SceneSpec(copy_model(model), p, {"damping": 0.4}), SceneSpec(copy_model(model), p, {"damping": 0.1})])
+    with pytest.raises(ValueError, match="at least one scene"):
+        Batch([])
