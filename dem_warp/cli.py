@@ -28,13 +28,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene (TOML); with no scene, the built-in demo: mortar (thesis "
                                      "Table 4) in simple compression on a thesis-like cube")
-    run.add_argument("scene", nargs="?", help="scene file (.toml), or the name of a built-in scene "
-                                              "('dem-warp scenes' lists them; default: demo)")
+    run.add_argument("scene", nargs="*", help="scene file (.toml), or the name of a built-in scene "
+                                              "('dem-warp scenes' lists them; default: demo); several: each in "
+                                              "its own folder")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                      help="override a scene key (repeatable), e.g. --set protocol.strain_rate=2.0; "
                           "validated like the file")
     run.add_argument("--device", help="cpu, cuda, cuda:N or auto (default: the scene's, else auto)")
-    run.add_argument("--out", type=Path, help="result directory (default ./dem-warp-<scene name>)")
+    run.add_argument("--out", type=Path, help="result directory (default ./dem-warp-<scene name>); with several "
+                     "scenes, the folder that holds one directory per scene")
+    run.add_argument("--batch", action="store_true", help="step the scenes together in one batch (one launch for "
+                     "all: many small specimens on one GPU); each folder gets what the scene alone writes")
     run.add_argument("--overwrite", action="store_true", help="replace the run in an existing result directory")
     run.add_argument("--resume", action="store_true", help="continue the run of the result directory from its checkpoint")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -140,15 +144,48 @@ def main(argv=None) -> int:
 
 
 def _run(args) -> int:
-    from dem_warp.job import run_scene
+    from dem_warp.job import run_scene, run_scenes_batched
     from dem_warp.scene import SceneError
+    names = args.scene or [None]
     try:
-        scene, text, name = scene_of_argument(args.scene, args.overrides)
-        out = args.out or Path(f"dem-warp-{name}")
-        summary = run_scene(scene, out, scene_text=text, device=args.device, overwrite=args.overwrite,
-                            resume=args.resume, progress=not args.quiet)
+        scenes = [scene_of_argument(name, args.overrides) for name in names]
+        if len(scenes) == 1 and not args.batch:
+            scene, text, name = scenes[0]
+            out = args.out or Path(f"dem-warp-{name}")
+            summaries = [run_scene(scene, out, scene_text=text, device=args.device, overwrite=args.overwrite,
+                                   resume=args.resume, progress=not args.quiet)]
+        else:
+            folders = scene_folders([name for _, _, name in scenes], args.out)
+            jobs = [(scene, out, text) for (scene, text, _), out in zip(scenes, folders)]
+            if args.batch:
+                summaries = run_scenes_batched(jobs, device=args.device, overwrite=args.overwrite,
+                                               resume=args.resume)
+            else:
+                summaries = [run_scene(scene, out, scene_text=text, device=args.device, overwrite=args.overwrite,
+                                       resume=args.resume, progress=not args.quiet) for scene, out, text in jobs]
     except (SceneError, FileNotFoundError, ValueError) as err:
         sys.exit(f"dem-warp run: {err}")
+    failed = 0
+    for summary in summaries:
+        if "error" in summary:
+            failed += 1
+            print(f"{summary['out']}: FAILED: {summary['error']}")
+            continue
+        print_summary(summary)
+    return 1 if failed else 0
+
+
+def scene_folders(names: list[str], parent: Path | None) -> list[Path]:
+    """One result folder per scene: PARENT/<name> (or ./dem-warp-<name>), a repeated name numbered."""
+    folders, seen = [], {}
+    for name in names:
+        seen[name] = seen.get(name, 0) + 1
+        tag = name if seen[name] == 1 else f"{name}_{seen[name]}"
+        folders.append(parent / tag if parent is not None else Path(f"dem-warp-{tag}"))
+    return folders
+
+
+def print_summary(summary: dict) -> None:
     print(f"{summary['n_spheres']} spheres, {summary['steps']} steps of dt = {summary['dt']:.3e} s on "
           f"{summary['device']} in {summary['wall_time_s']:.1f} s")
     for reason in summary["stops"]:
@@ -165,7 +202,6 @@ def _run(args) -> int:
     print("files:")
     for f in summary["files"]:
         print(f"  {f}")
-    return 0
 
 
 def parse_overrides(items: list[str]) -> dict:

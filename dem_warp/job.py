@@ -85,9 +85,11 @@ def specimen_of(scene: dict, out_dir: Path, resume: bool) -> Specimen:
 
 
 class Job:
-    """The objects of one run, built from a validated scene (see :func:`run_scene`)."""
+    """The objects of one run, built from a validated scene (see :func:`run_scene`). With
+    ``make=False`` only the model is built: a batch (dem_warp.batch) makes the run on views of its
+    arrays and hands it over with :meth:`attach`."""
 
-    def __init__(self, scene: dict, specimen: Specimen, device: str):
+    def __init__(self, scene: dict, specimen: Specimen, device: str, make: bool = True):
         self.scene = scene
         self.specimen = specimen
         self.device = device
@@ -100,11 +102,31 @@ class Job:
         self.model = concrete_model(specimen, mortar, rock, mo["interface_factor"], scene["specimen"]["keep_pores"],
                                     device=device, **kw)
         self.protocol = protocol_of(scene)
-        shape = specimen.shape if specimen.shape in ("box", "cylinder") else "box"
-        run = make_run(self.model, self.protocol, shape=shape, record_every=scene["output"]["record_every"],
-                       **simulator_options(scene))
-        self.shape, self.sim, self.frame, self.measurement, self.runner = (shape, run.sim, run.frame, run.measurement,
-                                                                           run.runner)
+        self.shape = specimen.shape if specimen.shape in ("box", "cylinder") else "box"
+        if make:
+            self.attach(make_run(self.model, self.protocol, **self.run_options()))
+
+    def run_options(self) -> dict:
+        """make_run's keyword arguments of the scene (the Simulator's among them)."""
+        return {"shape": self.shape, "record_every": self.scene["output"]["record_every"],
+                **simulator_options(self.scene)}
+
+    def attach(self, run) -> None:
+        self.sim, self.frame, self.measurement, self.runner = run.sim, run.frame, run.measurement, run.runner
+
+
+def prepare_scene(scene: dict, out_dir, *, device: str | None = None, overwrite: bool = False,
+                  resume: bool = False, make: bool = True) -> tuple["Job", OutputDir]:
+    """The checks, the specimen and the model of one scene's run (nothing written yet)."""
+    target = OutputDir(out_dir, overwrite=overwrite, resume=resume)
+    target.check()
+    device = resolve_device(device or scene["solver"]["device"])
+    if not (scene["specimen"]["file"] or resume):
+        check_specimen_fits(scene, device)
+    specimen = specimen_of(scene, target.work, resume)
+    job = Job(scene, specimen, device, make=make)
+    target.check_overwrite()       # only now: the scene, specimen and model are good
+    return job, target
 
 
 def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None = None, overwrite: bool = False,
@@ -116,111 +138,174 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
     and the curve so far), e.g. to draw the curve as it grows in a notebook.
     ``stop_after_points`` ends the run early (as a kill would, after a checkpoint) - for tests.
     """
-    target = OutputDir(out_dir, overwrite=overwrite, resume=resume)
-    target.check()
-    device = resolve_device(device or scene["solver"]["device"])
-    fingerprint = scene_hash(scene)
-    if not (scene["specimen"]["file"] or resume):
-        check_specimen_fits(scene, device)
-    specimen = specimen_of(scene, target.work, resume)
-    job = Job(scene, specimen, device)
-    target.check_overwrite()       # only now: the scene, specimen and model are good
+    job, target = prepare_scene(scene, out_dir, device=device, overwrite=overwrite, resume=resume)
     target.acquire()
     try:
-        summary = _run_job(job, scene, specimen, target, fingerprint, scene_text, resume, progress,
-                           stop_after_points, on_record)
+        output = SceneOutput(job, target, scene_text, resume, progress, stop_after_points, on_record)
+        signals = StopSignals()
+        output.signals = signals
+        try:
+            with signals:
+                summary = job.runner.run()
+        except _Stop:
+            return {"stopped_early": True, "step": job.sim.state.step}
+        finally:
+            output.close()
+        return output.finish(summary)
     finally:
         target.release()
-    return summary
 
 
-def _run_job(job, scene, specimen, target, fingerprint, scene_text, resume, progress, stop_after_points,
-             on_record) -> dict:
-    out_dir = target.work
-    sim, runner = job.sim, job.runner
-    out = scene["output"]
-    vtk = VtkSeries(out_dir) if out["snapshot_every"] > 0 else None
-    crack_vtk = VtkSeries(out_dir, "cracks") if out["snapshot_every"] > 0 else None
-    link_types = job.measurement.damage.names
-    wall_before = 0.0
-    if resume:
-        extra = restore_checkpoint(out_dir / "checkpoint.h5", sim, runner, fingerprint)
-        wall_before = extra.get("wall_time_s", 0.0)
-        if vtk is not None:
-            vtk.entries = [tuple(e) for e in extra.get("vtk", [])]
-            crack_vtk.entries = [tuple(e) for e in extra.get("vtk_cracks", [])]
-    else:
-        specimen.save(out_dir / "specimen.h5")
-    t0 = time.perf_counter()
-    bar = None
-    if progress:
-        from dem_warp.progress import progress_bar
-        bar = progress_bar(job.protocol.estimated_steps(sim.dt), sim.state.step, job.protocol.kind)
-    state = {"points": 0}
+def run_scenes_batched(scenes: list[tuple[dict, object, str]], *, device: str | None = None, overwrite: bool = False,
+                       resume: bool = False, progress: bool = False) -> list[dict]:
+    """Runs scenes (validated scene, result folder, scene text) as one batch (dem_warp.batch):
+    each folder gets what ``run_scene`` writes for that scene alone. Returns one summary per
+    scene; a scene that failed has ``error`` (its message) instead, and its folder keeps only
+    its checkpoint, as a failed run alone does. Ctrl-C and SIGTERM checkpoint every scene."""
+    from dem_warp.batch import Batch, SceneSpec
+    from dem_warp.errors import user_message
+    jobs = [prepare_scene(scene, out, device=device, overwrite=overwrite, resume=resume, make=False)
+            for scene, out, _ in scenes]
+    batch = Batch([SceneSpec(job.model, job.protocol, job.run_options(), str(target.path)) for job, target in jobs])
+    signals = StopSignals()
+    outputs = []
+    for (job, target), (scene, out, text), bs in zip(jobs, scenes, batch.scenes):
+        job.attach(bs.run)
+        target.acquire()
+        try:
+            output = SceneOutput(job, target, text, resume, progress, None, None)
+        except BaseException:
+            target.release()
+            raise
+        output.signals = signals
+        outputs.append(output)
+        bs.on_end = output.ended
+    try:
+        with signals:
+            batch.run()
+    finally:
+        for output in outputs:
+            output.close()
+            output.target.release()
+    interrupted = [s.error for s in batch.scenes if isinstance(s.error, Interrupted)]
+    if interrupted:
+        raise interrupted[0]
+    return [o.result if o.result is not None else {"error": user_message(o.error), "out": str(o.target.path)}
+            for o in outputs]
 
-    def after_point(run, point):
+
+class SceneOutput:
+    """What a run writes (MODEL.md §6; docs/REFERENCE.md "Result file"): the specimen, the
+    progress bar, snapshots and crack discs, checkpoints, and at the end result.h5, curve.csv, the
+    plots and cracks.vtu, all in the scene's OutputDir. Also the checkpoint restore of
+    ``resume``. A run alone and each scene of a batch use one each."""
+
+    def __init__(self, job, target, scene_text, resume, progress, stop_after_points, on_record):
+        self.job, self.target, self.scene_text = job, target, scene_text
+        self.stop_after_points, self.on_record = stop_after_points, on_record
+        self.signals = None
+        self.result = self.error = None
+        scene, sim = job.scene, job.sim
+        out_dir = target.work
+        self.fingerprint = scene_hash(scene)
+        out = scene["output"]
+        self.vtk = VtkSeries(out_dir) if out["snapshot_every"] > 0 else None
+        self.crack_vtk = VtkSeries(out_dir, "cracks") if out["snapshot_every"] > 0 else None
+        self.wall_before = 0.0
+        if resume:
+            extra = restore_checkpoint(out_dir / "checkpoint.h5", sim, job.runner, self.fingerprint)
+            self.wall_before = extra.get("wall_time_s", 0.0)
+            if self.vtk is not None:
+                self.vtk.entries = [tuple(e) for e in extra.get("vtk", [])]
+                self.crack_vtk.entries = [tuple(e) for e in extra.get("vtk_cracks", [])]
+        else:
+            job.specimen.save(out_dir / "specimen.h5")
+        self.t0 = time.perf_counter()
+        self.bar = None
+        if progress:
+            from dem_warp.progress import progress_bar
+            self.bar = progress_bar(job.protocol.estimated_steps(sim.dt), sim.state.step, job.protocol.kind)
+        self.points = 0
+        job.runner.on_record = self.after_point
+
+    def after_point(self, run, point):
+        job, sim, out_dir = self.job, self.job.sim, self.target.work
+        out = job.scene["output"]
         n = len(run.curve["step"])
-        state["points"] += 1
+        self.points += 1
+        bar = self.bar
         if bar is not None:
             if point["step"] > bar.total:
                 bar.total = point["step"]
             bar.update(point["step"] - bar.n)
             bar.set_postfix(strain=f"{point['axial_strain']:.2e}", stress=f"{point['axial_stress'] / 1e6:.1f}MPa")
-        if vtk is not None and n % out["snapshot_every"] == 0:
-            vtk.write(job.model, sim.state, job.measurement.damage.per_sphere(sim.state), sim.state.time,
-                      sim.state.step)
+        if self.vtk is not None and n % out["snapshot_every"] == 0:
+            self.vtk.write(job.model, sim.state, job.measurement.damage.per_sphere(sim.state), sim.state.time,
+                           sim.state.step)
             cracks = crack_table(sim)
             if len(cracks["step"]):      # meshio reads no empty VTK file: the series starts at the first crack
-                crack_vtk.write_cracks(cracks, sim.state.time, sim.state.step)
-        if (out["checkpoint_every"] and n % out["checkpoint_every"] == 0) or signals.caught is not None:
-            save_checkpoint(out_dir / "checkpoint.h5", sim, run, fingerprint,
-                            {"wall_time_s": wall_before + time.perf_counter() - t0,
-                             "vtk": vtk.entries if vtk else [], "vtk_cracks": crack_vtk.entries if vtk else []})
-        if signals.caught is not None:
-            raise Interrupted(signals.caught, out_dir / "checkpoint.h5", sim.state.step)
-        if on_record is not None:
-            on_record(point, run.curve)
-        if stop_after_points is not None and state["points"] >= stop_after_points:
+                self.crack_vtk.write_cracks(cracks, sim.state.time, sim.state.step)
+        caught = self.signals.caught if self.signals is not None else None
+        if (out["checkpoint_every"] and n % out["checkpoint_every"] == 0) or caught is not None:
+            save_checkpoint(out_dir / "checkpoint.h5", sim, run, self.fingerprint,
+                            {"wall_time_s": self.wall_before + time.perf_counter() - self.t0,
+                             "vtk": self.vtk.entries if self.vtk else [],
+                             "vtk_cracks": self.crack_vtk.entries if self.vtk else []})
+        if caught is not None:
+            raise Interrupted(caught, out_dir / "checkpoint.h5", sim.state.step)
+        if self.on_record is not None:
+            self.on_record(point, run.curve)
+        if self.stop_after_points is not None and self.points >= self.stop_after_points:
             raise _Stop()
 
-    runner.on_record = after_point
-    signals = StopSignals()
-    try:
-        with signals:
-            summary = runner.run()
-    except _Stop:
-        return {"stopped_early": True, "step": sim.state.step}
-    finally:
-        if bar is not None:
-            bar.close()
-    wall = wall_before + time.perf_counter() - t0
-    m = job.model
-    attrs = {"protocol": job.protocol.kind, "n_spheres": m.n_spheres, "n_links": m.links.count,
-             "links_per_sphere": float(m.links_per_sphere), "dt": float(sim.dt), "device": str(m.device),
-             "device_name": wp.get_device(m.device).name,
-             "precision": precision_label(m.precision), "wall_time_s": wall,
-             "steps": sim.state.step, "interaction_radius": float(m.interaction_radius), "shape": job.shape,
-             "scene_hash": fingerprint, "specimen_spheres": len(specimen.radius)}
-    curve = {k: np.asarray(v) for k, v in runner.curve.items()}
-    cracks = crack_table(sim)
-    spheres = sphere_table(m, sim.state, job.measurement.damage.per_sphere(sim.state))
-    write_result(out_dir / "result.h5", curve, attrs, summary, scene_text, [p.name for p in runner.phases],
-                 cracks=cracks, link_types=link_types, spheres=spheres)
-    write_csv(out_dir / "curve.csv", curve)
-    files = [out_dir / "result.h5", out_dir / "curve.csv"]
-    if len(cracks["step"]):
-        write_discs(cracks, out_dir / "cracks.vtu")
-        files.append(out_dir / "cracks.vtu")
-    if out["plots"]:
-        from dem_warp.results import read_result
-        files += plot_result(read_result(out_dir / "result.h5"), out_dir)
-    if vtk is not None:
-        files += [out_dir / "snapshot.pvd"] + ([out_dir / "cracks.pvd"] if crack_vtk.entries else [])
-    target.finish()          # the new files replace the earlier run's
-    files = [target.path / f.name for f in files]
-    summary.update(files=[str(f) for f in files], wall_time_s=wall, steps=sim.state.step,
-                   n_spheres=m.n_spheres, device=str(m.device), dt=float(sim.dt))
-    return summary
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+    def ended(self, scene) -> None:
+        """A scene of a batch ended (dem_warp.batch.BatchScene): its files, or its error."""
+        self.close()
+        if scene.error is not None:
+            self.error = scene.error
+            return
+        try:
+            self.result = self.finish(scene.summary)
+        except Exception as err:      # noqa: BLE001 - a failed write is this scene's failure only
+            self.error = err
+
+    def finish(self, summary: dict) -> dict:
+        job, sim, target = self.job, self.job.sim, self.target
+        out_dir = target.work
+        runner = job.runner
+        wall = self.wall_before + time.perf_counter() - self.t0
+        m = job.model
+        attrs = {"protocol": job.protocol.kind, "n_spheres": m.n_spheres, "n_links": m.links.count,
+                 "links_per_sphere": float(m.links_per_sphere), "dt": float(sim.dt), "device": str(m.device),
+                 "device_name": wp.get_device(m.device).name,
+                 "precision": precision_label(m.precision), "wall_time_s": wall,
+                 "steps": sim.state.step, "interaction_radius": float(m.interaction_radius), "shape": job.shape,
+                 "scene_hash": self.fingerprint, "specimen_spheres": len(job.specimen.radius)}
+        curve = {k: np.asarray(v) for k, v in runner.curve.items()}
+        cracks = crack_table(sim)
+        spheres = sphere_table(m, sim.state, job.measurement.damage.per_sphere(sim.state))
+        write_result(out_dir / "result.h5", curve, attrs, summary, self.scene_text, [p.name for p in runner.phases],
+                     cracks=cracks, link_types=job.measurement.damage.names, spheres=spheres)
+        write_csv(out_dir / "curve.csv", curve)
+        files = [out_dir / "result.h5", out_dir / "curve.csv"]
+        if len(cracks["step"]):
+            write_discs(cracks, out_dir / "cracks.vtu")
+            files.append(out_dir / "cracks.vtu")
+        if job.scene["output"]["plots"]:
+            from dem_warp.results import read_result
+            files += plot_result(read_result(out_dir / "result.h5"), out_dir)
+        if self.vtk is not None:
+            files += [out_dir / "snapshot.pvd"] + ([out_dir / "cracks.pvd"] if self.crack_vtk.entries else [])
+        target.finish()          # the new files replace the earlier run's
+        files = [target.path / f.name for f in files]
+        summary.update(files=[str(f) for f in files], wall_time_s=wall, steps=sim.state.step,
+                       n_spheres=m.n_spheres, device=str(m.device), dt=float(sim.dt))
+        return summary
 
 
 class _Stop(Exception):

@@ -92,3 +92,30 @@ def test_scenes_that_cannot_share_the_kernels_are_refused_with_what_differs():
         Batch([SceneSpec(copy_model(model), p, {"damping": 0.4}), SceneSpec(copy_model(model), p, {"damping": 0.1})])
     with pytest.raises(ValueError, match="at least one scene"):
         Batch([])
+
+
+def test_dem_warp_run_batch_writes_each_scenes_folder_as_the_scene_alone(tmp_path, capsys):
+    """`dem-warp run A.toml B.toml --batch`: every folder holds the files of the scene run alone,
+    and the curves are those of the scenes run one after the other, bit for bit."""
+    import h5py
+    from dem_warp.cli import main
+    from helpers import SMALL_SCENE
+    tension = SMALL_SCENE.replace("uniaxial_compression", "uniaxial_tension")
+    triaxial = SMALL_SCENE.replace('"uniaxial_compression"', '"triaxial_compression"\nconfinement = 10e6\n'
+                                   'stress_rate = 1e12')
+    files = []
+    for name, text in (("compression", SMALL_SCENE), ("tension", tension), ("triaxial", triaxial)):
+        files.append(tmp_path / f"{name}.toml")
+        files[-1].write_text(text)
+    assert main(["run", *map(str, files), "--out", str(tmp_path / "one_by_one"), "--quiet"]) == 0
+    assert main(["run", *map(str, files), "--batch", "--out", str(tmp_path / "batched")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("spheres,") == 6
+    for name in ("compression", "tension", "triaxial"):
+        a, b = tmp_path / "one_by_one" / name, tmp_path / "batched" / name
+        assert sorted(p.name for p in a.iterdir()) == sorted(p.name for p in b.iterdir())
+        with h5py.File(a / "result.h5") as fa, h5py.File(b / "result.h5") as fb:
+            assert sorted(fa["curve"]) == sorted(fb["curve"])
+            for k in fa["curve"]:
+                assert np.array_equal(fa["curve"][k][()], fb["curve"][k][()]), (name, k)
+            assert np.array_equal(fa["spheres/position"][()], fb["spheres/position"][()])
