@@ -222,8 +222,7 @@ class Batch:
     ends; ``scenes[k].summary`` (or ``.error``) is each one's outcome, ``scenes[k].run`` its
     objects, as ``make_run`` gives them for a scene alone."""
 
-    def __init__(self, specs: list[SceneSpec], link_kernel: str = "auto"):
-        from dem_warp.run import make_run
+    def __init__(self, specs: list[SceneSpec]):
         if not specs:
             raise ValueError("a batch needs at least one scene.")
         keys = [batch_key(s.model, {k: v for k, v in s.options.items()}) for s in specs]
@@ -234,6 +233,7 @@ class Batch:
                                  f"they differ in {diff} (the kernels take them once for the batch); run them in "
                                  "separate batches.")
         models = [s.model for s in specs]
+        self.scene_models = list(models)
         self.model, spheres, links = packed_model(models)
         first = specs[0].options
         self.state = State(self.model, int(max(s.options.get("contact_capacity", 8) for s in specs)),
@@ -243,21 +243,70 @@ class Batch:
         for model, (s0, s1) in zip(models, spheres):
             for name in ("x0", "radius", "mass", "inertia", "inv_mass", "inv_inertia", "flags"):
                 setattr(model, name, getattr(self.model, name)[s0:s1])
-        self.scenes: list[BatchScene] = []
-        for spec, sph, lk in zip(specs, spheres, links):
-            opts = dict(spec.options)
-            opts.pop("contact_capacity", None)
-            scene = BatchScene(None, sph, lk, spec.name)
-            self.scenes.append(scene)
-            view = SceneState(self, sph, lk)
-            # the scene's own simulator steps nothing: the per-sphere kernel needs no shares
-            scene.run = make_run(spec.model, spec.protocol, state=view, contact_capacity=view.contact_capacity,
-                                 use_graph=False, **{**opts, "link_kernel": "per_sphere"})
-            scene.sim.on_invalidate = self.invalidate_graph
+        self.key = keys[0]
+        self.scenes: list[BatchScene] = [self._scene(spec, sph, lk) for spec, sph, lk in zip(specs, spheres, links)]
         kernel = first.get("link_kernel", "auto")
         if kernel == "auto":
             kernel = "per_link_gather" if self.model.device.is_cuda else "per_sphere"
         self.stepper = BatchStepper(self, self.model, self.state, self.scenes[0].sim, kernel)
+
+    def _scene(self, spec: SceneSpec, spheres, links) -> BatchScene:
+        from dem_warp.run import make_run
+        opts = dict(spec.options)
+        opts.pop("contact_capacity", None)
+        scene = BatchScene(None, spheres, links, spec.name)
+        view = SceneState(self, spheres, links)
+        # the scene's own simulator steps nothing: the per-sphere kernel needs no shares
+        scene.run = make_run(spec.model, spec.protocol, state=view, contact_capacity=view.contact_capacity,
+                             use_graph=False, **{**opts, "link_kernel": "per_sphere"})
+        scene.sim.on_invalidate = self.invalidate_graph
+        return scene
+
+    def fits(self, index: int, spec: SceneSpec) -> bool:
+        """Whether ``spec`` can take the place of scene ``index`` (see :meth:`refill`)."""
+        old, new = self.scene_models[index], spec.model
+        return (batch_key(new, spec.options) == self.key and new.n_spheres == old.n_spheres
+                and new.links.count == old.links.count and new.n_phases == old.n_phases
+                and len(new.law_rows) == len(old.law_rows))
+
+    def refill(self, index: int, spec: SceneSpec) -> BatchScene:
+        """A new scene in the place of scene ``index``, which has ended: one of the same sphere,
+        link, phase and law-row counts (a task of a sweep or campaign on the same specimen, its
+        materials and protocol its own). Its floats, laws and link stiffnesses are copied into the
+        packed arrays, its slice of the state starts from zero, and it runs from its first step
+        while the others go on."""
+        old = self.scenes[index]
+        if old.active:
+            raise ValueError(f"scene {old.name or index} is still running: only an ended scene's place is refilled.")
+        if not self.fits(index, spec):
+            raise ValueError(f"scene {spec.name} does not fit the place of scene {old.name or index} (its sphere, "
+                             "link, phase or law-row counts, or the options the batch shares, differ).")
+        (s0, s1), (l0, l1) = old.spheres, old.links
+        m, new = self.model, spec.model
+        row0 = sum(len(s.law_rows) for s in self.scene_models[:index])
+        for name in ("x0", "radius", "mass", "inertia", "inv_mass", "inv_inertia", "flags"):
+            getattr(m, name)[s0:s1].assign(getattr(new, name).numpy())
+            setattr(new, name, getattr(m, name)[s0:s1])
+        for name in ("d0", "d_eq", "k_n", "k_s", "s_int"):
+            getattr(m.links, name)[l0:l1].assign(getattr(new.links, name).numpy())
+        rows = m.laws.numpy()
+        rows[row0:row0 + len(new.law_rows)] = new.laws.numpy()
+        m.laws.assign(rows)
+        st = self.state
+        for k in SceneState.SPHERE + ("contact_other", "contact_shear"):
+            whole = getattr(st, k)
+            per = whole.shape[0] // m.n_spheres
+            whole[s0 * per:s1 * per].zero_()
+        for k in SceneState.LINK + (("link_slip",) if st.compaction else ()):
+            getattr(st, k)[l0:l1].zero_()
+        if st.track_work:
+            for k in ("friction_work", "damping_work", "driver_work"):
+                getattr(st, k)[s0:s1].zero_()
+        self.scene_models[index] = new
+        scene = self._scene(spec, old.spheres, old.links)
+        self.scenes[index] = scene
+        self.invalidate_graph()
+        return scene
 
     # the packed arrays -------------------------------------------------------------------------
     def widen_rows(self, capacity: int) -> None:
@@ -321,15 +370,36 @@ class Batch:
             if scene.on_end is not None:
                 scene.on_end(scene)
 
-    def run(self) -> list[BatchScene]:
+    def run(self, queue: list | None = None, on_start=None) -> list[BatchScene]:
+        """Runs every scene to its end. ``queue``: more scenes (SceneSpec) that take the places of
+        ended ones as they free up (:meth:`refill`), in order; ``on_start(scene, spec)`` is called
+        for each before its first step (outputs). Returns every scene run, in the order they
+        started."""
+        queue = list(queue or [])
+        started = list(self.scenes)
         for scene in self.scenes:
             if scene.active and scene.steps is None:
                 scene.steps = scene.run.runner.steps()
                 self._advance(scene)
         while True:
+            for i, scene in enumerate(self.scenes):     # ended scenes make room for queued ones
+                if not scene.active and queue:
+                    k = next((k for k, spec in enumerate(queue) if self.fits(i, spec)), None)
+                    if k is None:
+                        continue
+                    spec = queue.pop(k)
+                    fresh = self.refill(i, spec)
+                    started.append(fresh)
+                    if on_start is not None:
+                        on_start(fresh, spec)
+                    fresh.steps = fresh.run.runner.steps()
+                    self._advance(fresh)
             live = [s for s in self.scenes if s.active]
             if not live:
-                return self.scenes
+                if queue:
+                    raise ValueError(f"{len(queue)} queued scene(s) fit no place of this batch: run them in "
+                                     "another batch.")
+                return started
             n = min(s.left for s in live)
             self.stepper.launch_steps(n)
             self._check_finite()

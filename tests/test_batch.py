@@ -119,3 +119,38 @@ def test_dem_warp_run_batch_writes_each_scenes_folder_as_the_scene_alone(tmp_pat
             for k in fa["curve"]:
                 assert np.array_equal(fa["curve"][k][()], fb["curve"][k][()]), (name, k)
             assert np.array_equal(fa["spheres/position"][()], fb["spheres/position"][()])
+
+
+def test_ended_scenes_make_room_for_queued_ones_which_give_their_curves_alone():
+    """Two places, five scenes on one specimen (different protocols and materials): the queued
+    ones take the places of ended ones while the others go on, each bit for bit as alone (a
+    place's arrays are the next scene's once refilled: a scene's end state is read as it ends)."""
+    from dem_warp.materials import MORTAR
+    model = concrete_model(small_cube(0))
+    stronger = concrete_model(small_cube(0), mortar=MORTAR.with_(tensile_strength=12e6, cohesion=8e6))
+    short = Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=0.001, peak_drop=0.0)
+    cases = [(model, three_protocols()[0]), (model, short), (stronger, short), (model, three_protocols()[2]),
+             (stronger, three_protocols()[1])]
+    solo = [alone(copy_model(m), p) for m, p in cases]
+    specs = [SceneSpec(copy_model(m), p, OPTS, f"task {k}") for k, (m, p) in enumerate(cases)]
+    batch = Batch(specs[:2])
+    ends, started = {}, []
+
+    def ended(scene):
+        ends[scene.name] = {k: getattr(scene.sim.state, k).numpy().copy() for k in ("u", "v", "link_state")}
+
+    def start(scene, spec):
+        started.append(spec.name)
+        scene.on_end = ended
+    for scene in batch.scenes:
+        scene.on_end = ended
+    scenes = batch.run(queue=specs[2:], on_start=start)
+    assert started == ["task 2", "task 3", "task 4"]
+    assert [s.name for s in scenes] == ["task 0", "task 1", "task 2", "task 3", "task 4"]
+    for scene in scenes:
+        a = solo[int(scene.name.split()[1])]
+        assert scene.error is None and a.sim.state.step == scene.sim.state.step
+        for k in a.runner.curve:
+            assert np.array_equal(np.asarray(a.runner.curve[k]), np.asarray(scene.run.runner.curve[k])), k
+        for k, value in ends[scene.name].items():
+            assert np.array_equal(getattr(a.sim.state, k).numpy(), value), (scene.name, k)
