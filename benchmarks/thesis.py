@@ -147,7 +147,10 @@ def run(args) -> None:
         if not tasks:
             continue
         where = args.out / args.size / material
-        if args.workers != 1 and importlib.util.find_spec("distributed") is not None:
+        if args.batch:
+            from dem_warp.sweep import run_batched
+            rows = run_batched(base, tasks, where, base_dir=args.out, device=args.device)
+        elif args.workers != 1 and importlib.util.find_spec("distributed") is not None:
             rows = run_sweep(base, tasks, where, base_dir=args.out, workers=args.workers, device=args.device)
         else:
             rows = run_serial(base, tasks, where, base_dir=args.out, device=args.device)
@@ -698,6 +701,8 @@ def main(argv=None) -> None:
     r.add_argument("--select", default="", help="only the tests whose label holds this, e.g. '650 MPa'")
     r.add_argument("--device", default=None, help="cpu, cuda (default: each worker's own device)")
     r.add_argument("--workers", type=int, default=None, help="dask workers (1: serial, no dask)")
+    r.add_argument("--batch", action="store_true", help="each material's tests as batches on one device "
+                   "(dem_warp.batch)")
     r.add_argument("--law", default="default", choices=("default", "written"),
                    help="the default reading of the law, or the law as written (the first table of docs/THESIS.md)")
     r.add_argument("--checkpoint-every", type=int, default=0,

@@ -95,6 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", help="address of an existing dask scheduler (default: a LocalCluster)")
     sw.add_argument("--workers", type=int, help="LocalCluster workers (default: one per GPU, else per core)")
     sw.add_argument("--device", help="device of every task (default: each worker's GPU, else cpu)")
+    sw.add_argument("--batch", action="store_true", help="step the tasks together in batches on one device (as "
+                    "many as its memory holds, refilled as tasks end) instead of one task per worker")
     sw.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="override a key of the base scene (repeatable), validated like the file")
     idf = sub.add_parser("identify", help="identify E, nu, T, C0 from macroscopic targets (MODEL.md §7)")
@@ -329,7 +331,13 @@ def _sweep(args) -> int:
     out = args.out or Path(f"dem-warp-sweep-{args.sweep.stem}")
     import importlib.util
     try:
-        if importlib.util.find_spec("distributed") is None:
+        if args.batch:
+            if args.scheduler or args.workers:
+                sys.exit("dem-warp sweep: --batch runs the tasks on one device in this process; it takes no "
+                         "--scheduler or --workers.")
+            from dem_warp.sweep import run_batched
+            rows = run_batched(base, tasks, out, base_dir=base_dir, device=args.device)
+        elif importlib.util.find_spec("distributed") is None:
             if args.scheduler or args.workers:
                 sys.exit("dem-warp sweep: --scheduler and --workers need dask.distributed: "
                          "python3 -m pip install \"dem-warp[sweep]\".")

@@ -156,42 +156,88 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
         target.release()
 
 
-def run_scenes_batched(scenes: list[tuple[dict, object, str]], *, device: str | None = None, overwrite: bool = False,
-                       resume: bool = False, progress: bool = False) -> list[dict]:
-    """Runs scenes (validated scene, result folder, scene text) as one batch (dem_warp.batch):
-    each folder gets what ``run_scene`` writes for that scene alone. Returns one summary per
-    scene; a scene that failed has ``error`` (its message) instead, and its folder keeps only
-    its checkpoint, as a failed run alone does. Ctrl-C and SIGTERM checkpoint every scene."""
-    from dem_warp.batch import Batch, SceneSpec
+def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwrite: bool = False,
+                       resume: bool = False, progress: bool = False, max_scenes: int | None = None) -> list[dict]:
+    """Runs scenes (validated scene, result folder, scene text[, resume[, overwrite]]) in batches
+    (dem_warp.batch): each folder gets what ``run_scene`` writes for that scene alone. Scenes
+    that can share the kernels (dem_warp.batch.batch_key) share a batch of as many as the
+    device's free memory holds (``max_scenes`` at most); the others wait and take the places of
+    ended scenes of the same counts as they free up. Returns one summary per scene, in order; a
+    scene that failed has ``error`` (its message) and ``out`` instead. Ctrl-C and SIGTERM
+    checkpoint every running scene."""
+    from dem_warp.batch import Batch, SceneSpec, batch_key
     from dem_warp.errors import user_message
-    jobs = [prepare_scene(scene, out, device=device, overwrite=overwrite, resume=resume, make=False)
-            for scene, out, _ in scenes]
-    batch = Batch([SceneSpec(job.model, job.protocol, job.run_options(), str(target.path)) for job, target in jobs])
+    items = [(tuple(s) + (resume, overwrite)[len(s) - 3:])[:5] for s in scenes]
+    jobs, failed = [], {}
+    for k, (scene, out, _, again, replace) in enumerate(items):
+        try:
+            jobs.append(prepare_scene(scene, out, device=device, overwrite=replace, resume=again, make=False))
+        except Exception as err:     # noqa: BLE001 - a scene that cannot start is its own failure
+            if len(items) == 1:
+                raise
+            jobs.append((None, OutputDir(out)))
+            failed[k] = {"error": user_message(err) or f"{type(err).__name__}: {err}", "out": str(out)}
+    specs = {k: SceneSpec(job.model, job.protocol, job.run_options(), str(k)) for k, (job, _) in enumerate(jobs)
+             if job is not None}
+    groups: dict = {}
+    for k, spec in specs.items():
+        groups.setdefault(batch_key(spec.model, spec.options), []).append(k)
     signals = StopSignals()
-    outputs = []
-    for (job, target), (scene, out, text), bs in zip(jobs, scenes, batch.scenes):
-        job.attach(bs.run)
+    outputs: dict[int, SceneOutput] = {}
+
+    def start(scene, spec):
+        k = int(spec.name)
+        job, target = jobs[k]
+        job.attach(scene.run)
         target.acquire()
         try:
-            output = SceneOutput(job, target, text, resume, progress, None, None)
+            output = SceneOutput(job, target, items[k][2], items[k][3], progress, None, None)
         except BaseException:
             target.release()
             raise
         output.signals = signals
-        outputs.append(output)
-        bs.on_end = output.ended
-    try:
-        with signals:
-            batch.run()
-    finally:
-        for output in outputs:
-            output.close()
-            output.target.release()
-    interrupted = [s.error for s in batch.scenes if isinstance(s.error, Interrupted)]
-    if interrupted:
-        raise interrupted[0]
-    return [o.result if o.result is not None else {"error": user_message(o.error), "out": str(o.target.path)}
-            for o in outputs]
+        outputs[k] = output
+        scene.on_end = output.ended
+
+    errors = []
+    with signals:
+        for members in groups.values():
+            room = min(len(members), max_scenes or len(members), scenes_that_fit(specs, members))
+            batch = Batch([specs[k] for k in members[:room]])
+            try:
+                for scene, k in zip(batch.scenes, members[:room]):
+                    start(scene, specs[k])
+                batch.run(queue=[specs[k] for k in members[room:]], on_start=start)
+            finally:
+                for k in members:
+                    if k in outputs:
+                        outputs[k].close()
+                        outputs[k].target.release()
+            errors += [s.error for s in batch.scenes if isinstance(s.error, Interrupted)]
+            if errors:
+                raise errors[0]
+    return [failed[k] if k in failed else outputs[k].result if outputs[k].result is not None else
+            {"error": user_message(outputs[k].error) or repr(outputs[k].error), "out": str(jobs[k][1].path)}
+            for k in range(len(jobs))]
+
+
+def scenes_that_fit(specs: list, members: list[int]) -> int:
+    """How many of a group's scenes (the largest first) fit in the device's free memory at once."""
+    from dem_warp.model import device_bytes_per_sphere, free_bytes
+    model = specs[members[0]].model
+    if not model.device.is_cuda:
+        return len(members)
+    opts = specs[members[0]].options
+    per = device_bytes_per_sphere(float(model.links_per_sphere), int(opts.get("contact_capacity", 8)), model.precision)
+    room = 0.8 * free_bytes(model.device)
+    sizes = sorted((specs[k].model.n_spheres for k in members), reverse=True)
+    total, count = 0.0, 0
+    for n in sizes:
+        total += 1.25 * n * per
+        if total > room:
+            break
+        count += 1
+    return max(count, 1)
 
 
 class SceneOutput:

@@ -113,3 +113,25 @@ def test_a_sweep_on_a_device_this_host_lacks_is_refused_before_any_worker_starts
     with pytest.raises(SceneError, match="device 'cuda:64' does not exist here"):
         run_sweep(tomllib.loads(BASE), [{}], tmp_path / "out", device="cuda:64")
     assert not any((tmp_path / "out").iterdir())
+
+
+def test_a_batched_sweep_gives_the_serial_sweeps_table_and_reports_failures(tmp_path, capsys):
+    """`dem-warp sweep --batch`: the tasks stepped together give the peaks of the tasks run one
+    after the other, bit for bit (CPU); a task that cannot start is a failed row."""
+    import csv
+    (tmp_path / "base.toml").write_text(BASE)
+    (tmp_path / "s.toml").write_text('[sweep]\nscene = "base.toml"\n[sweep.grid]\n"protocol.strain_rate" = [20.0, 40.0]\n'
+                                     '[[sweep.variants]]\n"protocol.kind" = "uniaxial_tension"\n'
+                                     '[[sweep.variants]]\n"specimen.file" = "missing.h5"\n')
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "batched"), "--batch",
+                 "--device", "cpu"]) == 0
+    assert "4 tasks, 1 failed" in capsys.readouterr().out
+    base, tasks, base_dir = load_sweep(tmp_path / "s.toml")
+    from dem_warp.sweep import run_serial
+    serial = run_serial(base, tasks, tmp_path / "serial", base_dir=base_dir, device="cpu")
+    rows = list(csv.DictReader(open(tmp_path / "batched" / "sweep.csv")))
+    assert [r["status"] for r in rows] == ["done", "done", "done", "failed"]
+    assert "does not exist" in rows[3]["error"]
+    for r, s in zip(rows[:3], serial[:3]):
+        assert float(r["peak_axial_stress"]) == s["peak_axial_stress"] and int(r["steps"]) == s["steps"]
+    assert (tmp_path / "batched" / rows[2]["task"] / "variant.json").exists()
