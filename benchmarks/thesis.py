@@ -447,7 +447,8 @@ def identify_concrete(args) -> None:
                                      if k != "compression_peak_strain" or not args.no_compression_strain})
     t = time.perf_counter()
     rep = identify(full, targets, MORTAR.with_(softening=args.softening), small=small, strain_rate=COMPRESSION_RATE,
-                   tension_rate=IDENTIFIED_TENSION_RATE, record_every=10, device=resolve_device(args.device or "auto"))
+                   tension_rate=IDENTIFIED_TENSION_RATE, record_every=10, device=resolve_device(args.device or "auto"),
+                   batched=args.batch)
     wall = time.perf_counter() - t
     print(rep.format())
     m = rep.material
@@ -738,6 +739,7 @@ def main(argv=None) -> None:
     ic.add_argument("--no-compression-strain", action="store_true",
                     help="leave the compression peak's strain out of the targets (zeta then kept)")
     ic.add_argument("--device", default=None)
+    ic.add_argument("--batch", action="store_true", help="trial runs in batched rounds (dem_warp.identify)")
     ic.add_argument("--json", type=Path, default=Path("identified_concrete.json"))
     p = sub.add_parser("report")
     p.add_argument("--out", type=Path, nargs="+", required=True, help="result roots (a later one wins)")

@@ -115,6 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a triaxial peak axial stress at a confinement, Pa")
     idf.add_argument("--strain-rate", type=float, default=20.0, help="strain rate of the tests, 1/s (20)")
     idf.add_argument("--device", default="cpu", help="cpu or cuda (cpu)")
+    idf.add_argument("--batch", action="store_true", help="the strength stage as rounds of trial runs stepped "
+                     "together (a few rounds of one run's time each on a GPU)")
     idf.add_argument("--out", type=Path, help="also write the report as JSON")
     return ap
 
@@ -302,7 +304,7 @@ def _identify(args) -> int:
                  "result": {k: float(v) for k, v in r.result.items()}, "seconds": r.seconds} for r in runs]
     try:
         report = identify(Specimen.load(args.specimen), targets, small=small, strain_rate=args.strain_rate,
-                          device=args.device)
+                          device=args.device, batched=args.batch)
     except UnreachableTarget as err:      # the runs made so far are kept
         if args.out:
             args.out.write_text(json.dumps({"error": str(err), "runs": runs_of(err.runs)}, indent=1))

@@ -8,8 +8,14 @@ the strain at the tension peak is (concrete, MODEL.md §8), the micro E is found
 instead. Each strength-stage parameter first gets secant steps on the logarithm of its own
 target; then Newton steps move all of them at once, with a Jacobian fitted to the runs made so
 far, because T and C0 both move both peaks (C0 the tension peak through the Mohr-Coulomb cap).
-zeta is kept (no macroscopic target fixes it here). Each step can run on a
-small specimen first and then be confirmed, with one more correction, on the full one.
+zeta is kept unless the strains at both peaks are targets (then E takes the compression one
+and zeta the tension one). Each step can run on a small specimen first and then be confirmed,
+with one more correction, on the full one.
+
+``batched``: the strength stage runs as rounds of trial runs stepped together
+(dem_warp.batch): each round runs the current parameters and one finite-difference step of
+each parameter, for every test, in one batch, and takes a Newton step on the logarithms: a few
+rounds of one run's wall time each on a GPU, instead of some thirty runs one after another.
 """
 from __future__ import annotations
 
@@ -108,6 +114,33 @@ class Tester:
         if key in self._done:
             return self._done[key]
         t = time.perf_counter()
+        model, mat, protocol = self._setup(test, material)
+        runner = make_run(model, protocol, **self._options()).runner
+        summary = runner.run()
+        return self._keep(test, material, mat, runner, summary, time.perf_counter() - t)
+
+    def run_many(self, pairs) -> list[dict]:
+        """The results of several (test, material) pairs, the ones not run yet stepped together
+        in one batch (dem_warp.batch; each gives what :meth:`run` gives, bit for bit on the CPU)."""
+        from dem_warp.batch import Batch, SceneSpec
+        todo = list(dict.fromkeys(p for p in pairs if p not in self._done))
+        if len(todo) > 1:
+            t = time.perf_counter()
+            setups = [self._setup(test, material) for test, material in todo]
+            batch = Batch([SceneSpec(model, protocol, self._options()) for model, _, protocol in setups])
+            batch.run()
+            share = (time.perf_counter() - t) / len(todo)      # the batch's wall time, shared out
+            for (test, material), (_, mat, _), scene in zip(todo, setups, batch.scenes):
+                if scene.error is not None:
+                    raise scene.error
+                self._keep(test, material, mat, scene.run.runner, scene.summary, share)
+        return [self.run(test, material) for test, material in pairs]
+
+    def _options(self) -> dict:
+        return {"record_every": self.record_every, "track_energy": False, "damping": self.damping, **self.solver}
+
+    def _setup(self, test: str, material: Material):
+        """(model, material as run, protocol) of one test."""
         if test == "elastic":      # strengths out of reach: only the elastic response is measured
             mat = material.with_(tensile_strength=1e3 * material.tensile_strength, cohesion=1e3 * material.cohesion)
             protocol = Protocol(strain_rate=self.strain_rate, max_strain=4e-4, peak_drop=0.0)
@@ -121,10 +154,10 @@ class Tester:
             mat = material
             protocol = Protocol(kind="triaxial_compression", confinement=float(test.split(":")[1]),
                                 stress_rate=1e12, strain_rate=self.strain_rate, max_strain=0.05, peak_drop=0.9)
-        model = concrete_model(self.specimen, mortar=mat, device=self.device, **self.model_options)
-        runner = make_run(model, protocol, record_every=self.record_every, track_energy=False,
-                          **{"damping": self.damping, **self.solver}).runner
-        summary = runner.run()
+        return concrete_model(self.specimen, mortar=mat, device=self.device, **self.model_options), mat, protocol
+
+    def _keep(self, test: str, material: Material, mat: Material, runner, summary: dict, seconds: float) -> dict:
+        """The measured values of a finished test, kept for :meth:`results`."""
         c = {k: np.asarray(v) for k, v in runner.curve.items()}
         load = c["phase"] == c["phase"].max()
         out = {"peak": abs(summary.get("peak_axial_stress", np.nan))}
@@ -140,9 +173,9 @@ class Tester:
             out["young"] = float(np.polyfit(ea[keep], sa[keep], 1)[0])
             out["poisson"] = float(-np.polyfit(ea[keep], el[keep], 1)[0])
         self.runs.append(Run(test, self.name, {"young": mat.young, "poisson": mat.poisson,
-                                               "tensile_strength": mat.tensile_strength, "cohesion": mat.cohesion},
-                             out, time.perf_counter() - t))
-        self._done[key] = out
+                                               "tensile_strength": mat.tensile_strength, "cohesion": mat.cohesion,
+                                               "softening": mat.softening}, out, seconds))
+        self._done[(test, material)] = out
         return out
 
     def results(self):
@@ -261,8 +294,34 @@ def _joint_newton(tester: Tester, mat: Material, targets: Targets, goals, tol: f
     return mat
 
 
+def _batched_newton(tester: Tester, mat: Material, targets: Targets, goals, tol: float, max_rounds: int = 8,
+                    h: float = 0.1) -> Material:
+    """Newton steps on the logarithms of the parameters, each round one batch: every test at the
+    current parameters and at one step of ``h`` (in log) of each parameter, so the Jacobian is
+    a finite difference measured in the same round."""
+    names = [g[0] for g in goals]
+    tests = list(dict.fromkeys(g[1] for g in goals))
+    for _ in range(max_rounds):
+        here = np.array([math.log(getattr(mat, n)) for n in names])
+        points = [mat] + [mat.with_(**{n: float(math.exp(x + h))}) for n, x in zip(names, here)]
+        tester.run_many([(test, p) for p in points for test in tests])
+        y0 = np.array([math.log(_measure(tester, test, key, mat)) for _, test, key in goals])
+        gap = np.array([math.log(_goal_value(targets, key, test)) for _, test, key in goals]) - y0
+        if np.all(np.abs(np.expm1(gap)) <= tol):
+            break
+        jac = np.array([[(math.log(_measure(tester, test, key, p)) - y) / h for p in points[1:]]
+                        for (_, test, key), y in zip(goals, y0)])
+        try:
+            step = np.linalg.lstsq(jac, gap, rcond=1e-6)[0]
+        except np.linalg.LinAlgError:
+            break
+        step = np.clip(step, -0.5, 0.5)        # at most a factor 1.65 per round
+        mat = mat.with_(**{n: float(math.exp(x + d)) for n, x, d in zip(names, here, step)})
+    return mat
+
+
 def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 0.03,
-                micro_macro: MicroMacro = MicroMacro()) -> tuple[Material, dict]:
+                micro_macro: MicroMacro = MicroMacro(), batched: bool = False) -> tuple[Material, dict]:
     """One specimen: returns the identified material and the relative residual of each target."""
     mat = start
     residuals = {}
@@ -295,11 +354,16 @@ def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 
     # strengths (and E from the strain at the tension peak): one pass of secants, each parameter
     # on its own target, then joint Newton steps (the parameters move every target)
     goals = _strength_goals(targets)
-    for name, test, key in goals:
+    if batched and goals:
+        mat = _batched_newton(tester, mat, targets, goals, tol / 2)
+        goals_left = []
+    else:
+        goals_left = goals
+    for name, test, key in goals_left:
         value, _, _ = _secant_log(lambda x: _measure(tester, test, key, mat.with_(**{name: x})), getattr(mat, name),
                                   _goal_value(targets, key, test), tol / 2)
         mat = mat.with_(**{name: value})
-    if len(goals) > 1:
+    if len(goals_left) > 1:
         mat = _joint_newton(tester, mat, targets, goals, tol / 2)
     for name, test, key in goals:
         label = _label(test, key)
@@ -315,9 +379,15 @@ def identify_on(tester: Tester, targets: Targets, start: Material, tol: float = 
     return mat, residuals
 
 
-def confirm(tester: Tester, targets: Targets, mat: Material) -> dict:
+def confirm(tester: Tester, targets: Targets, mat: Material, batched: bool = False) -> dict:
     """The identified material on another specimen: the residual of every target."""
     res = {}
+    if batched:           # the tests it needs, stepped together
+        tests = (["elastic"] if targets.young is not None or targets.poisson is not None else []) + \
+            (["tension"] if targets.tensile_strength or targets.tension_peak_strain else []) + \
+            (["compression"] if targets.compressive_strength or targets.compression_peak_strain else []) + \
+            ([f"triaxial:{targets.triaxial[0]}"] if targets.triaxial else [])
+        tester.run_many([(t, mat) for t in tests])
     if targets.young is not None or targets.poisson is not None:
         e = tester.run("elastic", mat)
         if targets.young is not None:
@@ -342,28 +412,29 @@ def confirm(tester: Tester, targets: Targets, mat: Material) -> dict:
 def identify(specimen, targets: Targets, start: Material = MORTAR, *, small=None, tol: float = 0.03,
              strain_rate: float = 20.0, device: str = "cpu", record_every: int = 100,
              tension_rate: float | None = None, model_options: dict | None = None,
-             solver: dict | None = None) -> Report:
+             solver: dict | None = None, batched: bool = False) -> Report:
     """Identifies the local parameters (on ``small`` first when given, then confirmed on
     ``specimen``, and the identification rerun there from the small specimen's values, E first
     corrected by the measured ratio, if any target is still off by more than ``tol``).
     ``record_every``: steps between curve points (a strain target needs them dense);
     ``tension_rate``: strain rate of the tension tests (default ``strain_rate``);
     ``model_options`` and ``solver``: keyword arguments of the model (micro-macro constants, the
-    rock) and of the simulator (the law's readings, damping) of every test run."""
+    rock) and of the simulator (the law's readings, damping) of every test run; ``batched``: the
+    strength stage in rounds of trial runs stepped together (the module's docstring)."""
     kw = {"device": device, "record_every": record_every, "tension_rate": tension_rate,
           "model_options": model_options, "solver": solver}
     first = Tester(small if small is not None else specimen, "small" if small is not None else "full", strain_rate,
                    **kw)
-    mat, residuals = identify_on(first, targets, start, tol)
+    mat, residuals = identify_on(first, targets, start, tol, batched=batched)
     runs = list(first.runs)
     confirmed = {}
     if small is not None:
         full = Tester(specimen, "full", strain_rate, **kw)
-        confirmed = confirm(full, targets, mat)
+        confirmed = confirm(full, targets, mat, batched)
         if any(abs(v) > tol for v in confirmed.values()):
             again = replace(mat, young=mat.young / (1.0 + confirmed["young"])) if "young" in confirmed else mat
-            mat, _ = identify_on(full, targets, again, tol)
-            confirmed = confirm(full, targets, mat)
+            mat, _ = identify_on(full, targets, again, tol, batched=batched)
+            confirmed = confirm(full, targets, mat, batched)
         runs += full.runs
     return Report(mat, residuals, runs, confirmed, tol)
 

@@ -111,3 +111,35 @@ def test_micro_macro_constants_identified_on_a_packing_give_its_interior_the_mic
     assert out["young"] == pytest.approx(MORTAR.young, rel=0.05)
     assert abs(out["poisson"] - MORTAR.poisson) < 0.03
     assert fit.micro_macro != THESIS_MICRO_MACRO and fit.micro_macro.alpha > 0
+
+
+def test_trial_runs_stepped_together_give_the_runs_one_by_one():
+    """Tester.run_many (one batch) gives what Tester.run gives for each pair, bit for bit (CPU)."""
+    from dem_warp.identify import Tester
+    spec = small_cube(seed=0)
+    pairs = [("tension", MORTAR), ("compression", MORTAR), ("tension", MORTAR.with_(tensile_strength=6e6)),
+             ("elastic", MORTAR)]
+    one, many = Tester(spec, "one"), Tester(spec, "many")
+    alone = [one.run(t, m) for t, m in pairs]
+    together = many.run_many(pairs)
+    assert together == alone
+    assert len(many.runs) == len(pairs)
+
+
+@pytest.mark.slow
+def test_batched_identification_recovers_the_parameters_in_a_few_rounds():
+    """The strength stage as rounds of batched trial runs (finite-difference Newton): the same
+    known parameters come back as with the sequential secants, in at most five rounds of three
+    parameter points."""
+    from dem_warp.identify import Tester
+    spec = small_cube(seed=0)
+    truth = MORTAR.with_(tensile_strength=6e6, cohesion=8e6)
+    made = Tester(spec, "truth")
+    targets = Targets(None, None, tensile_strength=made.run("tension", truth)["peak"],
+                      compressive_strength=made.run("compression", truth)["peak"])
+    report = identify(spec, targets, MORTAR, tol=0.01, batched=True)
+    assert all(abs(v) <= 0.01 for v in report.residuals.values()), report.format()
+    m = report.material
+    assert abs(m.tensile_strength / truth.tensile_strength - 1) <= 0.05, report.format()
+    assert abs(m.cohesion / truth.cohesion - 1) <= 0.05, report.format()
+    assert len(report.runs) <= 5 * 3 * 2, report.format()
