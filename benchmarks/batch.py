@@ -7,8 +7,9 @@ frictionless walls, damping 0.4), stopped after ``--steps`` steps; the scenes of
 copies of one model (the same floats, so every scene should give the curve of the scene
 alone). Columns: B, spheres in the batch, wall time of the batch, of one scene alone (the same
 steps), their ratio, the batch's particle-steps/s, its throughput over that of the scenes
-run one after another (B x the measured time alone), and the largest difference of any
-scene's axial-stress curve from the scene alone, over its peak (0 on the CPU: bit for bit).
+run one after another (B x the measured time alone), the largest difference of any
+scene's axial-stress curve from the scene alone, over its peak (0 on the CPU: bit for bit),
+the batch's wall time per step and the kernel launches in one of its steps with every scene running.
 ``--mixed`` gives the scenes of a batch different protocols instead (compression, tension,
 triaxials at 10 to 100 MPa), each compared with its own run alone.
 """
@@ -74,12 +75,13 @@ def main(argv=None) -> None:
             solo[repr(p)] = alone(p)
     rows = []
     print(f"{'B':>4} {'spheres':>9} {'batch s':>8} {'alone s':>8} {'ratio':>6} {'particle-steps/s':>17} "
-          f"{'vs one by one':>13} {'curve diff':>10}")
+          f"{'vs one by one':>13} {'curve diff':>10} {'ms/step':>8} {'launches':>8}")
     for n in args.sizes:
         specs = [SceneSpec(copy_model(base), p, opts, f"scene{k}") for k, p in enumerate(kinds[:n])]
         t = time.perf_counter()
         batch = Batch(specs)
         pack = time.perf_counter() - t
+        launches = len(batch.stepper._step_commands())       # every scene running
         wp.synchronize_device(device)
         t = time.perf_counter()
         batch.run()
@@ -96,12 +98,14 @@ def main(argv=None) -> None:
         one = np.mean([solo[repr(s.run.runner.protocol)][0] for s in batch.scenes])
         spheres = batch.model.n_spheres
         row = {"scenes": n, "spheres": spheres, "batch_s": wall, "alone_s": float(one), "pack_s": pack,
+               "launches_per_step": launches, "step_ms": 1e3 * wall / args.steps,
                "particle_steps_per_s": spheres * args.steps / wall, "speedup": n * one / wall,
                "curve_diff": diff, "errors": [repr(e) for e in errors], "device": str(wp.get_device(device).name),
                "steps": args.steps, "mixed": args.mixed}
         rows.append(row)
         print(f"{n:>4} {spheres:>9,} {wall:>8.2f} {one:>8.2f} {wall / one:>6.2f} {row['particle_steps_per_s']:>17.3e} "
-              f"{row['speedup']:>12.1f}x {diff:>10.1e} {' '.join(row['errors'])}", flush=True)
+              f"{row['speedup']:>12.1f}x {diff:>10.1e} {row['step_ms']:>8.3f} {launches:>8} {' '.join(row['errors'])}",
+              flush=True)
         del batch
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
