@@ -164,6 +164,90 @@ class SceneState(State):
         self.batch.widen_rows(capacity)
 
 
+class PackedWalls:
+    """The walls of every scene that has them (dem_warp.loading.Walls, one shape), in one
+    WallSet: one sphere-wall launch and one wall-update launch per step for the whole batch,
+    instead of two per scene. Each scene's Walls keeps its host logic (control, servo targets,
+    measurement, checkpoints) on views of these arrays."""
+
+    def __init__(self, batch: "Batch"):
+        from dem_warp.kernels.walls import WallSet, wall_kernels
+        from dem_warp.loading import FIELDS_F64, FIELDS_I32, Walls
+        self.fields = FIELDS_F64 + FIELDS_I32
+        m = batch.model
+        dev = m.device
+        self.groups: dict[int, int] = {}       # scene index -> group
+        self.members: list[tuple] = []         # (scene index, Walls, first wall)
+        shape = None
+        for k, scene in enumerate(batch.scenes):
+            walls = [load for load in scene.sim.loads if isinstance(load, Walls)]
+            if len(walls) != 1 or (shape is not None and walls[0].shape != shape):
+                continue
+            shape = walls[0].shape
+            self.groups[k] = len(self.members)
+            self.members.append((k, walls[0], sum(w.n for _, w, _ in self.members)))
+        self.count = len(self.members)
+        if not self.count:
+            return
+        total = self.members[-1][2] + self.members[-1][1].n
+        self.W = WallSet()
+        for key in self.fields:
+            first_walls = self.members[0][1]
+            dtype = getattr(first_walls.W, key).dtype
+            size = self.count if key == "radius" else total
+            setattr(self.W, key, wp.zeros(size, dtype=dtype, device=dev))
+        self.W.shape = self.members[0][1].W.shape
+        self.first = wp.array(np.array([w0 for _, _, w0 in self.members] + [total], np.int32), dtype=wp.int32,
+                              device=dev)
+        self.dt_index = wp.array(np.array([batch.scenes[k].spheres[0] for k, _, _ in self.members], np.int32),
+                                 dtype=wp.int32, device=dev)
+        self.active = wp.array(np.ones(self.count, np.int32), dtype=wp.int32, device=dev)
+        group = np.full(m.n_spheres, -1, np.int32)
+        for g, (k, _, _) in enumerate(self.members):
+            s0, s1 = batch.scenes[k].spheres
+            group[s0:s1] = g
+        self.group = wp.array(group, dtype=wp.int32, device=dev)
+        self.wall_k = wp.zeros(m.n_spheres, dtype=m.real, device=dev)
+        for g, (k, walls, _) in enumerate(self.members):
+            self.adopt(g, batch.scenes[k], walls)
+        self.kernels = wall_kernels(m.real, batched=True)
+
+    def adopt(self, g: int, scene, walls) -> None:
+        """Walls ``walls`` of ``scene`` move into group g: their values copied in, then viewed."""
+        k, _, w0 = self.members[g]
+        self.members[g] = (k, walls, w0)
+        w1 = w0 + walls.n
+        for key in self.fields:
+            whole = getattr(self.W, key)
+            view = whole[g:g + 1] if key == "radius" else whole[w0:w1]
+            view.assign(getattr(walls.W, key).numpy())
+            setattr(walls.W, key, view)
+        s0, s1 = scene.spheres
+        view = self.wall_k[s0:s1]
+        view.assign(walls.wall_k.numpy())
+        walls.wall_k = view
+
+    def set_active(self, k: int, on: bool) -> None:
+        g = self.groups.get(k)
+        if g is not None:
+            self.active[g:g + 1].fill_(1 if on else 0)
+
+    def packed(self, load) -> bool:
+        return any(load is walls for _, walls, _ in self.members)
+
+    def force_commands(self, batch: "Batch") -> list:
+        m, s = batch.model, batch.state
+        return [wp.launch(self.kernels.wall_contacts, m.n_spheres,
+                          inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, s.force, self.group, self.first, m.flags,
+                                  self.active],
+                          device=m.device, record_cmd=True).launch] if self.count else []
+
+    def update_commands(self, batch: "Batch") -> list:
+        return [wp.launch(self.kernels.update_walls, self.count,
+                          inputs=[self.W, batch.state.dt, self.first, self.dt_index, self.active],
+                          device=batch.model.device, record_cmd=True).launch] if self.count else []
+
+
 class BatchStepper(Simulator):
     """The shared step of a batch: the link, contact and leapfrog kernels over every sphere and
     link of the packed model, each scene's loading device between them. It only steps; each
@@ -183,8 +267,19 @@ class BatchStepper(Simulator):
         self.shares = self._link_shares()
 
     def _load_commands(self, which: str) -> list:
-        return [cmd for scene in self.batch.scenes if scene.active
-                for load in scene.sim.loads for cmd in getattr(load, which)(scene.sim)]
+        """The loading devices' launches: the packed walls once, every other device per running
+        scene (a packed Walls' membrane among them)."""
+        walls = self.batch.walls
+        cmds = getattr(walls, which)(self.batch)
+        for scene in self.batch.scenes:
+            if not scene.active:
+                continue
+            for load in scene.sim.loads:
+                if not walls.packed(load):
+                    cmds += getattr(load, which)(scene.sim)
+                elif which == "force_commands":
+                    cmds += load.membrane_commands(scene.sim)
+        return cmds
 
 
 @dataclass
@@ -245,6 +340,7 @@ class Batch:
                 setattr(model, name, getattr(self.model, name)[s0:s1])
         self.key = keys[0]
         self.scenes: list[BatchScene] = [self._scene(spec, sph, lk) for spec, sph, lk in zip(specs, spheres, links)]
+        self.walls = PackedWalls(self)
         kernel = first.get("link_kernel", "auto")
         if kernel == "auto":
             kernel = "per_link_gather" if self.model.device.is_cuda else "per_sphere"
@@ -305,6 +401,15 @@ class Batch:
         self.scene_models[index] = new
         scene = self._scene(spec, old.spheres, old.links)
         self.scenes[index] = scene
+        g = self.walls.groups.get(index)
+        if g is not None:       # walls like the place's join the packed ones; others launch their own
+            from dem_warp.loading import Walls
+            walls = next((load for load in scene.sim.loads if isinstance(load, Walls)), None)
+            like = self.walls.members[g][1]
+            fits = walls is not None and walls.shape == like.shape and walls.n == like.n
+            if fits:
+                self.walls.adopt(g, scene, walls)
+            self.walls.set_active(index, fits)
         self.invalidate_graph()
         return scene
 
@@ -335,6 +440,7 @@ class Batch:
         flags = self.model.flags[s0:s1]
         flags.assign(flags.numpy() | int(HELD))
         scene.active = False
+        self.walls.set_active(self.scenes.index(scene), False)
         self.invalidate_graph()
 
     # the loop ----------------------------------------------------------------------------------

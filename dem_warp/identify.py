@@ -82,8 +82,9 @@ class Report:
 
     def format(self) -> str:
         m = self.material
+        both = {"tension_peak_strain", "compression_peak_strain"} <= set(self.residuals)   # zeta among the unknowns
         lines = [f"identified: E = {m.young / 1e9:.3f} GPa, nu = {m.poisson:.4f}, T = {m.tensile_strength / 1e6:.3f} MPa, "
-                 f"C0 = {m.cohesion / 1e6:.3f} MPa (zeta = {m.softening:g} kept)"]
+                 f"C0 = {m.cohesion / 1e6:.3f} MPa, zeta = {m.softening:g} ({'identified' if both else 'kept'})"]
         for name, res in (("small specimen", self.residuals), ("full specimen", self.confirmed)):
             if res:
                 lines.append(f"residuals on the {name}: " + ", ".join(f"{k} {100 * v:+.2f} %" for k, v in res.items()))

@@ -107,6 +107,7 @@ class Walls:
             setattr(self.W, k, wp.array(self.host[k], dtype=wp.int32, device=dev))
         self.W.shape = int(SHAPE_BOX if shape == "box" else SHAPE_CYLINDER)
         self.kernels = wall_kernels(model.real)
+        self._none = wp.zeros(1, dtype=wp.int32, device=dev)     # the batched kernels' arrays, unused here
         self.wall_k = wp.array(mirror_stiffness(model).astype(numpy_of(model.real)), dtype=model.real, device=dev)
         self.membrane = None
         if shape == "cylinder":
@@ -243,9 +244,15 @@ class Walls:
     # the step -------------------------------------------------------------------------------
     def force_commands(self, sim: Simulator) -> list:
         m, s = sim.model, sim.state
-        cmds = [wp.launch(self.kernels.wall_contacts, m.n_spheres,
-                          inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, s.force],
-                          device=m.device, record_cmd=True).launch]
+        return [wp.launch(self.kernels.wall_contacts, m.n_spheres,
+                          inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, s.force, self._none, self._none,
+                                  self._none, self._none], device=m.device, record_cmd=True).launch] + \
+            self.membrane_commands(sim)
+
+    def membrane_commands(self, sim: Simulator) -> list:
+        """The membrane's pressure on its spheres (cylinders; none for a box)."""
+        m, s = sim.model, sim.state
+        cmds = []
         if self.membrane is not None:
             ids, weight = self.membrane
             cmds.append(wp.launch(self.kernels.membrane_forces, len(self.membrane_ids),
@@ -255,7 +262,8 @@ class Walls:
         return cmds
 
     def update_commands(self, sim: Simulator) -> list:
-        return [wp.launch(self.kernels.update_walls, 1, inputs=[self.W, sim.state.dt], device=sim.model.device,
+        return [wp.launch(self.kernels.update_walls, 1, inputs=[self.W, sim.state.dt, self._none, self._none,
+                                                                 self._none], device=sim.model.device,
                           record_cmd=True).launch]
 
     def add_stiffness(self, sim: Simulator, k_t: wp.array) -> None:

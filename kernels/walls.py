@@ -18,6 +18,7 @@ from typing import Any
 import warp as wp
 
 from . import kernel
+from .constants import HELD
 from .precision import name_of, vec3_of
 
 WALL_OFF = wp.constant(0)        # not touching spheres; the host keeps its position on the specimen's face
@@ -57,11 +58,12 @@ class WallSet:
 
 
 @wp.func
-def span(W: WallSet, axis: int):
-    """Distance between the high and the low wall of an axis."""
+def span(W: WallSet, axis: int, lo: int, hi: int):
+    """Distance between the high and the low wall of an axis, among walls lo .. hi-1 (one
+    specimen's: a batch packs the walls of several)."""
     low = wp.float64(0.0)
     high = wp.float64(0.0)
-    for w in range(W.axis.shape[0]):
+    for w in range(lo, hi):
         if W.axis[w] == axis:
             if W.side[w] > 0:
                 low = W.pos0[w] + W.disp[w]
@@ -71,15 +73,16 @@ def span(W: WallSet, axis: int):
 
 
 @wp.func
-def current_area(W: WallSet, w: int):
+def current_area(W: WallSet, w: int, lo: int, hi: int, group: int):
+    """Area of wall w of the specimen whose walls are lo .. hi-1 (cylinder radius: radius[group])."""
     axis = W.axis[w]
-    r = W.radius[0]
+    r = W.radius[group]
     pi = wp.float64(3.141592653589793)
     if axis == RADIAL:
-        return wp.float64(2.0) * pi * r * span(W, 2)
+        return wp.float64(2.0) * pi * r * span(W, 2, lo, hi)
     if W.shape == SHAPE_CYLINDER:
         return pi * r * r
-    return span(W, (axis + 1) % 3) * span(W, (axis + 2) % 3)
+    return span(W, (axis + 1) % 3, lo, hi) * span(W, (axis + 2) % 3, lo, hi)
 
 
 @wp.func
@@ -94,20 +97,36 @@ def wall_gap(W: WallSet, w: int, x0: Any, u: Any, i: int, r: wp.float64):
 
 
 @functools.cache
-def wall_kernels(real=wp.float32):
-    """The sphere-wall, membrane and wall-update kernels for a run of precision ``real``, as a namespace."""
+def wall_kernels(real=wp.float32, batched: bool = False):
+    """The sphere-wall, membrane and wall-update kernels for a run of precision ``real``, as a
+    namespace. ``batched`` (compile-time): the WallSet holds the walls of several specimens
+    (dem_warp.batch), group g's walls are first[g] .. first[g+1]-1, sphere i meets those of
+    group[i] only (-1: none) and a held sphere none, and update_walls runs a thread per group,
+    over the groups whose ``active`` is 1; otherwise one specimen's walls, and one thread."""
     vec3 = vec3_of(real)
-    module = f"kernels.walls.{name_of(real)}"
+    module = f"kernels.walls.{name_of(real)}{'.batched' if batched else ''}"
 
     @kernel(module=module)
     def wall_contacts(W: WallSet, x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
-                      radius: wp.array(dtype=real), wall_k: wp.array(dtype=real), force: wp.array(dtype=vec3)):
+                      radius: wp.array(dtype=real), wall_k: wp.array(dtype=real), force: wp.array(dtype=vec3),
+                      group: wp.array(dtype=wp.int32), first: wp.array(dtype=wp.int32),
+                      flags: wp.array(dtype=wp.int32), active: wp.array(dtype=wp.int32)):
         """Frictionless sphere-wall contacts, f = K_w overlap; the gap is formed in float64."""
         i = wp.tid()
+        lo = int(0)
+        hi = W.axis.shape[0]
+        if wp.static(batched):
+            g = group[i]
+            if g < 0 or (flags[i] & HELD) != 0:
+                return
+            if active[g] == 0:
+                return
+            lo = first[g]
+            hi = first[g + 1]
         r = wp.float64(radius[i])
         f = vec3()
         touched = int(0)
-        for w in range(W.axis.shape[0]):
+        for w in range(lo, hi):
             gap = wall_gap(W, w, x0, u, i, r)
             if gap < wp.float64(0.0):
                 kw = wall_k[i]
@@ -154,24 +173,33 @@ def wall_kernels(real=wp.float32):
             wp.atomic_add(out, 0, e)
 
     @kernel(module=module)
-    def update_walls(W: WallSet, dt_value: wp.array(dtype=real)):
-        """One thread: stresses, ramps, servo, then the walls move for the next step.
+    def update_walls(W: WallSet, dt_value: wp.array(dtype=real), first: wp.array(dtype=wp.int32),
+                     dt_index: wp.array(dtype=wp.int32), active: wp.array(dtype=wp.int32)):
+        """A thread per specimen: stresses, ramps, servo, then the walls move for the next step.
 
         Servo (WALL_STRESS): per step the wall moves inwards by gain x (target - stress) x area / sum K_w,
         a fraction ``gain`` of the move that would cancel the error if only the wall contacts
         deformed, capped at max_speed dt. A wall that touches nothing approaches at max_speed.
         """
-        dt = wp.float64(dt_value[0])
+        g = wp.tid()
+        lo = int(0)
         n = W.axis.shape[0]
-        for w in range(n):
-            area = current_area(W, w)
+        dt = wp.float64(dt_value[0])
+        if wp.static(batched):
+            if active[g] == 0:
+                return
+            lo = first[g]
+            n = first[g + 1]
+            dt = wp.float64(dt_value[dt_index[g]])      # the group's specimen's time step
+        for w in range(lo, n):
+            area = current_area(W, w, lo, n, g)
             W.area[w] = area
             W.reaction[w] = W.force[w]
             if W.mode[w] == WALL_PRESSURE:
                 W.stress[w] = W.target_now[w]
             elif area > wp.float64(0.0):
                 W.stress[w] = W.force[w] / area
-        for w in range(n):
+        for w in range(lo, n):
             rate = W.target_rate[w]
             if rate != wp.float64(0.0):
                 t = W.target[w] + rate * dt
@@ -180,8 +208,8 @@ def wall_kernels(real=wp.float32):
                 W.target[w] = t
             target = W.target[w]
             src = W.source[w]
-            if src >= 0:
-                target = target + W.ratio[w] * W.stress[src]
+            if src >= 0:            # a wall of the same specimen, numbered from its first
+                target = target + W.ratio[w] * W.stress[lo + src]
             W.target_now[w] = target
             mode = W.mode[w]
             side = wp.float64(float(W.side[w]))
