@@ -137,6 +137,7 @@ def run(args) -> None:
         if not args.identified.exists():
             sys.exit(f"{args.identified} does not exist (write it with 'dem-warp identify --out').")
         args.only = ["concrete_identified"]
+    batched = []          # with --batch: every material's tests in the same batches
     for material in args.only:
         spec = files["concrete" if material.startswith("concrete") else "one_phase"]
         if not spec.exists():
@@ -148,17 +149,29 @@ def run(args) -> None:
             continue
         where = args.out / args.size / material
         if args.batch:
-            from dem_warp.sweep import run_batched
-            rows = run_batched(base, tasks, where, base_dir=args.out, device=args.device)
-        elif args.workers != 1 and importlib.util.find_spec("distributed") is not None:
+            batched.append((material, (base, tasks, where)))
+            continue
+        if args.workers != 1 and importlib.util.find_spec("distributed") is not None:
             rows = run_sweep(base, tasks, where, base_dir=args.out, workers=args.workers, device=args.device)
         else:
             rows = run_serial(base, tasks, where, base_dir=args.out, device=args.device)
-        for r in rows:
-            peak = r.get("peak_axial_stress", float("nan"))
-            print(f"{args.size:<7} {material:<9} {r['task'][:60]:<60} {r['status']:<15} "
-                  f"peak {abs(peak) / 1e6:8.2f} MPa  strain {abs(r.get('peak_axial_strain', np.nan)) * 100:7.4f} %  "
-                  f"{r.get('wall_time_s', np.nan):8.1f} s  {r.get('error', '')}", flush=True)
+        print_rows(args.size, material, rows)
+    if batched:
+        import time
+        from dem_warp.sweep import run_batched_sweeps
+        t = time.perf_counter()
+        tables = run_batched_sweeps([sweep for _, sweep in batched], base_dir=args.out, device=args.device)
+        for (material, _), rows in zip(batched, tables):
+            print_rows(args.size, material, rows)
+        print(f"{sum(len(t) for t in tables)} tests in batches: {time.perf_counter() - t:.1f} s", flush=True)
+
+
+def print_rows(size: str, material: str, rows: list[dict]) -> None:
+    for r in rows:
+        peak = r.get("peak_axial_stress", float("nan"))
+        print(f"{size:<7} {material:<9} {r['task'][:60]:<60} {r['status']:<15} "
+              f"peak {abs(peak) / 1e6:8.2f} MPa  strain {abs(r.get('peak_axial_strain', np.nan)) * 100:7.4f} %  "
+              f"{r.get('wall_time_s', np.nan):8.1f} s  {r.get('error', '')}", flush=True)
 
 
 # ---------------------------------------------------------------------------------------------

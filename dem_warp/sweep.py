@@ -266,41 +266,50 @@ def run_batched(base: dict, tasks: list[dict], out_dir, *, base_dir=None, device
     """The same tasks and table as :func:`run_sweep`, as batches on one device (dem_warp.batch):
     the tasks that can share the kernels are stepped together, as many at a time as the device
     holds, the others taking the places of ended ones. Done tasks are skipped, killed ones resume."""
+    return run_batched_sweeps([(base, tasks, out_dir)], base_dir=base_dir, device=device)[0]
+
+
+def run_batched_sweeps(sweeps: list[tuple], *, base_dir=None, device: str | None = None) -> list[list[dict]]:
+    """Several sweeps (base scene, tasks, folder) whose tasks all share the batches: each sweep
+    gets its folder and table as :func:`run_batched` gives it alone."""
     from dem_warp.job import resolve_device, run_scenes_batched
     from dem_warp.results import read_result
-    scene_from_dict(base, Path(base_dir) if base_dir else None)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     device = resolve_device(device or "auto")
-    rows, todo = [], []
-    for i, t in enumerate(tasks):
-        folder = out_dir / task_name(i, t)
-        rows.append({"task": folder.name, **{f"param:{k}": v for k, v in t.items()}})
-        if (folder / "result.h5").exists():
-            rows[-1]["status"] = "done (skipped)"
-            continue
-        raw = apply_overrides(base, t)
-        try:
-            scene = scene_from_dict(raw, Path(base_dir) if base_dir else None)
-        except Exception as err:    # noqa: BLE001 - a bad task is a row of the table
-            rows[-1].update(status="failed", error=f"{type(err).__name__}: {err}")
-            continue
-        again = (folder / "checkpoint.h5").exists()
-        todo.append((i, (scene, folder, json.dumps(raw, default=str), again, not again)))
-    summaries = run_scenes_batched([item for _, item in todo], device=device) if todo else []
-    for (i, item), summary in zip(todo, summaries):
-        row = rows[i]
+    tables, todo = [], []
+    for base, tasks, out_dir in sweeps:
+        scene_from_dict(base, Path(base_dir) if base_dir else None)
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        rows = []
+        for i, t in enumerate(tasks):
+            folder = out_dir / task_name(i, t)
+            rows.append({"task": folder.name, **{f"param:{k}": v for k, v in t.items()}})
+            if (folder / "result.h5").exists():
+                rows[-1]["status"] = "done (skipped)"
+                continue
+            raw = apply_overrides(base, t)
+            try:
+                scene = scene_from_dict(raw, Path(base_dir) if base_dir else None)
+            except Exception as err:    # noqa: BLE001 - a bad task is a row of the table
+                rows[-1].update(status="failed", error=f"{type(err).__name__}: {err}")
+                continue
+            again = (folder / "checkpoint.h5").exists()
+            todo.append((rows[-1], t, (scene, folder, json.dumps(raw, default=str), again, not again)))
+        tables.append((rows, out_dir))
+    summaries = run_scenes_batched([item for _, _, item in todo], device=device) if todo else []
+    for (row, task, item), summary in zip(todo, summaries):
         if "error" in summary:
             row.update(status="failed", error=summary["error"])
             continue
-        item[1].joinpath("variant.json").write_text(json.dumps(tasks[i], indent=1, default=str))
+        item[1].joinpath("variant.json").write_text(json.dumps(task, indent=1, default=str))
         row["status"] = "done (resumed)" if item[3] else "done"
-    for i, row in enumerate(rows):
-        if row.get("status", "").startswith("done"):
-            row.update(derived_quantities(read_result(out_dir / row["task"] / "result.h5")))
-            row["error"] = ""
-    write_table(rows, out_dir)
-    return rows
+    for rows, out_dir in tables:
+        for row in rows:
+            if row.get("status", "").startswith("done"):
+                row.update(derived_quantities(read_result(out_dir / row["task"] / "result.h5")))
+                row["error"] = ""
+        write_table(rows, out_dir)
+    return [rows for rows, _ in tables]
 
 
 def table_unit(column: str) -> str:
