@@ -84,3 +84,31 @@ def test_auto_link_kernel_gathers_per_link_on_cuda():
     centers, radii = random_packing(300, 0.01, polydispersity=0.5, seed=3)
     model = dw.Model.from_spheres(centers, radii, device="cuda")
     assert dw.Simulator(model).link_kernel == "per_link_gather"
+
+
+@pytest.mark.gpu
+def test_a_batch_on_cuda_gives_the_scenes_alone_within_float32_round_off():
+    """Three protocols in one batch on CUDA against each run alone on CUDA (the gather kernel:
+    the link forces sum in one order), before the peaks: the curves agree to float32 round-off."""
+    from dem_warp.batch import Batch, SceneSpec, copy_model
+    from dem_warp.build import small_cube
+    from dem_warp.concrete import concrete_model
+    from dem_warp.protocol import Protocol
+    from dem_warp.run import make_run
+    model = concrete_model(small_cube(0), device="cuda")
+    protocols = [Protocol(strain_rate=20.0, max_strain=0.002, peak_drop=0.0),
+                 Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=0.0004, peak_drop=0.0),
+                 Protocol(kind="triaxial_compression", confinement=20e6, stress_rate=1e12, strain_rate=20.0,
+                          max_strain=0.002, peak_drop=0.0)]
+    opts = {"record_every": 100, "track_energy": False, "damping": 0.4}
+    alone = []
+    for p in protocols:
+        run = make_run(copy_model(model), p, **opts)
+        run.runner.run()
+        alone.append(run)
+    batch = Batch([SceneSpec(copy_model(model), p, opts) for p in protocols])
+    batch.run()
+    for a, scene in zip(alone, batch.scenes):
+        assert scene.error is None and scene.sim.state.step == a.sim.state.step
+        ref, got = (np.asarray(r.runner.curve["axial_stress"]) for r in (a, scene.run))
+        assert np.max(np.abs(got - ref)) <= 1e-4 * np.max(np.abs(ref))
