@@ -459,7 +459,9 @@ def identify_concrete(args) -> None:
     targets = Targets(None, None, **{k: v for k, v in CONCRETE_TARGETS.items()
                                      if k != "compression_peak_strain" or not args.no_compression_strain})
     t = time.perf_counter()
-    rep = identify(full, targets, MORTAR.with_(softening=args.softening), small=small, strain_rate=COMPRESSION_RATE,
+    start = MORTAR.with_(softening=args.softening, **{k: v for k, v in (("young", args.young), ("tensile_strength",
+                         args.tensile), ("cohesion", args.cohesion)) if v is not None})
+    rep = identify(full, targets, start, small=None if args.no_small else small, strain_rate=COMPRESSION_RATE,
                    tension_rate=IDENTIFIED_TENSION_RATE, record_every=10, device=resolve_device(args.device or "auto"),
                    batched=args.batch)
     wall = time.perf_counter() - t
@@ -749,6 +751,10 @@ def main(argv=None) -> None:
     ic.add_argument("--out", type=Path, required=True)
     ic.add_argument("--size", default="coarse", choices=list(SIZES))
     ic.add_argument("--softening", type=float, default=0.1, help="zeta to start from (identified with both strains)")
+    ic.add_argument("--young", type=float, help="micro E to start from, Pa (default Table 4)")
+    ic.add_argument("--tensile", type=float, help="T to start from, Pa (default Table 4)")
+    ic.add_argument("--cohesion", type=float, help="C0 to start from, Pa (default Table 4)")
+    ic.add_argument("--no-small", action="store_true", help="identify on the full specimen only (no 1 cm cube first)")
     ic.add_argument("--no-compression-strain", action="store_true",
                     help="leave the compression peak's strain out of the targets (zeta then kept)")
     ic.add_argument("--device", default=None)
