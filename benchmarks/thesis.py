@@ -632,7 +632,7 @@ def report(args) -> None:
     print(table)
     if args.docs:         # the table between the markers of the page
         text = args.docs.read_text()
-        start, end = "<!-- thesis-table:start -->", "<!-- thesis-table:end -->"
+        start, end = f"<!-- {args.marker}:start -->", f"<!-- {args.marker}:end -->"
         if start not in text or end not in text:
             sys.exit(f"{args.docs} lacks the markers {start} ... {end}")
         head, rest = text.split(start, 1)
@@ -765,6 +765,8 @@ def main(argv=None) -> None:
     p.add_argument("--compare", type=Path, nargs=2, metavar=("ROOT_A", "ROOT_B"),
                    help="also tabulate how the runs of two roots (two devices) agree")
     p.add_argument("--docs", type=Path, default=None, help="page whose table (between markers) is replaced")
+    p.add_argument("--marker", default="thesis-table", help="the markers' name: <!-- NAME:start --> ... "
+                   "<!-- NAME:end --> (one table of the page per law: thesis-table, default-table)")
     p.add_argument("--figures", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
     {"build": build, "one-phase": one_phase, "run": run, "variants": variants, "variants-report": variants_report, "localisation": localisation_figure, "resolution": resolution, "micro-macro": micro_macro,
