@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dem_warp.errors import Interrupted
 from dem_warp.scene import SCHEMA, SceneError, scene_from_dict
 
 DERIVED = ("peak_axial_stress", "peak_axial_strain", "peak_deviator", "young_modulus", "poisson_ratio",
@@ -137,6 +138,8 @@ def run_task(base: dict, overrides: dict, out_dir: str, base_dir: str | None, de
             row["status"] = "done (resumed)" if resume else "done"
         row.update(derived_quantities(read_result(result_file)))
         row["error"] = ""
+    except Interrupted:        # Ctrl-C or SIGTERM: the task wrote its checkpoint; the sweep stops here
+        raise
     except Exception as err:   # a task's failure is data for the table, not the end of the sweep
         row["status"] = "failed"
         row["error"] = f"{type(err).__name__}: {err}"

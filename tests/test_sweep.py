@@ -135,3 +135,21 @@ def test_a_batched_sweep_gives_the_serial_sweeps_table_and_reports_failures(tmp_
     for r, s in zip(rows[:3], serial[:3]):
         assert float(r["peak_axial_stress"]) == s["peak_axial_stress"] and int(r["steps"]) == s["steps"]
     assert (tmp_path / "batched" / rows[2]["task"] / "variant.json").exists()
+
+
+def test_ctrl_c_or_sigterm_stops_a_serial_sweep_instead_of_failing_one_task(tmp_path, monkeypatch):
+    """A task stopped by a signal has written its checkpoint: the sweep stops (and resumes that
+    task when run again) rather than recording a failure and going on to the next task."""
+    import signal
+    import tomllib
+    import dem_warp.job
+    from dem_warp.errors import Interrupted
+    from dem_warp.sweep import run_serial
+
+    def stopped(scene, out_dir, **kw):
+        raise Interrupted(signal.SIGTERM, out_dir, 100)
+    monkeypatch.setattr(dem_warp.job, "run_scene", stopped)
+    with pytest.raises(Interrupted, match="SIGTERM"):
+        run_serial(tomllib.loads(BASE), variants_of({"protocol.strain_rate": [20.0, 40.0]}), tmp_path / "out",
+                   device="cpu")
+    assert not (tmp_path / "out" / "task001_rate=40s-1").exists()
