@@ -154,3 +154,24 @@ def test_ended_scenes_make_room_for_queued_ones_which_give_their_curves_alone():
             assert np.array_equal(np.asarray(a.runner.curve[k]), np.asarray(scene.run.runner.curve[k])), k
         for k, value in ends[scene.name].items():
             assert np.array_equal(getattr(a.sim.state, k).numpy(), value), (scene.name, k)
+
+
+def test_a_killed_run_resumes_inside_a_batch_bit_for_bit(tmp_path):
+    """A run stopped after a checkpoint continues as a scene of a batch (beside a fresh one) and
+    ends with the curve of the same run never stopped."""
+    import h5py
+    from dem_warp.job import run_scene, run_scenes_batched
+    from dem_warp.scene import parse_scene_text, scene_from_dict
+    from helpers import SMALL_SCENE
+    scene = scene_from_dict(parse_scene_text(SMALL_SCENE, "small"), None)
+    other = scene_from_dict(parse_scene_text(SMALL_SCENE.replace("uniaxial_compression", "uniaxial_tension"),
+                                             "small"), None)
+    run_scene(scene, tmp_path / "whole", progress=False)
+    stopped = run_scene(scene, tmp_path / "resumed", progress=False, stop_after_points=2)
+    assert stopped["stopped_early"] and (tmp_path / "resumed" / "checkpoint.h5").exists()
+    out = run_scenes_batched([(scene, tmp_path / "resumed", "", True, False),
+                              (other, tmp_path / "fresh", "", False, False)])
+    assert all("error" not in s for s in out)
+    with h5py.File(tmp_path / "whole" / "result.h5") as a, h5py.File(tmp_path / "resumed" / "result.h5") as b:
+        for k in a["curve"]:
+            assert np.array_equal(a["curve"][k][()], b["curve"][k][()]), k
