@@ -11,7 +11,9 @@ run one after another (B x the measured time alone), the largest difference of a
 scene's axial-stress curve from the scene alone, over its peak (0 on the CPU: bit for bit),
 the batch's wall time per step and the kernel launches in one of its steps with every scene running.
 ``--mixed`` gives the scenes of a batch different protocols instead (compression, tension,
-triaxials at 10 to 100 MPa), each compared with its own run alone.
+triaxials at 10 to 100 MPa), each compared with its own run alone. ``--held`` adds, for each B,
+the wall time of a batch in which all scenes but one end after a tenth of the steps (held: the
+kernels skip them), to be read against the batch with all running and the scene alone.
 """
 from __future__ import annotations
 
@@ -52,6 +54,7 @@ def main(argv=None) -> None:
     ap.add_argument("--device", default="auto")
     ap.add_argument("--mixed", action="store_true")
     ap.add_argument("--record-every", type=int, default=500)
+    ap.add_argument("--held", action="store_true", help="also a batch whose scenes but one end early")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     device = resolve_device(args.device)
@@ -102,10 +105,20 @@ def main(argv=None) -> None:
                "particle_steps_per_s": spheres * args.steps / wall, "speedup": n * one / wall,
                "curve_diff": diff, "errors": [repr(e) for e in errors], "device": str(wp.get_device(device).name),
                "steps": args.steps, "mixed": args.mixed}
+        if args.held and n > 1:
+            from dem_warp.protocol import Protocol
+            short = [Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0, max_steps=max(args.steps // 10, 1))] * (n - 1)
+            held = Batch([SceneSpec(copy_model(base), p, opts) for p in [kinds[0]] + short])
+            wp.synchronize_device(device)
+            t = time.perf_counter()
+            held.run()
+            wp.synchronize_device(device)
+            row["held_batch_s"] = time.perf_counter() - t
+            del held
         rows.append(row)
         print(f"{n:>4} {spheres:>9,} {wall:>8.2f} {one:>8.2f} {wall / one:>6.2f} {row['particle_steps_per_s']:>17.3e} "
-              f"{row['speedup']:>12.1f}x {diff:>10.1e} {row['step_ms']:>8.3f} {launches:>8} {' '.join(row['errors'])}",
-              flush=True)
+              f"{row['speedup']:>12.1f}x {diff:>10.1e} {row['step_ms']:>8.3f} {launches:>8} {' '.join(row['errors'])}"
+              + (f"  held: {row['held_batch_s']:.2f} s" if "held_batch_s" in row else ""), flush=True)
         del batch
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
