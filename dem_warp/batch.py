@@ -14,7 +14,8 @@ divergence guard, checkpoint and result folder. Only the stepping is shared:
 - the time step and the step clock are per sphere (one value per scene), so each scene steps
   with its own dt;
 - one step of the batch is the link kernel, the contact kernel and the leapfrog over every
-  sphere and link, with each scene's loading device between them; each scene's runner is a
+  sphere and link, with the walls of every walled scene packed in one set (:class:`PackedWalls`)
+  and any other loading device launched per scene between them; each scene's runner is a
   generator of chunk lengths (:meth:`~dem_warp.protocols.Runner.steps`), and the batch launches
   up to the next chunk end of any scene, so every scene's host checks, records, rebuilds and
   phase changes fall on the steps they fall on alone.
@@ -22,8 +23,9 @@ divergence guard, checkpoint and result folder. Only the stepping is shared:
 On the CPU (one thread, the same summation order) a scene of a batch gives the curve it gives
 alone, bit for bit; on CUDA within float32 round-off (atomics). A scene that diverges or fails is
 reported and held (every kernel skips its spheres, links and contacts); its neighbours, which
-share no link, contact or wall with it, go on. A scene that ends is held too: it costs a test
-per sphere and link in each step until the batch is packed again.
+share no link, contact or wall with it, go on. A scene that ends is held too: it costs a flag
+test per sphere, link and contact in each step (about 3 % of a running scene on the CPU,
+benchmarks/RESULTS.md) until a queued scene takes its place (:meth:`Batch.refill`).
 
 What every scene of one batch must share, since the kernels take it once: the device, the
 precision, the micro-macro constants, the law's readings and compaction law, damping,
