@@ -175,3 +175,20 @@ def test_a_killed_run_resumes_inside_a_batch_bit_for_bit(tmp_path):
     with h5py.File(tmp_path / "whole" / "result.h5") as a, h5py.File(tmp_path / "resumed" / "result.h5") as b:
         for k in a["curve"]:
             assert np.array_equal(a["curve"][k][()], b["curve"][k][()]), k
+
+
+def test_a_batch_on_a_gpu_takes_as_many_scenes_as_its_free_memory_holds():
+    """run_scenes_batched's packing: scenes of a group until 80 % of the free device memory is
+    spent (the memory estimate, 25 % more for the search); at least one."""
+    from types import SimpleNamespace
+    from dem_warp.job import scenes_that_fit
+    from dem_warp.model import device_bytes_per_sphere
+    per = 1.25 * device_bytes_per_sphere(12.0, 8, "float32")
+    gpu = SimpleNamespace(is_cuda=True, free_memory=100 * 10_000 * per / 0.8, total_memory=2**40)
+    specs = [SceneSpec(SimpleNamespace(device=gpu, links_per_sphere=12.0, precision="float32", n_spheres=10_000),
+                       None, {}) for _ in range(300)]
+    assert scenes_that_fit(specs, list(range(300))) == 100
+    gpu.free_memory = 1.0
+    assert scenes_that_fit(specs, list(range(300))) == 1
+    cpu = SimpleNamespace(is_cuda=False)
+    assert scenes_that_fit([SceneSpec(SimpleNamespace(device=cpu), None, {})] * 7, list(range(7))) == 7
