@@ -252,9 +252,9 @@ class PackedWalls:
 
 class BatchStepper(Simulator):
     """The shared step of a batch: the link, contact and leapfrog kernels over every sphere and
-    link of the packed model, each scene's loading device between them. It only steps; each
-    scene's own Simulator does everything else (its __init__ is not run: the packed model has
-    no contact rows or time step of its own)."""
+    link of the packed model, the packed walls and any other loading device between them. It
+    only steps; each scene's own Simulator does everything else (its __init__ is not run: the
+    packed model has no contact rows or time step of its own)."""
 
     def __init__(self, batch: "Batch", model, state, like: Simulator, link_kernel: str):
         self.batch = batch
@@ -265,7 +265,7 @@ class BatchStepper(Simulator):
         self.link_kernel = link_kernel
         self.use_graph = self.device.is_cuda
         self.loads, self.on_invalidate = [], None
-        self._graphs, self._commands = {}, None
+        self._graphs, self._commands, self._pinned = {}, None, {}
         self.shares = self._link_shares()
 
     def _load_commands(self, which: str) -> list:
@@ -322,7 +322,7 @@ class Batch:
     def __init__(self, specs: list[SceneSpec]):
         if not specs:
             raise ValueError("a batch needs at least one scene.")
-        keys = [batch_key(s.model, {k: v for k, v in s.options.items()}) for s in specs]
+        keys = [batch_key(s.model, s.options) for s in specs]
         for k, (spec, key) in enumerate(zip(specs, keys)):
             if key != keys[0]:
                 diff = [a[0] if isinstance(a, tuple) else a for a, b in zip(key, keys[0]) if a != b]
@@ -341,6 +341,7 @@ class Batch:
             for name in ("x0", "radius", "mass", "inertia", "inv_mass", "inv_inertia", "flags"):
                 setattr(model, name, getattr(self.model, name)[s0:s1])
         self.key = keys[0]
+        self._free: list[int] = []          # places whose scene ended, in the order they ended
         self.scenes: list[BatchScene] = [self._scene(spec, sph, lk) for spec, sph, lk in zip(specs, spheres, links)]
         self.walls = PackedWalls(self)
         kernel = first.get("link_kernel", "auto")
@@ -442,14 +443,16 @@ class Batch:
         flags = self.model.flags[s0:s1]
         flags.assign(flags.numpy() | int(HELD))
         scene.active = False
-        self.walls.set_active(self.scenes.index(scene), False)
+        index = self.scenes.index(scene)
+        self.walls.set_active(index, False)
+        self._free.append(index)
         self.invalidate_graph()
 
     # the loop ----------------------------------------------------------------------------------
     def _check_finite(self) -> None:
         """After a launch: a non-finite value anywhere is traced to its scenes, whose own guard
         then stops them; the others are left alone."""
-        status = self.state.status.numpy()
+        status = self.stepper._read(self.state.status)[0]      # pinned on CUDA, as a scene's own check
         if status[STATUS_NONFINITE] <= 0:
             return
         for scene in self.scenes:
@@ -490,18 +493,20 @@ class Batch:
                 scene.steps = scene.run.runner.steps()
                 self._advance(scene)
         while True:
-            for i, scene in enumerate(self.scenes):     # ended scenes make room for queued ones
-                if not scene.active and queue:
-                    k = next((k for k, spec in enumerate(queue) if self.fits(i, spec)), None)
-                    if k is None:
-                        continue
-                    spec = queue.pop(k)
-                    fresh = self.refill(i, spec)
-                    started.append(fresh)
-                    if on_start is not None:
-                        on_start(fresh, spec)
-                    fresh.steps = fresh.run.runner.steps()
-                    self._advance(fresh)
+            # places freed since the last launch take queued scenes; a place no queued scene fits
+            # now fits none later (the queue only shrinks), so it is looked at once
+            while self._free and queue:
+                i = self._free.pop(0)
+                k = next((k for k, spec in enumerate(queue) if self.fits(i, spec)), None)
+                if k is None:
+                    continue
+                spec = queue.pop(k)
+                fresh = self.refill(i, spec)
+                started.append(fresh)
+                if on_start is not None:
+                    on_start(fresh, spec)
+                fresh.steps = fresh.run.runner.steps()
+                self._advance(fresh)
             live = [s for s in self.scenes if s.active]
             if not live:
                 if queue:

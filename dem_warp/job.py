@@ -207,13 +207,13 @@ def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwr
             try:
                 for scene, k in zip(batch.scenes, members[:room]):
                     start(scene, specs[k])
-                batch.run(queue=[specs[k] for k in members[room:]], on_start=start)
+                ran = batch.run(queue=[specs[k] for k in members[room:]], on_start=start)
             finally:
                 for k in members:
                     if k in outputs:
                         outputs[k].close()
                         outputs[k].target.release()
-            errors += [s.error for s in batch.scenes if isinstance(s.error, Interrupted)]
+            errors += [s.error for s in ran if isinstance(s.error, Interrupted)]   # refilled places too
             if errors:
                 raise errors[0]
     return [failed[k] if k in failed else outputs[k].result if outputs[k].result is not None else

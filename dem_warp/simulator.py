@@ -211,8 +211,8 @@ class Simulator:
             mm = m.micro_macro
             cmds.append(wp.launch(
                 contact_kernel(self.track_work, m.real), m.n_spheres,
-                inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.scene_base, m.flags, m.x0, s.u, s.v,
-                        s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
+                inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.scene_base, m.flags,
+                        m.x0, s.u, s.v, s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
                         mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque, s.friction_work],
                 device=dev, record_cmd=True).launch)
         cmds += self._load_commands("force_commands")
