@@ -10,6 +10,10 @@ steps), their ratio, the batch's particle-steps/s, its throughput over that of t
 run one after another (B x the measured time alone), the largest difference of any
 scene's axial-stress curve from the scene alone, over its peak (0 on the CPU: bit for bit),
 the batch's wall time per step and the kernel launches in one of its steps with every scene running.
+Then where the batch's wall time goes: graph launches per step (a launch runs up to the
+nearest chunk end of any scene), the device part (launches and the packed status read that waits
+for them) and the host part (each scene's host check, protocol and records between launches),
+both in ms per step; on CUDA ``--parts`` adds each kernel of one step, timed apart.
 ``--mixed`` gives the scenes of a batch different protocols instead (compression, tension,
 triaxials at 10 to 100 MPa), each compared with its own run alone. ``--held`` adds, for each B,
 the wall time of a batch in which all scenes but one end after a tenth of the steps (held: the
@@ -41,6 +45,17 @@ def protocols(n: int, steps: int, mixed: bool):
     return out
 
 
+def step_kernels(stepper, repeats: int = 5) -> dict:
+    """ms of each kernel (and memset) of one step, launched one by one (CUDA timing)."""
+    out = {}
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMSET)
+    for _ in range(repeats):
+        stepper._step_kernels()
+    for r in wp.timing_end():
+        out[r.name] = out.get(r.name, 0.0) + r.elapsed / repeats
+    return out
+
+
 def main(argv=None) -> None:
     from dem_warp.batch import Batch, SceneSpec, copy_model
     from dem_warp.concrete import concrete_model
@@ -55,6 +70,7 @@ def main(argv=None) -> None:
     ap.add_argument("--mixed", action="store_true")
     ap.add_argument("--record-every", type=int, default=500)
     ap.add_argument("--held", action="store_true", help="also a batch whose scenes but one end early")
+    ap.add_argument("--parts", action="store_true", help="each kernel of a step timed apart (CUDA)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     device = resolve_device(args.device)
@@ -90,6 +106,8 @@ def main(argv=None) -> None:
         batch.run()
         wp.synchronize_device(device)
         wall = time.perf_counter() - t
+        tm = dict(batch.timing)
+        kernels = step_kernels(batch.stepper) if args.parts and wp.get_device(device).is_cuda else {}
         errors = [s.error for s in batch.scenes if s.error is not None]
         diff = 0.0
         for s in batch.scenes:
@@ -104,7 +122,9 @@ def main(argv=None) -> None:
                "launches_per_step": launches, "step_ms": 1e3 * wall / args.steps,
                "particle_steps_per_s": spheres * args.steps / wall, "speedup": n * one / wall,
                "curve_diff": diff, "errors": [repr(e) for e in errors], "device": str(wp.get_device(device).name),
-               "steps": args.steps, "mixed": args.mixed}
+               "steps": args.steps, "mixed": args.mixed, "launches_per_step_run": tm["launches"] / tm["steps"],
+               "device_ms_per_step": 1e3 * tm["device_s"] / tm["steps"], "host_ms_per_step": 1e3 * tm["host_s"] / tm["steps"],
+               "kernels_ms_per_step": kernels}
         if args.held and n > 1:
             from dem_warp.protocol import Protocol
             short = [Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0, max_steps=max(args.steps // 10, 1))] * (n - 1)
@@ -119,9 +139,13 @@ def main(argv=None) -> None:
         print(f"{n:>4} {spheres:>9,} {wall:>8.2f} {one:>8.2f} {wall / one:>6.2f} {row['particle_steps_per_s']:>17.3e} "
               f"{row['speedup']:>12.1f}x {diff:>10.1e} {row['step_ms']:>8.3f} {launches:>8} {' '.join(row['errors'])}"
               + (f"  held: {row['held_batch_s']:.2f} s" if "held_batch_s" in row else ""), flush=True)
+        print(f"{'':>4} graph launches/step {row['launches_per_step_run']:.4f}, device {row['device_ms_per_step']:.4f} "
+              f"ms/step, host {row['host_ms_per_step']:.4f} ms/step"
+              + "".join(f"\n{'':>6}{k[:60]:<60} {v:8.4f} ms" for k, v in sorted(kernels.items(), key=lambda kv: -kv[1])),
+              flush=True)
         del batch
-    if args.json:
-        args.json.write_text(json.dumps(rows, indent=1))
+        if args.json:         # after every row: a run cut short keeps the rows it finished
+            args.json.write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

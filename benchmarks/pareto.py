@@ -2,6 +2,13 @@
 
     python benchmarks/pareto.py --scene compression [--png pareto.png] [--json pareto.json]
     python benchmarks/pareto.py --scene triaxial ...
+    python benchmarks/pareto.py --specimen specimen_coarse_one_phase.h5 --scene compression|tension \
+        --device cuda [--rates ...] [--ps ...] [--dampings ...] --png ... --json ...
+
+With ``--specimen`` (a thesis cube, ``thesis.py build``): mortar in the thesis' tension or
+compression on that cube, the grid run in batches (one per damping and precision) and every run
+scored against a reference on the same specimen (float64, the slowest rate / 2, p 0.25, damping
+0.02): see ``thesis_grid``. Resolution, the other axis, is the study of ``thesis.py resolution``.
 
 Two scenes (issue "speed against accuracy"):
 
@@ -75,9 +82,121 @@ def loading(c):
     return {k: v[load] for k, v in c.items()}
 
 
+# the thesis cubes (benchmarks/thesis.py build), one batch per (damping, precision) -------------
+THESIS_TESTS = {
+    "compression": {"protocol": lambda rate: Protocol(strain_rate=rate, max_strain=0.015, peak_drop=0.6),
+                    "record": lambda rate: max(5, int(1000 / rate)), "stress": "axial"},
+    "tension": {"protocol": lambda rate: Protocol(kind="uniaxial_tension", strain_rate=rate, max_strain=0.004,
+                                                  peak_drop=0.4),
+                "record": lambda rate: max(2, int(100 / rate)), "stress": "axial"},
+}
+
+
+def thesis_grid(args) -> None:
+    """The grid on a thesis cube with batches (dem_warp.batch): rates x p in one batch for each
+    damping (float32), the rates at p 0.5, damping 0.4 in float64, and the reference alone (float64,
+    the slowest rate / 2, p 0.25, damping 0.02) on the same specimen: the scheme's error alone. p is
+    the scenes' ``safety_factor`` (dt = p x the critical estimate, lowered with it at rebuilds).
+    Cost: the run's particle-steps, and its wall time alone estimated from ms per step measured
+    alone on this device for each precision; the batch's own wall time is printed beside."""
+    import warp as wp
+
+    from dem_warp.batch import Batch, SceneSpec
+    from dem_warp.concrete import concrete_model
+    from dem_warp.job import resolve_device
+    from dem_warp.materials import MORTAR
+    from dem_warp.run import make_run
+    from dem_warp.specimen import Specimen
+    device = resolve_device(args.device)
+    test = THESIS_TESTS[args.scene]
+    spec = Specimen.load(args.specimen)
+    rates, ps, dampings = args.rates or [2.0, 5.0, 10.0, 20.0], args.ps or [0.5, 0.8], args.dampings or [0.1, 0.4]
+    n = len(spec.radius)
+
+    def specs(grid, precision):
+        return [SceneSpec(concrete_model(spec, mortar=MORTAR, precision=precision, device=device),
+                          test["protocol"](rate), {"record_every": test["record"](rate), "damping": d,
+                                                   "safety_factor": p, "track_energy": False},
+                          f"{rate:g}/s p{p:g} d{d:g} {precision}") for rate, p, d in grid]
+
+    def run_batch(grid, precision):
+        batch = Batch(specs(grid, precision))
+        wp.synchronize_device(device)
+        t = time.perf_counter()
+        batch.run()
+        wp.synchronize_device(device)
+        wall = time.perf_counter() - t
+        out = []
+        for (rate, p, d), sc in zip(grid, batch.scenes):
+            c = {k: np.asarray(v) for k, v in sc.run.runner.curve.items()}
+            c = loading(c) if len(c.get("phase", [])) else c
+            if args.scene == "tension":      # compression positive: tension's stress and strain < 0
+                c = dict(c, axial_stress=-c["axial_stress"], axial_strain=-c["axial_strain"])
+            out.append(({"strain_rate": rate, "p": p, "damping": d, "precision": precision, "spheres": n,
+                         "outcome": "stable" if sc.error is None else f"failed: {type(sc.error).__name__}",
+                         "steps": sc.sim.state.step, "particle_steps": sc.sim.state.step * n, "batch_s": wall,
+                         "batch_size": len(grid)}, c))
+        return out
+
+    def ms_per_step(precision, steps=2000):
+        run = make_run(concrete_model(spec, mortar=MORTAR, precision=precision, device=device),
+                       test["protocol"](5.0), record_every=500, damping=0.4, track_energy=False)
+        run.sim.run(200)
+        wp.synchronize_device(device)
+        t = time.perf_counter()
+        run.sim.run(steps)
+        wp.synchronize_device(device)
+        return 1e3 * (time.perf_counter() - t) / steps
+
+    per_step = {pr: ms_per_step(pr) for pr in ("float32", "float64")}
+    ref_rate = min(rates) / 2.0
+    (ref_row, ref), = run_batch([(ref_rate, 0.25, 0.02)], "float64")
+    s_ref = stress_of(ref, test["stress"])
+    i_peak = int(np.argmax(s_ref))
+    grid_e = np.linspace(0.0, 1.2 * ref["axial_strain"][i_peak], 50)
+    peak_ref = float(s_ref.max())
+    print(f"{args.specimen.name} ({n} spheres), mortar {args.scene} on {wp.get_device(device).name}; reference "
+          f"float64, {ref_rate:g} /s, p 0.25, damping 0.02: peak {peak_ref / 1e6:.3f} MPa at "
+          f"{100 * ref['axial_strain'][i_peak]:.4f} %, {ref_row['steps']} steps in {ref_row['batch_s']:.1f} s; "
+          f"alone {per_step['float32']:.3f} ms/step (float32), {per_step['float64']:.3f} (float64)", flush=True)
+    plan = [(list(itertools.product(rates, ps, [d])), "float32") for d in dampings]
+    plan.append(([(r, 0.5, 0.4) for r in rates], "float64"))
+    rows = []
+    print(f"{'rate':>6s} {'p':>5s} {'damp':>5s} {'prec':>7s} {'steps':>8s} {'alone s':>8s} {'batch s':>8s} "
+          f"{'peak MPa':>9s} {'peak err':>9s} {'curve err':>9s}  outcome")
+    for grid, precision in plan:
+        for row, c in run_batch(grid, precision):
+            s = stress_of(c, test["stress"])
+            row["peak_MPa"] = float(s.max() / 1e6)
+            row["peak_error"] = float(abs(s.max() / peak_ref - 1.0))
+            row["curve_error"] = float(np.sqrt(np.mean((np.interp(grid_e, c["axial_strain"], s) -
+                                                        np.interp(grid_e, ref["axial_strain"], s_ref)) ** 2)) / peak_ref)
+            row["wall_s"] = row["steps"] * per_step[precision] / 1e3       # alone, on this device
+            rows.append(row)
+            print(f"{row['strain_rate']:6.1f} {row['p']:5.2f} {row['damping']:5.2f} {precision:>7s} {row['steps']:8d} "
+                  f"{row['wall_s']:8.2f} {row['batch_s']:8.2f} {row['peak_MPa']:9.3f} {row['peak_error']:9.2e} "
+                  f"{row['curve_error']:9.2e}  {row['outcome']}", flush=True)
+    ok = [r for r in rows if r["outcome"] == "stable"]
+    for r in ok:
+        r["pareto"] = not any(o["wall_s"] < r["wall_s"] and o["curve_error"] < r["curve_error"] for o in ok)
+    print("Pareto front (wall time alone, curve error):")
+    for r in sorted((r for r in ok if r["pareto"]), key=lambda r: r["wall_s"]):
+        print(f"   {r['wall_s']:7.2f} s  {r['curve_error']:.2e}  (rate {r['strain_rate']:g}, p {r['p']:g}, "
+              f"damping {r['damping']:g}, {r['precision']})")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"scene": args.scene, "specimen": args.specimen.name, "spheres": n,
+                                               "device": str(wp.get_device(device).name), "ms_per_step": per_step,
+                                               "reference": ref_row, "reference_peak": peak_ref, "rows": rows}, indent=1))
+    if args.png:
+        plot(ok, f"mortar {args.scene}, {args.specimen.stem} ({n} spheres), batched on "
+                 f"{wp.get_device(device).name}", args.png, xlabel="wall time alone, estimated from ms/step (s)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--scene", choices=list(SCENES), default="compression")
+    ap.add_argument("--scene", choices=list(SCENES) + ["tension"], default="compression")
+    ap.add_argument("--specimen", type=Path, help="a thesis cube (thesis.py build): its grid in batches")
+    ap.add_argument("--device", default="auto", help="with --specimen: cpu, cuda")
     ap.add_argument("--rates", type=float, nargs="+")
     ap.add_argument("--ps", type=float, nargs="+")
     ap.add_argument("--dampings", type=float, nargs="+")
@@ -87,6 +206,8 @@ def main() -> None:
     ap.add_argument("--png")
     ap.add_argument("--json")
     args = ap.parse_args()
+    if args.specimen is not None:
+        return thesis_grid(args)
     cfg = SCENES[args.scene]
     rates, ps, dampings = args.rates or cfg["rates"], args.ps or cfg["ps"], args.dampings or cfg["dampings"]
     coarse_scale, fine_scale = cfg["scales"]
@@ -152,7 +273,7 @@ def main() -> None:
         plot(ok, cfg["title"], args.png)
 
 
-def plot(ok, title, path):
+def plot(ok, title, path, xlabel="wall time on one CPU core (s)"):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -170,7 +291,7 @@ def plot(ok, title, path):
                     fontsize=7, textcoords="offset points", xytext=(4, 4))
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("wall time on one CPU core (s)")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("RMS curve error / reference peak")
     ax.set_title(f"{title}\nsquares float64, large markers {sizes[-1]} spheres; Pareto front in red", fontsize=9)
     fig.tight_layout()

@@ -448,14 +448,19 @@ def identify_concrete(args) -> None:
     coarse cube; the rock keeps Table 3, the interfaces follow the mortar (MODEL.md §2)."""
     import time
 
-    from dem_warp.build import build_specimen
     from dem_warp.identify import Targets, identify
     from dem_warp.job import resolve_device
     from dem_warp.materials import MORTAR
     from dem_warp.specimen import Specimen
     full = Specimen.load(specimen_files(args.out, args.size)["concrete"])
-    small, _ = build_specimen("box", 0.01, r_min=0.25e-3, r_max=0.75e-3, mesostructure="synthetic",
-                              voxel_size=VOXEL["coarse"], seed=1)
+    small_file = args.out / "specimen_small_concrete.h5"   # kept: a GPU host has no gmsh to build it
+    if small_file.exists():
+        small = Specimen.load(small_file)
+    else:
+        from dem_warp.build import build_specimen
+        small, _ = build_specimen("box", 0.01, r_min=0.25e-3, r_max=0.75e-3, mesostructure="synthetic",
+                                  voxel_size=VOXEL["coarse"], seed=1)
+        small.save(small_file)
     targets = Targets(None, None, **{k: v for k, v in CONCRETE_TARGETS.items()
                                      if k != "compression_peak_strain" or not args.no_compression_strain})
     t = time.perf_counter()

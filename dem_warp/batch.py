@@ -34,6 +34,7 @@ rotations, contacts, their interaction radius, and work tracking (:func:`batch_k
 from __future__ import annotations
 
 import copy
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -348,6 +349,9 @@ class Batch:
         if kernel == "auto":
             kernel = "per_link_gather" if self.model.device.is_cuda else "per_sphere"
         self.stepper = BatchStepper(self, self.model, self.state, self.scenes[0].sim, kernel)
+        # where a run's wall time goes (benchmarks/batch.py --parts): launches with the packed
+        # status read that waits for them, and the scenes' own host work between launches
+        self.timing = {"launches": 0, "steps": 0, "device_s": 0.0, "host_s": 0.0}
 
     def _scene(self, spec: SceneSpec, spheres, links) -> BatchScene:
         from dem_warp.run import make_run
@@ -514,9 +518,16 @@ class Batch:
                                      "another batch.")
                 return started
             n = min(s.left for s in live)
+            t0 = time.perf_counter()
             self.stepper.launch_steps(n)
             self._check_finite()
+            t1 = time.perf_counter()
             for scene in live:
                 scene.left -= n
                 if scene.left == 0:
                     self._advance(scene)
+            tm = self.timing
+            tm["launches"] += 1
+            tm["steps"] += n
+            tm["device_s"] += t1 - t0
+            tm["host_s"] += time.perf_counter() - t1

@@ -32,6 +32,19 @@ from dem_warp.time_step import CriticalTimeStep
 GATHERED = ("gather", "per_link_gather")
 
 
+MAX_GRAPHS = 12     # captured step counts kept as they come; more are sums of powers of two
+
+
+def graph_lengths(steps: int, captured) -> list[int]:
+    """The captured graphs that launch ``steps`` steps: one of exactly ``steps`` while few lengths
+    are captured (a scene's chunk and its remainders), else powers of two summing to it, so a
+    batch whose scenes end their chunks at ever other steps captures at most ~log2(chunk) more
+    graphs instead of one per length (each capture costs a Python launch per kernel)."""
+    if steps in captured or len(captured) < MAX_GRAPHS:
+        return [steps]
+    return [1 << b for b in range(steps.bit_length() - 1, -1, -1) if steps >> b & 1]
+
+
 class Simulator:
     """Runs a :class:`~dem_warp.model.Model` from a :class:`~dem_warp.state.State`.
 
@@ -286,13 +299,14 @@ class Simulator:
     def launch_steps(self, steps: int) -> None:
         """Launch ``steps`` steps as the run does (one captured graph on CUDA), with no check."""
         if self.use_graph:
-            graph = self._graphs.get(steps)
-            if graph is None:
-                with wp.ScopedCapture(device=self.device) as capture:
-                    for _ in range(steps):
-                        self._step_kernels()
-                graph = self._graphs[steps] = capture.graph
-            wp.capture_launch(graph)
+            for n in graph_lengths(steps, self._graphs):
+                graph = self._graphs.get(n)
+                if graph is None:
+                    with wp.ScopedCapture(device=self.device) as capture:
+                        for _ in range(n):
+                            self._step_kernels()
+                    graph = self._graphs[n] = capture.graph
+                wp.capture_launch(graph)
         else:
             for _ in range(steps):
                 self._step_kernels()

@@ -192,3 +192,18 @@ def test_a_batch_on_a_gpu_takes_as_many_scenes_as_its_free_memory_holds():
     assert scenes_that_fit(specs, list(range(300))) == 1
     cpu = SimpleNamespace(is_cuda=False)
     assert scenes_that_fit([SceneSpec(SimpleNamespace(device=cpu), None, {})] * 7, list(range(7))) == 7
+
+
+def test_graph_lengths_sum_to_the_steps_with_few_captured_lengths():
+    """A batch's launches end at the nearest chunk end of any scene, so their lengths vary: past
+    MAX_GRAPHS captured lengths, a launch is made of powers of two already captured or few."""
+    from dem_warp.simulator import MAX_GRAPHS, graph_lengths
+    captured = {}
+    for steps in [500, 250, 7] + list(range(1, 1200, 37)):
+        parts = graph_lengths(steps, captured)
+        assert sum(parts) == steps
+        assert len(parts) <= steps.bit_length()
+        for n in parts:
+            captured.setdefault(n, None)
+    assert graph_lengths(500, captured) == [500]           # a captured length is launched whole
+    assert len(captured) <= MAX_GRAPHS + 11                  # the powers of two up to 1024
