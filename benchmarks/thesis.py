@@ -160,10 +160,16 @@ def run(args) -> None:
         import time
         from dem_warp.sweep import run_batched_sweeps
         t = time.perf_counter()
-        tables = run_batched_sweeps([sweep for _, sweep in batched], base_dir=args.out, device=args.device)
+        timings = []
+        tables = run_batched_sweeps([sweep for _, sweep in batched], base_dir=args.out, device=args.device,
+                                    timings=timings)
         for (material, _), rows in zip(batched, tables):
             print_rows(args.size, material, rows)
         print(f"{sum(len(t) for t in tables)} tests in batches: {time.perf_counter() - t:.1f} s", flush=True)
+        for tm in timings:        # where each batch's time went (dem_warp.batch.Batch.timing)
+            print(f"  batch of {tm['places']} places for {tm['scenes']} scenes, {tm['spheres']:,} spheres: "
+                  f"{tm['steps']:,} steps in {tm['launches']:,} launches, device {tm['device_s']:.1f} s, "
+                  f"host {tm['host_s']:.1f} s", flush=True)
 
 
 def print_rows(size: str, material: str, rows: list[dict]) -> None:

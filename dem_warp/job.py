@@ -157,14 +157,16 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
 
 
 def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwrite: bool = False,
-                       resume: bool = False, progress: bool = False, max_scenes: int | None = None) -> list[dict]:
+                       resume: bool = False, progress: bool = False, max_scenes: int | None = None,
+                       timings: list | None = None) -> list[dict]:
     """Runs scenes (validated scene, result folder, scene text[, resume[, overwrite]]) in batches
     (dem_warp.batch): each folder gets what ``run_scene`` writes for that scene alone. Scenes
     that can share the kernels (dem_warp.batch.batch_key) share a batch of as many as the
     device's free memory holds (``max_scenes`` at most); the others wait and take the places of
     ended scenes of the same counts as they free up. Returns one summary per scene, in order; a
     scene that failed has ``error`` (its message) and ``out`` instead. Ctrl-C and SIGTERM
-    checkpoint every running scene."""
+    checkpoint every running scene. ``timings``, a list, gets each batch's ``Batch.timing`` with
+    its size and spheres."""
     from dem_warp.batch import Batch, SceneSpec, batch_key
     from dem_warp.errors import user_message
     items = [(tuple(s) + (resume, overwrite)[len(s) - 3:])[:5] for s in scenes]
@@ -208,6 +210,9 @@ def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwr
                 for scene, k in zip(batch.scenes, members[:room]):
                     start(scene, specs[k])
                 ran = batch.run(queue=[specs[k] for k in members[room:]], on_start=start)
+                if timings is not None:
+                    timings.append(dict(batch.timing, places=room, scenes=len(members),
+                                        spheres=batch.model.n_spheres))
             finally:
                 for k in members:
                     if k in outputs:

@@ -272,7 +272,8 @@ def run_batched(base: dict, tasks: list[dict], out_dir, *, base_dir=None, device
     return run_batched_sweeps([(base, tasks, out_dir)], base_dir=base_dir, device=device)[0]
 
 
-def run_batched_sweeps(sweeps: list[tuple], *, base_dir=None, device: str | None = None) -> list[list[dict]]:
+def run_batched_sweeps(sweeps: list[tuple], *, base_dir=None, device: str | None = None,
+                       timings: list | None = None) -> list[list[dict]]:
     """Several sweeps (base scene, tasks, folder) whose tasks all share the batches: each sweep
     gets its folder and table as :func:`run_batched` gives it alone."""
     from dem_warp.job import resolve_device, run_scenes_batched
@@ -299,7 +300,7 @@ def run_batched_sweeps(sweeps: list[tuple], *, base_dir=None, device: str | None
             again = (folder / "checkpoint.h5").exists()
             todo.append((rows[-1], t, (scene, folder, json.dumps(raw, default=str), again, not again)))
         tables.append((rows, out_dir))
-    summaries = run_scenes_batched([item for _, _, item in todo], device=device) if todo else []
+    summaries = run_scenes_batched([item for _, _, item in todo], device=device, timings=timings) if todo else []
     for (row, task, item), summary in zip(todo, summaries):
         if "error" in summary:
             row.update(status="failed", error=summary["error"])
