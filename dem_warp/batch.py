@@ -267,6 +267,7 @@ class BatchStepper(Simulator):
         self.use_graph = self.device.is_cuda
         self.loads, self.on_invalidate = [], None
         self._graphs, self._commands, self._pinned = {}, None, {}
+        self.launches = 0
         self.shares = self._link_shares()
 
     def _load_commands(self, which: str) -> list:

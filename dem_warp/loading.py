@@ -26,6 +26,9 @@ MODES = {"off": int(WALL_OFF), "strain": int(WALL_VELOCITY), "stress": int(WALL_
 FIELDS_F64 = ("pos0", "disp", "vel", "target", "target_rate", "target_final", "ratio", "gain", "max_speed", "force",
               "stiffness", "reaction", "stress", "target_now", "area", "work", "radius")
 FIELDS_I32 = ("axis", "side", "mode", "source")
+# the fields the step writes (kernels.walls: update_walls, wall_contacts); the host writes the
+# others, and only through push(), so its copies of them are always current
+DEVICE_FIELDS = ("disp", "vel", "target", "target_now", "force", "stiffness", "reaction", "stress", "area", "work")
 
 
 @runtime_checkable
@@ -174,13 +177,35 @@ class Walls:
                 h["max_speed"][w] = max_speed
         self.push()
 
+    def bind(self, sim: Simulator) -> None:
+        """Called by ``Simulator.add_load``: reads wait for that simulator's launches."""
+        self._sim = sim
+        self._pulled = None
+
+    def _read_key(self):
+        sim = getattr(self, "_sim", None)
+        return None if sim is None else (sim.state.step, sim.launches)
+
     def push(self) -> None:
         for k in FIELDS_F64 + FIELDS_I32:
             getattr(self.W, k).assign(self.host[k])
+        self._pulled = self._read_key()          # host and device agree until the next launch
 
     def pull(self) -> dict:
-        for k in FIELDS_F64 + FIELDS_I32:
-            self.host[k] = getattr(self.W, k).numpy().copy()
+        """The host copy, current: the fields the step writes are read back in one copy (one
+        synchronisation on CUDA), and not again until the simulator has launched steps since."""
+        key = self._read_key()
+        if key is not None and key == getattr(self, "_pulled", None):
+            return self.host
+        packed = getattr(self, "_gathered", None)
+        if packed is None:
+            packed = self._gathered = wp.empty((len(DEVICE_FIELDS), self.n), dtype=wp.float64,
+                                               device=self.model.device)
+        wp.launch(self.kernels.gather_walls, self.n, inputs=[self.W], outputs=[packed], device=self.model.device)
+        host = self._sim._read(packed)[0] if key is not None else packed.numpy()
+        for i, k in enumerate(DEVICE_FIELDS):
+            self.host[k] = host[i].copy()
+        self._pulled = key
         return self.host
 
     # geometry (host) ------------------------------------------------------------------------

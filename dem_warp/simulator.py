@@ -138,6 +138,7 @@ class Simulator:
         self.loads: list = []   # loading devices (dem_warp.loading.LoadingDevice)
         self.on_invalidate: Callable[[], None] | None = None
         self._graphs: dict[int, object] = {}   # captured graphs by step count (chunk, remainders)
+        self.launches = 0                      # launch_steps and evaluate_forces calls so far
         self._commands = None
         self._pinned: dict = {}        # host buffers of the small read-backs
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
@@ -272,6 +273,7 @@ class Simulator:
         The link laws update their history (shear, softening memory, state) as in a step.
         """
         s = self.state
+        self.launches += 1
         s.force.zero_()
         s.torque.zero_()
         rot = self.rotations
@@ -298,6 +300,7 @@ class Simulator:
 
     def launch_steps(self, steps: int) -> None:
         """Launch ``steps`` steps as the run does (one captured graph on CUDA), with no check."""
+        self.launches += 1            # host copies of device state (walls) are stale from here
         if self.use_graph:
             for n in graph_lengths(steps, self._graphs):
                 graph = self._graphs.get(n)
@@ -314,6 +317,8 @@ class Simulator:
     def add_load(self, load) -> None:
         """Adds walls or a membrane; the critical time step then includes their stiffness."""
         self.loads.append(load)
+        if hasattr(load, "bind"):
+            load.bind(self)
         self.invalidate_graph()
         self.dt_critical = self.critical_time_step()
         if self.time_step is None:

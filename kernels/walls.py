@@ -227,5 +227,21 @@ def wall_kernels(real=wp.float32, batched: bool = False):
             W.force[w] = wp.float64(0.0)
             W.stiffness[w] = wp.float64(0.0)
 
+    @kernel(module=module)
+    def gather_walls(W: WallSet, out: wp.array2d(dtype=wp.float64)):
+        """The fields the step writes (dem_warp.loading.DEVICE_FIELDS, in that order), packed for
+        one copy to the host: the host reads walls at every chunk end."""
+        w = wp.tid()
+        out[0, w] = W.disp[w]
+        out[1, w] = W.vel[w]
+        out[2, w] = W.target[w]
+        out[3, w] = W.target_now[w]
+        out[4, w] = W.force[w]
+        out[5, w] = W.stiffness[w]
+        out[6, w] = W.reaction[w]
+        out[7, w] = W.stress[w]
+        out[8, w] = W.area[w]
+        out[9, w] = W.work[w]
+
     return SimpleNamespace(wall_contacts=wall_contacts, membrane_forces=membrane_forces, wall_energy=wall_energy,
-                           update_walls=update_walls)
+                           update_walls=update_walls, gather_walls=gather_walls)
