@@ -176,13 +176,7 @@ def thesis_grid(args) -> None:
             print(f"{row['strain_rate']:6.1f} {row['p']:5.2f} {row['damping']:5.2f} {precision:>7s} {row['steps']:8d} "
                   f"{row['wall_s']:8.2f} {row['batch_s']:8.2f} {row['peak_MPa']:9.3f} {row['peak_error']:9.2e} "
                   f"{row['curve_error']:9.2e}  {row['outcome']}", flush=True)
-    ok = [r for r in rows if r["outcome"] == "stable"]
-    for r in ok:
-        r["pareto"] = not any(o["wall_s"] < r["wall_s"] and o["curve_error"] < r["curve_error"] for o in ok)
-    print("Pareto front (wall time alone, curve error):")
-    for r in sorted((r for r in ok if r["pareto"]), key=lambda r: r["wall_s"]):
-        print(f"   {r['wall_s']:7.2f} s  {r['curve_error']:.2e}  (rate {r['strain_rate']:g}, p {r['p']:g}, "
-              f"damping {r['damping']:g}, {r['precision']})")
+    ok = pareto_front(rows, "wall time alone")
     if args.json:
         Path(args.json).write_text(json.dumps({"scene": args.scene, "specimen": args.specimen.name, "spheres": n,
                                                "device": str(wp.get_device(device).name), "ms_per_step": per_step,
@@ -259,18 +253,25 @@ def main() -> None:
         print(f"{rate:6.1f} {p:5.2f} {d:5.2f} {row['spheres']:7d} {precision:>7s} {row['wall_s']:8.1f} "
               f"{row['steps']:8d} {row['peak_MPa']:9.2f} {row['peak_error']:9.2e} {row['curve_error']:9.2e}  "
               f"{row['outcome']}", flush=True)
-    ok = [r for r in rows if r["outcome"] == "stable"]
-    for r in ok:
-        r["pareto"] = not any(o["wall_s"] < r["wall_s"] and o["curve_error"] < r["curve_error"] for o in ok)
-    print("Pareto front (wall time, curve error):")
-    for r in sorted((r for r in ok if r["pareto"]), key=lambda r: r["wall_s"]):
-        print(f"   {r['wall_s']:7.1f} s  {r['curve_error']:.2e}  (rate {r['strain_rate']:g}, p {r['p']:g}, "
-              f"damping {r['damping']:g}, {r['spheres']} spheres, {r['precision']})")
+    ok = pareto_front(rows, "wall time")
     if args.json:
         Path(args.json).write_text(json.dumps({"scene": args.scene, "reference": ref_row, "reference_peak": peak_ref,
                                                "rows": rows}, indent=1))
     if args.png:
         plot(ok, cfg["title"], args.png)
+
+
+def pareto_front(rows, time_name):
+    """The stable runs, each marked ``pareto`` when no other is both faster and more accurate in
+    the curve norm; the front printed."""
+    ok = [r for r in rows if r["outcome"] == "stable"]
+    for r in ok:
+        r["pareto"] = not any(o["wall_s"] < r["wall_s"] and o["curve_error"] < r["curve_error"] for o in ok)
+    print(f"Pareto front ({time_name}, curve error):")
+    for r in sorted((r for r in ok if r["pareto"]), key=lambda r: r["wall_s"]):
+        print(f"   {r['wall_s']:7.2f} s  {r['curve_error']:.2e}  (rate {r['strain_rate']:g}, p {r['p']:g}, "
+              f"damping {r['damping']:g}, {r['spheres']} spheres, {r['precision']})")
+    return ok
 
 
 def plot(ok, title, path, xlabel="wall time on one CPU core (s)"):

@@ -491,6 +491,18 @@ class Batch:
         ended ones as they free up (:meth:`refill`), in order; ``on_start(scene, spec)`` is called
         for each before its first step (outputs). Returns every scene run, in the order they
         started."""
+        stepping = self.stepping(queue, on_start)
+        while True:
+            try:
+                next(stepping)
+            except StopIteration as done:
+                return done.value
+
+    def stepping(self, queue: list | None = None, on_start=None):
+        """:meth:`run` one launch at a time: a generator that yields after each launch and the
+        host work after it, and returns what ``run`` returns. Batches that cannot share one
+        (different kernels: dem_warp.batch.batch_key) run side by side by taking turns
+        (dem_warp.job.run_scenes_batched), so the longest of them sets the wall time, not their sum."""
         queue = list(queue or [])
         started = list(self.scenes)
         for scene in self.scenes:
@@ -532,3 +544,4 @@ class Batch:
             tm["steps"] += n
             tm["device_s"] += t1 - t0
             tm["host_s"] += time.perf_counter() - t1
+            yield

@@ -201,26 +201,37 @@ def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwr
         outputs[k] = output
         scene.on_end = output.ended
 
-    errors = []
+    errors, ran = [], []
     with signals:
-        for members in groups.values():
-            room = min(len(members), max_scenes or len(members), scenes_that_fit(specs, members))
-            batch = Batch([specs[k] for k in members[:room]])
-            try:
+        # every group's batch at once (each sized by the memory the ones before it left), stepped
+        # in turns: groups of similar length then take the time of one, not of all in a row
+        running = []
+        try:
+            for members in groups.values():
+                room = min(len(members), max_scenes or len(members), scenes_that_fit(specs, members))
+                batch = Batch([specs[k] for k in members[:room]])
                 for scene, k in zip(batch.scenes, members[:room]):
                     start(scene, specs[k])
-                ran = batch.run(queue=[specs[k] for k in members[room:]], on_start=start)
-                if timings is not None:
-                    timings.append(dict(batch.timing, places=room, scenes=len(members),
-                                        spheres=batch.model.n_spheres))
-            finally:
-                for k in members:
-                    if k in outputs:
-                        outputs[k].close()
-                        outputs[k].target.release()
-            errors += [s.error for s in ran if isinstance(s.error, Interrupted)]   # refilled places too
-            if errors:
-                raise errors[0]
+                running.append((batch, batch.stepping(queue=[specs[k] for k in members[room:]], on_start=start),
+                                room, len(members)))
+            while running:
+                for entry in list(running):
+                    batch, stepping, room, count = entry
+                    try:
+                        next(stepping)
+                    except StopIteration as done:
+                        ran += done.value
+                        running.remove(entry)
+                        if timings is not None:
+                            timings.append(dict(batch.timing, places=room, scenes=count,
+                                                spheres=batch.model.n_spheres))
+        finally:
+            for output in outputs.values():
+                output.close()
+                output.target.release()
+        errors += [s.error for s in ran if isinstance(s.error, Interrupted)]   # refilled places too
+        if errors:
+            raise errors[0]
     return [failed[k] if k in failed else outputs[k].result if outputs[k].result is not None else
             {"error": user_message(outputs[k].error) or repr(outputs[k].error), "out": str(jobs[k][1].path)}
             for k in range(len(jobs))]

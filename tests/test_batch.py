@@ -207,3 +207,38 @@ def test_graph_lengths_sum_to_the_steps_with_few_captured_lengths():
             captured.setdefault(n, None)
     assert graph_lengths(500, captured) == [500]           # a captured length is launched whole
     assert len(captured) <= MAX_GRAPHS + 11                  # the powers of two up to 1024
+
+
+def test_batches_of_different_kernels_take_turns_and_give_the_scenes_alone(tmp_path, capsys):
+    """Scenes whose kernels differ (here the damping) cannot share a batch: `run --batch` makes
+    one batch per kind and steps them in turns, each scene still bit for bit as alone."""
+    import h5py
+    from dem_warp.cli import main
+    from helpers import SMALL_SCENE
+    texts = {"compression": SMALL_SCENE,
+             "light": SMALL_SCENE + "\n[solver]\ndamping = 0.1\n",
+             "tension": SMALL_SCENE.replace("uniaxial_compression", "uniaxial_tension") + "\n[solver]\ndamping = 0.1\n"}
+    files = []
+    for name, text in texts.items():
+        files.append(tmp_path / f"{name}.toml")
+        files[-1].write_text(text)
+    assert main(["run", *map(str, files), "--out", str(tmp_path / "one_by_one"), "--quiet"]) == 0
+    import dem_warp.job as job
+    seen = []
+    real = job.run_scenes_batched
+
+    def spy(*a, **k):
+        k["timings"] = seen
+        return real(*a, **k)
+    job.run_scenes_batched = spy
+    try:
+        assert main(["run", *map(str, files), "--batch", "--out", str(tmp_path / "batched"), "--quiet"]) == 0
+    finally:
+        job.run_scenes_batched = real
+    assert sorted(t["places"] for t in seen) == [1, 2]           # two kinds, two batches
+    for name in texts:
+        a, b = tmp_path / "one_by_one" / name, tmp_path / "batched" / name
+        with h5py.File(a / "result.h5") as fa, h5py.File(b / "result.h5") as fb:
+            for k in fa["curve"]:
+                assert np.array_equal(fa["curve"][k][()], fb["curve"][k][()]), (name, k)
+            assert np.array_equal(fa["spheres/position"][()], fb["spheres/position"][()])
