@@ -57,14 +57,13 @@ def empty_table() -> dict[str, np.ndarray]:
     return {k: np.zeros(shapes.get(k, (0,))) for k in COLUMNS}
 
 
-def disc_grid(table: dict):
-    """The cracks as a pyvista UnstructuredGrid of polygons (one disc per broken link) with cell
-    data step, time, mode, link_type, sphere_a, sphere_b and normal. No string arrays: meshio
-    reads no VTK strings; the link-type legend is in result.h5 (``cracks`` attribute ``legend``)."""
-    import pyvista as pv
+def disc_polygons(table: dict):
+    """The cracks as polygons, one disc of DISC_SIDES sides per broken link, in the plane normal to
+    the link and centred on its contact point: (points (k * DISC_SIDES, 3), cells (k, DISC_SIDES),
+    cell data step, time, mode, link_type, sphere_a, sphere_b and normal). No string arrays:
+    meshio reads no VTK strings; the link-type legend is in result.h5 (``cracks`` attribute
+    ``legend``)."""
     k = len(table["step"])
-    if k == 0:       # no crack yet: an empty grid (pyvista refuses empty data arrays)
-        return pv.UnstructuredGrid()
     c = np.asarray(table["position"], dtype=np.float64).reshape(-1, 3)
     n = np.asarray(table["normal"], dtype=np.float64).reshape(-1, 3)
     # two unit vectors across each normal
@@ -75,20 +74,36 @@ def disc_grid(table: dict):
     angle = 2 * np.pi * np.arange(DISC_SIDES) / DISC_SIDES
     r = np.asarray(table["radius"], dtype=np.float64)[:, None, None]
     pts = c[:, None, :] + r * (np.cos(angle)[None, :, None] * e1[:, None, :] + np.sin(angle)[None, :, None] * e2[:, None, :])
-    cells = np.hstack([np.full((k, 1), DISC_SIDES), np.arange(k * DISC_SIDES).reshape(k, DISC_SIDES)]).ravel()
-    grid = pv.UnstructuredGrid(cells.astype(np.int64), np.full(k, pv.CellType.POLYGON, dtype=np.uint8),
-                               pts.reshape(-1, 3))
-    for key in ("step", "time", "mode", "link_type", "sphere_a", "sphere_b"):
-        grid.cell_data[key] = np.asarray(table[key])
-    grid.cell_data["normal"] = n
+    cells = np.arange(k * DISC_SIDES, dtype=np.int64).reshape(k, DISC_SIDES)
+    data = {key: np.asarray(table[key]) for key in ("step", "time", "mode", "link_type", "sphere_a", "sphere_b")}
+    data["normal"] = n
+    return pts.reshape(-1, 3), cells, data
+
+
+def disc_grid(table: dict):
+    """The crack discs (:func:`disc_polygons`) as a pyvista UnstructuredGrid, for views."""
+    import pyvista as pv
+    if len(table["step"]) == 0:       # no crack yet: an empty grid (pyvista refuses empty data arrays)
+        return pv.UnstructuredGrid()
+    pts, cells, data = disc_polygons(table)
+    k = len(cells)
+    flat = np.hstack([np.full((k, 1), DISC_SIDES), cells]).ravel()
+    grid = pv.UnstructuredGrid(flat, np.full(k, pv.CellType.POLYGON, dtype=np.uint8), pts)
+    for key, value in data.items():
+        grid.cell_data[key] = value
     return grid
 
 
 def write_discs(table: dict, path) -> None:
-    """The crack discs as one .vtu file (written to a temporary name, then renamed)."""
+    """The crack discs as one .vtu file (written to a temporary name, then renamed), by meshio:
+    it needs numpy only, so a run writes its files where VTK is not installed (a GPU host)."""
+    import meshio
+
     from dem_warp.results import atomic_file
-    with atomic_file(path, ".vtu") as tmp:      # VTK picks the writer by the suffix
-        disc_grid(table).save(tmp)
+    pts, cells, data = disc_polygons(table)
+    mesh = meshio.Mesh(pts, [("polygon", cells)], cell_data={k: [v] for k, v in data.items()})
+    with atomic_file(path, ".vtu") as tmp:
+        meshio.write(tmp, mesh, file_format="vtu")
 
 
 def mean_abs_component(table: dict, axis: int = 2) -> float:

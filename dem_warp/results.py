@@ -300,19 +300,18 @@ class VtkSeries:
         self.entries: list[tuple[float, str]] = []
 
     def write(self, model, state, damage: np.ndarray, time: float, step: int) -> Path:
-        import pyvista as pv
+        import meshio      # numpy only: a run writes its files where VTK is not installed (a GPU host)
         u = state.u.numpy().astype(np.float64)
-        cloud = pv.PolyData(model.centers + u).cast_to_unstructured_grid()
-        cloud["sphere_id"] = np.asarray(getattr(model, "specimen_rows", model.order), dtype=np.int64)
-        cloud["radius"] = model.radii
-        cloud["phase"] = model.phase_host.astype(np.int32)
         agg = model.aggregate if model.aggregate is not None else np.full(model.n_spheres, -1)
-        cloud["aggregate"] = np.asarray(agg, dtype=np.int32)
-        cloud["damage"] = damage
-        cloud["displacement"] = u
-        cloud["velocity"] = state.v.numpy().astype(np.float64)
+        data = {"sphere_id": np.asarray(getattr(model, "specimen_rows", model.order), dtype=np.int64),
+                "radius": np.asarray(model.radii, dtype=np.float64), "phase": model.phase_host.astype(np.int32),
+                "aggregate": np.asarray(agg, dtype=np.int32), "damage": np.asarray(damage, dtype=np.float64),
+                "displacement": u, "velocity": state.v.numpy().astype(np.float64)}
+        cloud = meshio.Mesh(model.centers + u, [("vertex", np.arange(model.n_spheres, dtype=np.int64)[:, None])],
+                            point_data=data)
         name = f"{self.name}_{step:09d}.vtu"
-        cloud.save(self.dir / name)
+        with atomic_file(self.dir / name, ".vtu") as tmp:
+            meshio.write(tmp, cloud, file_format="vtu")
         self.add(time, name)
         return self.dir / name
 

@@ -1,0 +1,85 @@
+"""What the host does between a batch's launches, counted: kernel launches outside the step,
+device-to-host copies (``.numpy()``) and pinned reads (each a wait for the device on CUDA).
+
+    python benchmarks/host_reads.py --specimen SPEC.h5 [--scenes 4] [--steps 1000] [--device cpu]
+
+B copies of the specimen (mortar, Table 4) in simple compression at 5 /s, damping 0.4, a record
+every 500 steps, run as one batch (dem_warp.batch); the counts are the same on any device, and
+where they happen (the top callers of ``.numpy()``) says what to remove.
+"""
+from __future__ import annotations
+
+import argparse
+import traceback
+from collections import Counter
+from pathlib import Path
+
+import warp as wp
+
+
+def main() -> None:
+    from dem_warp.batch import Batch, SceneSpec, copy_model
+    from dem_warp.concrete import concrete_model
+    from dem_warp.protocol import Protocol
+    from dem_warp.simulator import Simulator
+    from dem_warp.specimen import Specimen
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--specimen", type=Path, required=True)
+    ap.add_argument("--scenes", type=int, default=4)
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--device", default="cpu")
+    args = ap.parse_args()
+    base = concrete_model(Specimen.load(args.specimen), device=args.device)
+    opts = {"record_every": 500, "track_energy": False, "damping": 0.4}
+    batch = Batch([SceneSpec(copy_model(base), Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0,
+                                                        max_steps=args.steps), opts, f"s{k}")
+                   for k in range(args.scenes)])
+    launches, copies, where, reads = Counter(), [0], Counter(), [0]
+    stepping, inside_read = [False], [False]
+    launch, numpy, read, steps = wp.launch, wp.array.numpy, Simulator._read, batch.stepper.launch_steps
+
+    def counted_launch(kernel, *a, **k):
+        if not stepping[0]:
+            launches[kernel.key.split("__")[-1]] += 1
+        return launch(kernel, *a, **k)
+
+    def counted_numpy(self):
+        if inside_read[0]:              # the CPU's pinned read is .numpy() of each array
+            return numpy(self)
+        copies[0] += 1
+        st = traceback.extract_stack(limit=4)[:-1]
+        where[" <- ".join(f"{f.name}" for f in reversed(st))] += 1
+        return numpy(self)
+
+    def counted_read(self, *arrays):
+        reads[0] += 1
+        inside_read[0] = True
+        try:
+            return read(self, *arrays)
+        finally:
+            inside_read[0] = False
+
+    def counted_steps(n):
+        stepping[0] = True
+        try:
+            steps(n)
+        finally:
+            stepping[0] = False
+    wp.launch, wp.array.numpy, Simulator._read = counted_launch, counted_numpy, counted_read
+    batch.stepper.launch_steps = counted_steps
+    try:
+        batch.run()
+    finally:
+        wp.launch, wp.array.numpy, Simulator._read = launch, numpy, read
+    t = batch.timing
+    print(f"{args.scenes} scenes x {base.n_spheres} spheres, {t['steps']} steps in {t['launches']} launches: "
+          f"{sum(launches.values())} kernel launches outside the step, {copies[0]} .numpy() copies (each a "
+          f"wait on CUDA), {reads[0]} pinned reads (one wait each)")
+    for k, v in launches.most_common():
+        print(f"  launch {k}: {v}")
+    for k, v in where.most_common(8):
+        print(f"  copy {v:5d}  {k}")
+
+
+if __name__ == "__main__":
+    main()
