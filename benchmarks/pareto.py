@@ -294,7 +294,8 @@ def plot(ok, title, path, xlabel="wall time on one CPU core (s)"):
     ax.set_yscale("log")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("RMS curve error / reference peak")
-    ax.set_title(f"{title}\nsquares float64, large markers {sizes[-1]} spheres; Pareto front in red", fontsize=9)
+    sized = f", large markers {sizes[-1]} spheres" if len(sizes) > 1 else ""
+    ax.set_title(f"{title}\nsquares float64{sized}; Pareto front in red", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 
