@@ -6,7 +6,9 @@
 #   batch     benchmarks/batch.py: B coarse cubes against one alone and B one after another;
 #   matrix    the coarse thesis matrix in batches (thesis.py run --batch), packed in OUT;
 #   identify  the concrete's identification with batched trial runs (thesis.py identify-concrete --batch);
-#   fine      the fine thesis matrix in batches, packed in OUT (finished tests only, if cut).
+#   fine      the fine thesis matrix in batches, packed in OUT (finished tests only, if cut);
+#   pareto    the speed-accuracy grids (pareto.py --specimen) of tension and compression on the
+#             coarse and the fine cubes (SPECS="coarse fine"), each against its own float64 reference.
 set -uo pipefail
 out=$(cd "${OUT:-.}" && pwd); work=$(cd "${WORK:-runs/thesis}" && pwd)
 quiet() { grep -v -e '^Module' -e 'CUDA warning' -e 'QuasiStaticWarning' -e 'self.check_rate()'; }
@@ -25,6 +27,10 @@ for part in ${PARTS:-batch matrix}; do
     fine) timeout "${T_FINE:-500}" python3 benchmarks/thesis.py run --out "$work" --size fine --batch \
             --device cuda 2>&1 | quiet | tee "$out/matrix_fine.log"
           (cd "$work" && tar czf "$out/matrix_fine.tgz" --exclude='specimen*' --exclude='checkpoint.h5' fine) ;;
+    pareto) for size in ${SPECS:-coarse fine}; do for test in tension compression; do
+              timeout "${T_PARETO:-150}" python3 benchmarks/pareto.py --specimen "$work/specimen_${size}_one_phase.h5" \
+                --scene "$test" --device cuda --json "$out/pareto_${test}_${size}.json" 2>&1 | quiet
+            done; done ;;
   esac
   echo "$part: $((SECONDS - t)) s"
 done
