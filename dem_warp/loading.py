@@ -113,6 +113,7 @@ class Walls:
         self._none = wp.zeros(1, dtype=wp.int32, device=dev)     # the batched kernels' arrays, unused here
         self.wall_k = wp.array(mirror_stiffness(model).astype(numpy_of(model.real)), dtype=model.real, device=dev)
         self.membrane = None
+        self._sim = self._pulled = self._gathered = None     # bind(), pull()
         if shape == "cylinder":
             layer = membrane_layer if membrane_layer is not None else model.r_max
             rr = np.hypot(x[:, 0], x[:, 1]) + r
@@ -179,11 +180,10 @@ class Walls:
 
     def bind(self, sim: Simulator) -> None:
         """Called by ``Simulator.add_load``: reads wait for that simulator's launches."""
-        self._sim = sim
-        self._pulled = None
+        self._sim, self._pulled = sim, None
 
     def _read_key(self):
-        sim = getattr(self, "_sim", None)
+        sim = self._sim
         return None if sim is None else (sim.state.step, sim.launches)
 
     def push(self) -> None:
@@ -195,9 +195,9 @@ class Walls:
         """The host copy, current: the fields the step writes are read back in one copy (one
         synchronisation on CUDA), and not again until the simulator has launched steps since."""
         key = self._read_key()
-        if key is not None and key == getattr(self, "_pulled", None):
+        if key is not None and key == self._pulled:
             return self.host
-        packed = getattr(self, "_gathered", None)
+        packed = self._gathered
         if packed is None:
             packed = self._gathered = wp.empty((len(DEVICE_FIELDS), self.n), dtype=wp.float64,
                                                device=self.model.device)
