@@ -14,6 +14,8 @@ Then where the batch's wall time goes: graph launches per step (a launch runs up
 nearest chunk end of any scene), the device part (launches and the packed status read that waits
 for them) and the host part (each scene's host check, protocol and records between launches),
 both in ms per step; on CUDA ``--parts`` adds each kernel of one step, timed apart.
+``--read-ahead off`` makes each scene's host check wait for the device on its own (as alone),
+``both`` runs each B both ways.
 ``--mixed`` gives the scenes of a batch different protocols instead (compression, tension,
 triaxials at 10 to 100 MPa), each compared with its own run alone. ``--held`` adds, for each B,
 the wall time of a batch in which all scenes but one end after a tenth of the steps (held: the
@@ -71,6 +73,9 @@ def main(argv=None) -> None:
     ap.add_argument("--record-every", type=int, default=500)
     ap.add_argument("--held", action="store_true", help="also a batch whose scenes but one end early")
     ap.add_argument("--parts", action="store_true", help="each kernel of a step timed apart (CUDA)")
+    ap.add_argument("--read-ahead", choices=["on", "off", "both"], default="on",
+                    help="the scenes' host checks wait once per launch for all (on, the default) or once each "
+                         "(off); both: each B run both ways")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     device = resolve_device(args.device)
@@ -95,10 +100,11 @@ def main(argv=None) -> None:
     rows = []
     print(f"{'B':>4} {'spheres':>9} {'batch s':>8} {'alone s':>8} {'ratio':>6} {'particle-steps/s':>17} "
           f"{'vs one by one':>13} {'curve diff':>10} {'ms/step':>8} {'launches':>8}")
-    for n in args.sizes:
+    ahead = {"on": [True], "off": [False], "both": [True, False]}[args.read_ahead]
+    for n, read_ahead in ((n, a) for n in args.sizes for a in ahead):
         specs = [SceneSpec(copy_model(base), p, opts, f"scene{k}") for k, p in enumerate(kinds[:n])]
         t = time.perf_counter()
-        batch = Batch(specs)
+        batch = Batch(specs, read_ahead=read_ahead)
         pack = time.perf_counter() - t
         launches = len(batch.stepper._step_commands())       # every scene running
         wp.synchronize_device(device)
@@ -124,7 +130,7 @@ def main(argv=None) -> None:
                "curve_diff": diff, "errors": [repr(e) for e in errors], "device": str(wp.get_device(device).name),
                "steps": args.steps, "mixed": args.mixed, "launches_per_step_run": tm["launches"] / tm["steps"],
                "device_ms_per_step": 1e3 * tm["device_s"] / tm["steps"], "host_ms_per_step": 1e3 * tm["host_s"] / tm["steps"],
-               "kernels_ms_per_step": kernels}
+               "kernels_ms_per_step": kernels, "read_ahead": read_ahead}
         if args.held and n > 1:
             from dem_warp.protocol import Protocol
             short = [Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0, max_steps=max(args.steps // 10, 1))] * (n - 1)
@@ -140,7 +146,7 @@ def main(argv=None) -> None:
               f"{row['speedup']:>12.1f}x {diff:>10.1e} {row['step_ms']:>8.3f} {launches:>8} {' '.join(row['errors'])}"
               + (f"  held: {row['held_batch_s']:.2f} s" if "held_batch_s" in row else ""), flush=True)
         print(f"{'':>4} graph launches/step {row['launches_per_step_run']:.4f}, device {row['device_ms_per_step']:.4f} "
-              f"ms/step, host {row['host_ms_per_step']:.4f} ms/step"
+              f"ms/step, host {row['host_ms_per_step']:.4f} ms/step, read ahead {'on' if read_ahead else 'off'}"
               + "".join(f"\n{'':>6}{k[:60]:<60} {v:8.4f} ms" for k, v in sorted(kernels.items(), key=lambda kv: -kv[1])),
               flush=True)
         del batch

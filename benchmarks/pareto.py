@@ -101,7 +101,7 @@ def thesis_grid(args) -> None:
     alone on this device for each precision; the batch's own wall time is printed beside."""
     import warp as wp
 
-    from dem_warp.batch import Batch, SceneSpec
+    from dem_warp.batch import Batch, SceneSpec, copy_model
     from dem_warp.concrete import concrete_model
     from dem_warp.job import resolve_device
     from dem_warp.materials import MORTAR
@@ -113,8 +113,15 @@ def thesis_grid(args) -> None:
     rates, ps, dampings = args.rates or [2.0, 5.0, 10.0, 20.0], args.ps or [0.5, 0.8], args.dampings or [0.1, 0.4]
     n = len(spec.radius)
 
+    models = {}
+
+    def model(precision):       # one model per precision, its copies share the static arrays
+        if precision not in models:
+            models[precision] = concrete_model(spec, mortar=MORTAR, precision=precision, device=device)
+        return copy_model(models[precision])
+
     def specs(grid, precision):
-        return [SceneSpec(concrete_model(spec, mortar=MORTAR, precision=precision, device=device),
+        return [SceneSpec(model(precision),
                           test["protocol"](rate), {"record_every": test["record"](rate), "damping": d,
                                                    "safety_factor": p, "track_energy": False},
                           f"{rate:g}/s p{p:g} d{d:g} {precision}") for rate, p, d in grid]
@@ -139,8 +146,7 @@ def thesis_grid(args) -> None:
         return out
 
     def ms_per_step(precision, steps=2000):
-        run = make_run(concrete_model(spec, mortar=MORTAR, precision=precision, device=device),
-                       test["protocol"](5.0), record_every=500, damping=0.4, track_energy=False)
+        run = make_run(model(precision), test["protocol"](5.0), record_every=500, damping=0.4, track_energy=False)
         run.sim.run(200)
         wp.synchronize_device(device)
         t = time.perf_counter()

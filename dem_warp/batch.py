@@ -321,7 +321,7 @@ class Batch:
     ends; ``scenes[k].summary`` (or ``.error``) is each one's outcome, ``scenes[k].run`` its
     objects, as ``make_run`` gives them for a scene alone."""
 
-    def __init__(self, specs: list[SceneSpec]):
+    def __init__(self, specs: list[SceneSpec], read_ahead: bool = True):
         if not specs:
             raise ValueError("a batch needs at least one scene.")
         keys = [batch_key(s.model, s.options) for s in specs]
@@ -343,6 +343,9 @@ class Batch:
             for name in ("x0", "radius", "mass", "inertia", "inv_mass", "inv_inertia", "flags"):
                 setattr(model, name, getattr(self.model, name)[s0:s1])
         self.key = keys[0]
+        # the host checks of the scenes whose chunks end together wait once for all (off: once
+        # each, as alone; benchmarks/batch.py --no-read-ahead)
+        self.read_ahead = bool(read_ahead)
         self._free: list[int] = []          # places whose scene ended, in the order they ended
         self.scenes: list[BatchScene] = [self._scene(spec, sph, lk) for spec, sph, lk in zip(specs, spheres, links)]
         self.walls = PackedWalls(self)
@@ -468,6 +471,7 @@ class Batch:
                 mark = v.status.numpy()
                 mark[STATUS_NONFINITE] = 1.0
                 v.status.assign(mark)
+                scene.sim._ahead = None      # its check reads the mark
         status[STATUS_NONFINITE] = 0.0
         self.state.status.assign(status)
 
@@ -533,12 +537,16 @@ class Batch:
             n = min(s.left for s in live)
             t0 = time.perf_counter()
             self.stepper.launch_steps(n)
+            ending = [scene for scene in live if scene.left == n]
+            if self.read_ahead:      # their checks' read-backs queued: the status read waits once for all
+                for scene in ending:
+                    scene.sim.read_ahead()
             self._check_finite()
             t1 = time.perf_counter()
             for scene in live:
                 scene.left -= n
-                if scene.left == 0:
-                    self._advance(scene)
+            for scene in ending:
+                self._advance(scene)
             tm = self.timing
             tm["launches"] += 1
             tm["steps"] += n

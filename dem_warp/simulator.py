@@ -141,6 +141,7 @@ class Simulator:
         self.launches = 0                      # launch_steps and evaluate_forces calls so far
         self._commands = None
         self._pinned: dict = {}        # host buffers of the small read-backs
+        self._ahead = None             # the next host check's read-back, queued (read_ahead)
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_energy = None
         self._growth_strikes = 0
@@ -353,9 +354,9 @@ class Simulator:
                   device=self.device)
         return float(self._energy.numpy()[0]) + self.kinetic_energy()
 
-    def _read(self, *arrays) -> list[np.ndarray]:
-        """Host copies of small device arrays with one synchronisation (pinned buffers on CUDA,
-        allocated once per array)."""
+    def _queue(self, arrays) -> list:
+        """Copies of small device arrays queued into pinned host buffers (allocated once per
+        array) and not waited for; on the CPU the values themselves."""
         if not self.device.is_cuda:
             return [a.numpy() for a in arrays]
         buffers = []
@@ -365,19 +366,41 @@ class Simulator:
                 entry = self._pinned[id(a)] = (a, wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True))
             wp.copy(entry[1], a)
             buffers.append(entry[1])
+        return buffers
+
+    def _read(self, *arrays) -> list[np.ndarray]:
+        """Host copies of small device arrays with one synchronisation."""
+        buffers = self._queue(arrays)
+        if not self.device.is_cuda:
+            return buffers
         wp.synchronize_device(self.device)
         return [b.numpy().copy() for b in buffers]
 
-    def after_chunk(self, steps: int) -> None:
-        """The host check after a chunk of ``steps``: the divergence guard and the skin test, from
-        one read-back; the chunk length follows the motion against the skin."""
-        s = self.state
-        # the guard's and the skin test's reductions, read back together
+    def _check_arrays(self) -> list:
+        """Launches the reductions of the host check after a chunk (the guard's kinetic energy,
+        the skin test's motion); the arrays it reads back."""
         self._launch_kinetic_energy(free_only=True)
-        arrays = [s.status, self._energy]
+        arrays = [self.state.status, self._energy]
         if self.contacts:
             arrays += self.contact_rows.reductions()
-        host = self._read(*arrays)
+        return arrays
+
+    def read_ahead(self) -> None:
+        """For a scene of a batch whose chunk has just ended (dem_warp.batch): the reductions of
+        its host check launched and their copies queued, not waited for. The batch waits once for
+        all its scenes, and :meth:`after_chunk` then reads them with no wait of its own."""
+        self._ahead = self._queue(self._check_arrays())
+
+    def after_chunk(self, steps: int) -> None:
+        """The host check after a chunk of ``steps``: the divergence guard and the skin test, from
+        one read-back (queued already by :meth:`read_ahead` in a batch); the chunk length follows
+        the motion against the skin."""
+        s = self.state
+        ahead, self._ahead = self._ahead, None
+        if ahead is None:
+            host = self._read(*self._check_arrays())
+        else:
+            host = [b.numpy().copy() if isinstance(b, wp.array) else b for b in ahead]
         status, energy = host[0], float(host[1][0])
         if status[STATUS_NONFINITE] > 0:
             raise diagnose("a position or velocity became non-finite", s.step, self.dt, self.dt_critical,
