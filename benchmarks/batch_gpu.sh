@@ -3,7 +3,8 @@
 #   OUT=dir WORK=dir [SIZES="1 4 16 64 256"] [STEPS=1500] [PARTS="batch matrix"] bash benchmarks/batch_gpu.sh
 # WORK holds the thesis cubes (thesis.py build; thesis.py one-phase on a host without gmsh).
 # Parts, each within its own time limit (T_BATCH, T_MATRIX, T_IDENTIFY, T_FINE seconds):
-#   batch     benchmarks/batch.py: B coarse cubes against one alone and B one after another;
+#   batch     benchmarks/batch.py: B coarse cubes against one alone and B one after another, then
+#             B = 64 with read ahead off (T_BATCH_OFF);
 #   matrix    the coarse thesis matrix in batches (thesis.py run --batch), packed in OUT;
 #   identify  the concrete's identification with batched trial runs (thesis.py identify-concrete --batch);
 #   fine      the fine thesis matrix in batches, packed in OUT (finished tests only, if cut);
@@ -18,7 +19,11 @@ for part in ${PARTS:-batch matrix}; do
   case $part in
     batch) timeout "${T_BATCH:-200}" python3 benchmarks/batch.py --specimen "$work/specimen_coarse_one_phase.h5" \
              --sizes ${SIZES:-1 4 16 64 256} --steps "${STEPS:-1500}" --device cuda --parts \
-             --json "$out/batch_coarse.json" 2>&1 | quiet ;;
+             --json "$out/batch_coarse.json" 2>&1 | quiet
+           # the same B = 64 with each scene's host check waiting on its own (read ahead off)
+           timeout "${T_BATCH_OFF:-60}" python3 benchmarks/batch.py --specimen "$work/specimen_coarse_one_phase.h5" \
+             --sizes 64 --steps "${STEPS:-1500}" --device cuda --read-ahead off \
+             --json "$out/batch_coarse_no_read_ahead.json" 2>&1 | quiet ;;
     matrix) timeout "${T_MATRIX:-280}" python3 benchmarks/thesis.py run --out "$work" --size coarse --batch \
               --device cuda 2>&1 | quiet | tee "$out/matrix_coarse.log"
             (cd "$work" && tar czf "$out/matrix_coarse.tgz" --exclude='specimen*' --exclude='checkpoint.h5' coarse) ;;

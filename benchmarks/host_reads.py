@@ -28,15 +28,18 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=4)
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--read-ahead", choices=["on", "off"], default="on",
+                    help="the scenes' host checks queued before the batch's one wait (on) or each waiting (off)")
     args = ap.parse_args()
     base = concrete_model(Specimen.load(args.specimen), device=args.device)
     opts = {"record_every": 500, "track_energy": False, "damping": 0.4}
     batch = Batch([SceneSpec(copy_model(base), Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0,
                                                         max_steps=args.steps), opts, f"s{k}")
-                   for k in range(args.scenes)])
-    launches, copies, where, reads = Counter(), [0], Counter(), [0]
+                   for k in range(args.scenes)], read_ahead=args.read_ahead == "on")
+    launches, copies, where, reads, queued = Counter(), [0], Counter(), [0], [0]
     stepping, inside_read = [False], [False]
-    launch, numpy, read, steps = wp.launch, wp.array.numpy, Simulator._read, batch.stepper.launch_steps
+    launch, numpy, read, queue, steps = (wp.launch, wp.array.numpy, Simulator._read, Simulator._queue,
+                                         batch.stepper.launch_steps)
 
     def counted_launch(kernel, *a, **k):
         if not stepping[0]:
@@ -59,22 +62,33 @@ def main() -> None:
         finally:
             inside_read[0] = False
 
+    def counted_queue(self, arrays):
+        if inside_read[0]:              # a pinned read's own copies
+            return queue(self, arrays)
+        queued[0] += 1                  # queued, not waited for: the batch's one wait covers them
+        inside_read[0] = True
+        try:
+            return queue(self, arrays)
+        finally:
+            inside_read[0] = False
+
     def counted_steps(n):
         stepping[0] = True
         try:
             steps(n)
         finally:
             stepping[0] = False
-    wp.launch, wp.array.numpy, Simulator._read = counted_launch, counted_numpy, counted_read
+    wp.launch, wp.array.numpy, Simulator._read, Simulator._queue = counted_launch, counted_numpy, counted_read, \
+        counted_queue
     batch.stepper.launch_steps = counted_steps
     try:
         batch.run()
     finally:
-        wp.launch, wp.array.numpy, Simulator._read = launch, numpy, read
+        wp.launch, wp.array.numpy, Simulator._read, Simulator._queue = launch, numpy, read, queue
     t = batch.timing
     print(f"{args.scenes} scenes x {base.n_spheres} spheres, {t['steps']} steps in {t['launches']} launches: "
           f"{sum(launches.values())} kernel launches outside the step, {copies[0]} .numpy() copies (each a "
-          f"wait on CUDA), {reads[0]} pinned reads (one wait each)")
+          f"wait on CUDA), {reads[0]} pinned reads (one wait each), {queued[0]} queued reads (no wait of their own)")
     for k, v in launches.most_common():
         print(f"  launch {k}: {v}")
     for k, v in where.most_common(8):

@@ -547,6 +547,7 @@ class Batch:
                 scene.left -= n
             for scene in ending:
                 self._advance(scene)
+                scene.sim.drop_ahead()
             tm = self.timing
             tm["launches"] += 1
             tm["steps"] += n

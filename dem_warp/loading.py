@@ -113,7 +113,8 @@ class Walls:
         self._none = wp.zeros(1, dtype=wp.int32, device=dev)     # the batched kernels' arrays, unused here
         self.wall_k = wp.array(mirror_stiffness(model).astype(numpy_of(model.real)), dtype=model.real, device=dev)
         self.membrane = None
-        self._sim = self._pulled = self._gathered = None     # bind(), pull()
+        self._sim = self._pulled = None     # bind(), pull()
+        self._gathered = wp.empty((len(DEVICE_FIELDS), self.n), dtype=wp.float64, device=model.device)
         if shape == "cylinder":
             layer = membrane_layer if membrane_layer is not None else model.r_max
             rr = np.hypot(x[:, 0], x[:, 1]) + r
@@ -191,18 +192,23 @@ class Walls:
             getattr(self.W, k).assign(self.host[k])
         self._pulled = self._read_key()          # host and device agree until the next launch
 
+    def gather(self) -> wp.array:
+        """The fields the step writes, packed into one array (one copy reads them all)."""
+        wp.launch(self.kernels.gather_walls, self.n, inputs=[self.W], outputs=[self._gathered],
+                  device=self.model.device)
+        return self._gathered
+
+    def read_ahead(self, sim) -> None:
+        """The packed fields, launched and queued for the next pull (Simulator.read_ahead)."""
+        sim.queue_ahead(self.gather())
+
     def pull(self) -> dict:
         """The host copy, current: the fields the step writes are read back in one copy (one
         synchronisation on CUDA), and not again until the simulator has launched steps since."""
         key = self._read_key()
         if key is not None and key == self._pulled:
             return self.host
-        packed = self._gathered
-        if packed is None:
-            packed = self._gathered = wp.empty((len(DEVICE_FIELDS), self.n), dtype=wp.float64,
-                                               device=self.model.device)
-        wp.launch(self.kernels.gather_walls, self.n, inputs=[self.W], outputs=[packed], device=self.model.device)
-        host = self._sim._read(packed)[0] if key is not None else packed.numpy()
+        host = self._sim.fetch(self._gathered, self.gather) if key is not None else self.gather().numpy()
         for i, k in enumerate(DEVICE_FIELDS):
             self.host[k] = host[i].copy()
         self._pulled = key
@@ -380,13 +386,20 @@ class GluedPlatens:
 
     def reaction(self, sim: Simulator) -> float:
         """Axial force the specimen exerts on the top platen, N, compression positive."""
+        return float(sim.fetch(self._sum, lambda: self._launch_reaction(sim))[2])
+
+    def _launch_reaction(self, sim) -> wp.array:
         self._sum.zero_()
         wp.launch(diagnostic_kernels(self.model.real).group_force, len(self.top),
                   inputs=[self.top_ids, sim.state.force, self._sum], device=self.model.device)
-        return float(self._sum.numpy()[2])
+        return self._sum
+
+    def read_ahead(self, sim) -> None:
+        """The reaction and the displacements, launched and queued for the next measure."""
+        sim.queue_ahead(self._launch_reaction(sim), sim.state.u)
 
     def height(self, sim: Simulator) -> float:
-        u = sim.state.u.numpy()
+        u = sim.fetch(sim.state.u)
         return self.height0 + float(u[self.top, 2].mean() - u[self.bottom, 2].mean())
 
     def measure(self, sim, extensions: dict, axial_area: float) -> dict:

@@ -70,14 +70,18 @@ class Gauge:
         self.mask = wp.array(mask, dtype=wp.int32, device=model.device)
         self._out = wp.zeros(GAUGE_SUMS, dtype=wp.float64, device=model.device)
 
-    def extensions(self, u: wp.array) -> dict[int, float]:
-        """Fitted extension (positive when the gauge lengthens) per axis: {0: e_x, 1: e_y} or
-        {3: e_r}, and {2: e_z} (axial) in both."""
+    def launch(self, u: wp.array) -> wp.array:
+        """The gauges' sums of displacement ``u``, launched; the array they are summed into."""
         self._out.zero_()
-        n = self.model.n_spheres
-        reduction_launch(measurement_kernels(self.model.real).gauge_sums, n,
+        reduction_launch(measurement_kernels(self.model.real).gauge_sums, self.model.n_spheres,
                          [self.mask, self.model.x0, u, self._out], self.model.device)
-        s = self._out.numpy()
+        return self._out
+
+    def extensions(self, u: wp.array, sim=None) -> dict[int, float]:
+        """Fitted extension (positive when the gauge lengthens) per axis: {0: e_x, 1: e_y} or
+        {3: e_r}, and {2: e_z} (axial) in both. With ``sim``, the sums it read ahead
+        (Simulator.fetch)."""
+        s = sim.fetch(self._out, lambda: self.launch(u)) if sim is not None else self.launch(u).numpy()
 
         def fit(cnt, sx, su, sxu, sxx):
             return (sxu - sx * su / cnt) / (sxx - sx * sx / cnt)
@@ -100,15 +104,25 @@ class Damage:
         self._broken = wp.zeros(n, dtype=wp.int32, device=model.device)
         self._total = wp.zeros(n, dtype=wp.int32, device=model.device)
 
-    def by_type(self, state) -> tuple[float, dict[str, float]]:
+    def launch(self, state) -> tuple[wp.array, wp.array]:
+        """The broken and total links per law row, counted; the two arrays."""
         L = self.model.links
-        if L.count == 0:
-            return 0.0, {}
         self._broken.zero_()
         self._total.zero_()
         wp.launch(broken_by_law, L.count, inputs=[state.link_state, L.law, self._broken, self._total],
                   device=self.model.device)
-        b, t = self._broken.numpy(), self._total.numpy()
+        return self._broken, self._total
+
+    def by_type(self, state, sim=None) -> tuple[float, dict[str, float]]:
+        """Broken-link fraction overall and per law row; with ``sim``, the counts it read ahead."""
+        L = self.model.links
+        if L.count == 0:
+            return 0.0, {}
+        if sim is not None:
+            b = sim.fetch(self._broken, lambda: self.launch(state))
+            t = sim.fetch(self._total)
+        else:
+            b, t = (a.numpy() for a in self.launch(state))
         per = {name: float(b[k] / t[k]) for k, name in enumerate(self.names) if t[k] > 0}
         return float(b.sum() / max(t.sum(), 1)), per
 
@@ -178,10 +192,22 @@ class Measurement:
         r = m.radii
         self.extent0 = (x + r[:, None]).max(axis=0) - (x - r[:, None]).min(axis=0)
         self.radius0 = float(np.max(np.hypot(x[:, 0], x[:, 1]) + r)) if shape == "cylinder" else 0.0
+        sim.record_reads.append(self.read_ahead)
+
+    def read_ahead(self) -> None:
+        """What :meth:`sample` reads from the device, launched and queued (Simulator.read_ahead:
+        a scene of a batch waits once with the others)."""
+        sim = self.sim
+        sim.queue_ahead(self.gauge.launch(sim.state.u))
+        if sim.model.links.count:
+            sim.queue_ahead(*self.damage.launch(sim.state))
+        queue = getattr(self.frame, "read_ahead", None)
+        if queue is not None:
+            queue(sim)
 
     def sample(self) -> dict:
         sim, frame = self.sim, self.frame
-        ext = self.gauge.extensions(sim.state.u)
+        ext = self.gauge.extensions(sim.state.u, sim)
         point = {"step": sim.state.step, "time": sim.state.time}
         if self.shape == "cylinder":
             lateral = {"lateral_strain": -ext[3]}
@@ -199,7 +225,7 @@ class Measurement:
             point["volumetric_strain"] = point["axial_strain"] + 2.0 * point["lateral_strain"]
         else:
             point["volumetric_strain"] = point["axial_strain"] + point["lateral_strain_x"] + point["lateral_strain_y"]
-        overall, per = self.damage.by_type(sim.state)
+        overall, per = self.damage.by_type(sim.state, sim)
         point["broken_link_fraction"] = overall
         for name, value in per.items():
             point["broken_" + name.replace(" ", "_").replace("-", "_")] = value

@@ -142,6 +142,9 @@ class Simulator:
         self._commands = None
         self._pinned: dict = {}        # host buffers of the small read-backs
         self._ahead = None             # the next host check's read-back, queued (read_ahead)
+        self._ahead_reads: dict = {}   # other read-backs queued for the host work (queue_ahead, fetch)
+        self._call_ends = False        # the chunk launched last ends a chunks() call
+        self.record_reads: list[Callable[[], None]] = []   # what a record reads, to queue (read_ahead)
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_energy = None
         self._growth_strikes = 0
@@ -356,9 +359,9 @@ class Simulator:
 
     def _queue(self, arrays) -> list:
         """Copies of small device arrays queued into pinned host buffers (allocated once per
-        array) and not waited for; on the CPU the values themselves."""
+        array) and not waited for; on the CPU copies of the values themselves."""
         if not self.device.is_cuda:
-            return [a.numpy() for a in arrays]
+            return [a.numpy().copy() for a in arrays]
         buffers = []
         for a in arrays:
             entry = self._pinned.get(id(a))
@@ -387,9 +390,36 @@ class Simulator:
 
     def read_ahead(self) -> None:
         """For a scene of a batch whose chunk has just ended (dem_warp.batch): the reductions of
-        its host check launched and their copies queued, not waited for. The batch waits once for
-        all its scenes, and :meth:`after_chunk` then reads them with no wait of its own."""
+        its host check launched and their copies queued, not waited for, and, when the chunk ends
+        a ``run``/``chunks`` call (a protocol records then), the reads of ``record_reads`` too. The
+        batch waits once for all its scenes; :meth:`after_chunk` and :meth:`fetch` then read them
+        with no wait of their own, and the batch drops what was not read (:meth:`drop_ahead`)."""
         self._ahead = self._queue(self._check_arrays())
+        if self._call_ends:
+            for queue_reads in self.record_reads:
+                queue_reads()
+
+    def queue_ahead(self, *arrays) -> None:
+        """Copies of ``arrays`` queued for the host work after this chunk (see :meth:`fetch`)."""
+        for a, b in zip(arrays, self._queue(arrays)):
+            self._ahead_reads[id(a)] = (a, b)
+
+    def fetch(self, array, launch: Callable[[], None] | None = None) -> np.ndarray:
+        """The host copy of a small device array for the host work after a chunk: the copy
+        queued by :meth:`read_ahead` if there is one (no wait), else ``launch()`` (the kernel that
+        fills ``array``, if any) and one read."""
+        entry = self._ahead_reads.pop(id(array), None)
+        if entry is not None and entry[0] is array:
+            b = entry[1]
+            return b.numpy().copy() if isinstance(b, wp.array) else b
+        if launch is not None:
+            launch()
+        return self._read(array)[0]
+
+    def drop_ahead(self) -> None:
+        """Read-backs queued and not read: stale once the simulator launches again."""
+        self._ahead = None
+        self._ahead_reads.clear()
 
     def after_chunk(self, steps: int) -> None:
         """The host check after a chunk of ``steps``: the divergence guard and the skin test, from
@@ -465,6 +495,7 @@ class Simulator:
             n = min(self.chunk, steps - done)
             if self.contacts:
                 wp.copy(s.u_chunk, s.u)
+            self._call_ends = done + n >= steps
             yield n
             done += n
             s.step += n

@@ -261,3 +261,42 @@ def test_every_state_array_of_a_scene_is_a_view_of_the_batch(compaction):
                 continue
             end = whole.ptr + whole.shape[0] * whole.strides[0]
             assert whole.ptr <= a.ptr < end, k
+
+
+def test_scenes_whose_chunks_end_together_wait_once_per_launch_and_give_the_same_bits():
+    """Read ahead (Batch(read_ahead=True), the default): each scene's host check and record read
+    back what it queued before the batch's one wait, so no scene reads (waits) on its own between
+    launches, but for the second read of the skin test's affine fit (its field is solved on the
+    host from the first); off, each does. Both give the same curves bit for bit."""
+    import traceback
+
+    from dem_warp.simulator import Simulator
+    opts = {**OPTS, "track_energy": False}      # the energy terms are read as they are summed
+    runs = {}
+    for ahead in (True, False):
+        batch = Batch([SceneSpec(concrete_model(small_cube(seed)), p, opts, f"seed {seed}")
+                       for seed, p in enumerate(three_protocols())], read_ahead=ahead)
+        own_reads, fit_reads, launched = [0], [0], [0]
+        read, launch = Simulator._read, batch.stepper.launch_steps
+
+        def counted_read(sim, *arrays):
+            if launched[0] and sim is not batch.stepper:
+                fit = any(f.name == "affine_skin_measure" for f in traceback.extract_stack(limit=4))
+                (fit_reads if fit else own_reads)[0] += 1
+            return read(sim, *arrays)
+
+        def counted_launch(n):
+            launched[0] += 1
+            launch(n)
+        Simulator._read, batch.stepper.launch_steps = counted_read, counted_launch
+        try:
+            batch.run()
+        finally:
+            Simulator._read = read
+        assert all(s.error is None for s in batch.scenes)
+        runs[ahead] = (batch, own_reads[0], launched[0], fit_reads[0])
+    (on, reads_on, launches, fit_on), (off, reads_off, _, fit_off) = runs[True], runs[False]
+    assert reads_on == 0 and fit_on == fit_off
+    assert reads_off >= launches          # every launch ends some scene's chunk: its own wait
+    for a, b in zip(on.scenes, off.scenes):
+        assert_same_run(a.run, b.run)
