@@ -97,6 +97,7 @@ def thesis_grid(args) -> None:
     damping (float32), the rates at p 0.5, damping 0.4 in float64, and the reference alone (float64,
     the slowest rate / 2, p 0.25, damping 0.02) on the same specimen: the scheme's error alone. p is
     the scenes' ``safety_factor`` (dt = p x the critical estimate, lowered with it at rebuilds).
+    Errors: the peak, the curve to 1.2 x the reference's peak strain, and its pre-peak branch alone.
     Cost: the run's particle-steps, and its wall time alone estimated from ms per step measured
     alone on this device for each precision; the batch's own wall time is printed beside."""
     import warp as wp
@@ -169,19 +170,21 @@ def thesis_grid(args) -> None:
     plan.append(([(r, 0.5, 0.4) for r in rates], "float64"))
     rows = []
     print(f"{'rate':>6s} {'p':>5s} {'damp':>5s} {'prec':>7s} {'steps':>8s} {'alone s':>8s} {'batch s':>8s} "
-          f"{'peak MPa':>9s} {'peak err':>9s} {'curve err':>9s}  outcome")
+          f"{'peak MPa':>9s} {'peak err':>9s} {'curve err':>9s} {'pre-peak':>9s}  outcome")
     for grid, precision in plan:
         for row, c in run_batch(grid, precision):
             s = stress_of(c, test["stress"])
             row["peak_MPa"] = float(s.max() / 1e6)
             row["peak_error"] = float(abs(s.max() / peak_ref - 1.0))
-            row["curve_error"] = float(np.sqrt(np.mean((np.interp(grid_e, c["axial_strain"], s) -
-                                                        np.interp(grid_e, ref["axial_strain"], s_ref)) ** 2)) / peak_ref)
+            gap = np.interp(grid_e, c["axial_strain"], s) - np.interp(grid_e, ref["axial_strain"], s_ref)
+            row["curve_error"] = float(np.sqrt(np.mean(gap ** 2)) / peak_ref)
+            # the pre-peak branch alone (to the reference's peak strain): "peak right" apart from "post-peak right"
+            row["pre_peak_error"] = float(np.sqrt(np.mean(gap[grid_e <= ref["axial_strain"][i_peak]] ** 2)) / peak_ref)
             row["wall_s"] = row["steps"] * per_step[precision] / 1e3       # alone, on this device
             rows.append(row)
             print(f"{row['strain_rate']:6.1f} {row['p']:5.2f} {row['damping']:5.2f} {precision:>7s} {row['steps']:8d} "
                   f"{row['wall_s']:8.2f} {row['batch_s']:8.2f} {row['peak_MPa']:9.3f} {row['peak_error']:9.2e} "
-                  f"{row['curve_error']:9.2e}  {row['outcome']}", flush=True)
+                  f"{row['curve_error']:9.2e} {row['pre_peak_error']:9.2e}  {row['outcome']}", flush=True)
     ok = pareto_front(rows, "wall time alone")
     if args.json:
         Path(args.json).write_text(json.dumps({"scene": args.scene, "specimen": args.specimen.name, "spheres": n,
@@ -251,7 +254,7 @@ def main() -> None:
     if args.damping_check:
         plan.append((ref_rate, 0.25, 2 * cfg["reference_damping"], fine_scale, "float64"))
     print(f"{'rate':>6s} {'p':>5s} {'damp':>5s} {'spheres':>7s} {'prec':>7s} {'wall s':>8s} {'steps':>8s} "
-          f"{'peak MPa':>9s} {'peak err':>9s} {'curve err':>9s}  outcome")
+          f"{'peak MPa':>9s} {'peak err':>9s} {'curve err':>9s} {'pre-peak':>9s}  outcome")
     rows = []
     for rate, p, d, scale, precision in plan:
         row, c = one(rate, p, d, scale, precision)
