@@ -344,7 +344,7 @@ class Batch:
                 setattr(model, name, getattr(self.model, name)[s0:s1])
         self.key = keys[0]
         # the host checks of the scenes whose chunks end together wait once for all (off: once
-        # each, as alone; benchmarks/batch.py --no-read-ahead)
+        # each, as alone; benchmarks/batch.py --read-ahead off)
         self.read_ahead = bool(read_ahead)
         self._free: list[int] = []          # places whose scene ended, in the order they ended
         self.scenes: list[BatchScene] = [self._scene(spec, sph, lk) for spec, sph, lk in zip(specs, spheres, links)]
@@ -471,7 +471,7 @@ class Batch:
                 mark = v.status.numpy()
                 mark[STATUS_NONFINITE] = 1.0
                 v.status.assign(mark)
-                scene.sim._ahead = None      # its check reads the mark
+                scene.sim.drop_ahead()       # its check reads the mark
         status[STATUS_NONFINITE] = 0.0
         self.state.status.assign(status)
 

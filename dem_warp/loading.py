@@ -208,7 +208,7 @@ class Walls:
         key = self._read_key()
         if key is not None and key == self._pulled:
             return self.host
-        host = self._sim.fetch(self._gathered, self.gather) if key is not None else self.gather().numpy()
+        host = self._sim.fetch(self._gathered, launch=self.gather)[0] if key is not None else self.gather().numpy()
         for i, k in enumerate(DEVICE_FIELDS):
             self.host[k] = host[i].copy()
         self._pulled = key
@@ -386,7 +386,7 @@ class GluedPlatens:
 
     def reaction(self, sim: Simulator) -> float:
         """Axial force the specimen exerts on the top platen, N, compression positive."""
-        return float(sim.fetch(self._sum, lambda: self._launch_reaction(sim))[2])
+        return float(sim.fetch(self._sum, launch=lambda: self._launch_reaction(sim))[0][2])
 
     def _launch_reaction(self, sim) -> wp.array:
         self._sum.zero_()
@@ -399,7 +399,7 @@ class GluedPlatens:
         sim.queue_ahead(self._launch_reaction(sim), sim.state.u)
 
     def height(self, sim: Simulator) -> float:
-        u = sim.fetch(sim.state.u)
+        u, = sim.fetch(sim.state.u)
         return self.height0 + float(u[self.top, 2].mean() - u[self.bottom, 2].mean())
 
     def measure(self, sim, extensions: dict, axial_area: float) -> dict:

@@ -81,7 +81,7 @@ class Gauge:
         """Fitted extension (positive when the gauge lengthens) per axis: {0: e_x, 1: e_y} or
         {3: e_r}, and {2: e_z} (axial) in both. With ``sim``, the sums it read ahead
         (Simulator.fetch)."""
-        s = sim.fetch(self._out, lambda: self.launch(u)) if sim is not None else self.launch(u).numpy()
+        s = sim.fetch(self._out, launch=lambda: self.launch(u))[0] if sim is not None else self.launch(u).numpy()
 
         def fit(cnt, sx, su, sxu, sxx):
             return (sxu - sx * su / cnt) / (sxx - sx * sx / cnt)
@@ -119,8 +119,7 @@ class Damage:
         if L.count == 0:
             return 0.0, {}
         if sim is not None:
-            b = sim.fetch(self._broken, lambda: self.launch(state))
-            t = sim.fetch(self._total)
+            b, t = sim.fetch(self._broken, self._total, launch=lambda: self.launch(state))
         else:
             b, t = (a.numpy() for a in self.launch(state))
         per = {name: float(b[k] / t[k]) for k, name in enumerate(self.names) if t[k] > 0}

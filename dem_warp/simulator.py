@@ -141,8 +141,8 @@ class Simulator:
         self.launches = 0                      # launch_steps and evaluate_forces calls so far
         self._commands = None
         self._pinned: dict = {}        # host buffers of the small read-backs
-        self._ahead = None             # the next host check's read-back, queued (read_ahead)
-        self._ahead_reads: dict = {}   # other read-backs queued for the host work (queue_ahead, fetch)
+        self._ahead = None             # the arrays of the next host check, its reductions launched (read_ahead)
+        self._ahead_reads: dict = {}   # read-backs queued for the host work (queue_ahead, fetch)
         self._call_ends = False        # the chunk launched last ends a chunks() call
         self.record_reads: list[Callable[[], None]] = []   # what a record reads, to queue (read_ahead)
         self._energy = wp.zeros(1, dtype=wp.float64, device=self.device)
@@ -371,13 +371,17 @@ class Simulator:
             buffers.append(entry[1])
         return buffers
 
+    @staticmethod
+    def _host(buffer) -> np.ndarray:
+        """A queued copy (:meth:`_queue`) as a numpy array of its own, once the device is past it."""
+        return buffer.numpy().copy() if isinstance(buffer, wp.array) else buffer
+
     def _read(self, *arrays) -> list[np.ndarray]:
         """Host copies of small device arrays with one synchronisation."""
         buffers = self._queue(arrays)
-        if not self.device.is_cuda:
-            return buffers
-        wp.synchronize_device(self.device)
-        return [b.numpy().copy() for b in buffers]
+        if self.device.is_cuda:
+            wp.synchronize_device(self.device)
+        return [self._host(b) for b in buffers]
 
     def _check_arrays(self) -> list:
         """Launches the reductions of the host check after a chunk (the guard's kinetic energy,
@@ -394,7 +398,8 @@ class Simulator:
         a ``run``/``chunks`` call (a protocol records then), the reads of ``record_reads`` too. The
         batch waits once for all its scenes; :meth:`after_chunk` and :meth:`fetch` then read them
         with no wait of their own, and the batch drops what was not read (:meth:`drop_ahead`)."""
-        self._ahead = self._queue(self._check_arrays())
+        self._ahead = self._check_arrays()
+        self.queue_ahead(*self._ahead)
         if self._call_ends:
             for queue_reads in self.record_reads:
                 queue_reads()
@@ -404,17 +409,16 @@ class Simulator:
         for a, b in zip(arrays, self._queue(arrays)):
             self._ahead_reads[id(a)] = (a, b)
 
-    def fetch(self, array, launch: Callable[[], None] | None = None) -> np.ndarray:
-        """The host copy of a small device array for the host work after a chunk: the copy
-        queued by :meth:`read_ahead` if there is one (no wait), else ``launch()`` (the kernel that
-        fills ``array``, if any) and one read."""
-        entry = self._ahead_reads.pop(id(array), None)
-        if entry is not None and entry[0] is array:
-            b = entry[1]
-            return b.numpy().copy() if isinstance(b, wp.array) else b
+    def fetch(self, *arrays, launch: Callable[[], None] | None = None) -> list[np.ndarray]:
+        """Host copies of small device arrays for the host work after a chunk: the copies queued
+        by :meth:`read_ahead` if all are (no wait), else ``launch()`` (the kernel that fills them,
+        if any) and one read."""
+        entries = [self._ahead_reads.pop(id(a), None) for a in arrays]
+        if all(e is not None and e[0] is a for e, a in zip(entries, arrays)):
+            return [self._host(e[1]) for e in entries]
         if launch is not None:
             launch()
-        return self._read(array)[0]
+        return self._read(*arrays)
 
     def drop_ahead(self) -> None:
         """Read-backs queued and not read: stale once the simulator launches again."""
@@ -426,11 +430,8 @@ class Simulator:
         one read-back (queued already by :meth:`read_ahead` in a batch); the chunk length follows
         the motion against the skin."""
         s = self.state
-        ahead, self._ahead = self._ahead, None
-        if ahead is None:
-            host = self._read(*self._check_arrays())
-        else:
-            host = [b.numpy().copy() if isinstance(b, wp.array) else b for b in ahead]
+        queued, self._ahead = self._ahead, None
+        host = self.fetch(*(queued if queued is not None else self._check_arrays()))
         status, energy = host[0], float(host[1][0])
         if status[STATUS_NONFINITE] > 0:
             raise diagnose("a position or velocity became non-finite", s.step, self.dt, self.dt_critical,
