@@ -17,7 +17,7 @@ scenes() {   # time limit (s), json file, then gpu_scenes.py arguments
   timeout "$limit" python3 benchmarks/gpu_scenes.py --tile "$tile" --steps 500 --json "$out/$json" "$@" 2>&1 \
     | grep -v '^Module'
 }
-timeout 150 python3 -m pytest -q -s -p no:cacheprovider -m gpu tests/test_gpu.py tests/test_reductions.py 2>&1 \
+timeout 150 python3 -m pytest -q -s -p no:cacheprovider -o addopts="" -m gpu tests/test_gpu.py tests/test_reductions.py 2>&1 \
   | grep -v '^Module' | tee "$out/test_gpu.txt" | tail -14
 scenes 150 scenes_1m.json --sizes 1000000 --scenes compression tension --skin $skins --link-kernel $kernels
 scenes 120 scenes_3m.json --sizes 3600000 --scenes tension compression --skin $skins

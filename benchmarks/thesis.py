@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import re
 import sys
 from dataclasses import asdict
 from pathlib import Path
@@ -87,7 +88,12 @@ def specimen_files(out: Path, size: str) -> dict:
 def tasks_of(material: str, which: str, select: str = "") -> list[dict]:
     rate = IDENTIFIED_TENSION_RATE if material == "concrete_identified" else TENSION_RATE
     return [overrides_of(t, s, rate) for t, s in TESTS[material]
-            if (which == "all" or t in KEY_TESTS) and select in label_of(t, s)]
+            if (which == "all" or t in KEY_TESTS) and selects(select, label_of(t, s))]
+
+
+def selects(select: str, label: str) -> bool:
+    """Whether `select` is in `label` as whole words: "triaxial 50" is not "triaxial 500 MPa"."""
+    return not select or re.search(rf"(?<!\w){re.escape(select)}(?!\w)", label) is not None
 
 
 def label_of(test: str, stress: float) -> str:
@@ -725,7 +731,7 @@ def main(argv=None) -> None:
     r.add_argument("--only", type=lambda s: s.split(","), default=["rock", "mortar", "concrete"])
     r.add_argument("--identified", type=Path, help="identification JSON: run the concrete with its mortar")
     r.add_argument("--tests", default="all", choices=("key", "all"))
-    r.add_argument("--select", default="", help="only the tests whose label holds this, e.g. '650 MPa'")
+    r.add_argument("--select", default="", help="only the tests whose label holds this as whole words, e.g. '650 MPa'")
     r.add_argument("--device", default=None, help="cpu, cuda (default: each worker's own device)")
     r.add_argument("--workers", type=int, default=None, help="dask workers (1: serial, no dask)")
     r.add_argument("--batch", action="store_true", help="each material's tests as batches on one device "

@@ -248,6 +248,21 @@ def test_a_benchmark_on_a_device_that_does_not_exist_says_so():
     assert out.returncode != 0 and "device 'cuda:64' does not exist here" in out.stderr
 
 
+def test_the_thesis_matrix_selects_tests_by_whole_words():
+    """`thesis.py run --select "triaxial 50"` runs the 50 MPa triaxial, not the 500 MPa one too."""
+    import importlib.util
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "thesis.py"
+    spec = importlib.util.spec_from_file_location("thesis_matrix", path)
+    thesis = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(thesis)
+    labels = lambda select: [thesis.label_of(t, s) for t, s in thesis.TESTS["concrete"]
+                             if thesis.selects(select, thesis.label_of(t, s))]
+    assert labels("triaxial 50") == labels("triaxial 50 MPa") == ["triaxial 50 MPa"]
+    assert labels("650 MPa") == ["hydrostatic 650 MPa", "triaxial 650 MPa"]
+    assert labels("compression") == ["compression"]
+    assert len(labels("")) == len(thesis.TESTS["concrete"])
+
+
 def test_run_scene_calls_back_after_every_point(tmp_path):
     """A notebook draws the curve as it grows: run_scene hands each point and the curve so far."""
     import tomllib
