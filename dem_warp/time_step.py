@@ -1,6 +1,7 @@
 """The critical time step (MODEL.md §5, thesis eq. 3.11): for each sphere and each of its six
-directions an equivalent stiffness K_eq summed from its links, touching contacts and loading
-devices; dt_crit = min sqrt(m / K_eq) (rotations: inertia over rotational stiffness)."""
+directions an equivalent stiffness K_eq summed from what carries load on it (unbroken links,
+touching contacts, revived links while they touch, loading devices); dt_crit = min sqrt(m / K_eq)
+(rotations: inertia over rotational stiffness)."""
 from __future__ import annotations
 
 import warp as wp
@@ -33,15 +34,15 @@ class CriticalTimeStep:
             # gather that writes each sphere's sum: no atomics, so dt repeats bit for bit
             incoming_first, incoming, share_t, share_ra, share_rb = sim.shares
             wp.launch(D.link_stiffness_shares, L.count,
-                      inputs=[L.a, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius, s.u, factor, share_t, share_ra,
-                              share_rb], device=self.device)
+                      inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, s.link_state, m.radius, s.u, factor, share_t,
+                              share_ra, share_rb], device=self.device)
             wp.launch(D.link_stiffness_gather, n, inputs=[L.first, incoming_first, incoming, share_t, share_ra,
                                                           share_rb, k_t, k_r], device=self.device)
         else:
             k_t.zero_()
             k_r.zero_()
             if L.count:
-                wp.launch(D.link_stiffness, n, inputs=[L.first, L.b, L.d0, L.k_n, L.k_s, s.link_state, m.radius,
+                wp.launch(D.link_stiffness, n, inputs=[L.first, L.b, L.d0, L.d_eq, L.k_n, L.k_s, s.link_state, m.radius,
                                                        s.u, factor, k_t, k_r], device=self.device)
         if sim.contacts:
             mm = m.micro_macro

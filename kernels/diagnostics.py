@@ -9,8 +9,8 @@ from typing import Any
 import warp as wp
 
 from . import kernel
-from .constants import BROKEN, DRIVEN_ROT, DRIVEN_X
-from .geometry import contact_arms, stretch
+from .constants import BROKEN, CONTACT, DRIVEN_ROT, DRIVEN_X
+from .geometry import contact_arms, stretch, stretch_at
 from .laws import interaction_law
 from .precision import name_of, vec3_of
 from .stiffness import interaction_area, normal_stiffness, shear_stiffness
@@ -84,6 +84,19 @@ def add_pair_stiffness(k_t: Any, k_r: Any, i: int, n: Any, arm: Any, k_n: wp.Flo
     wp.atomic_add(k_r, i, r)
 
 
+@wp.func
+def link_is_stiff(state: wp.int32, d0: Any, d_eq: wp.Float, du: Any):
+    """1 if a link carries load at this configuration: not broken, and a revived contact only
+    while it touches (D_ab < D_eq). A contact that has come apart carries no force (kernels.links),
+    and its lever arms grow with D_ab: counted, a fragment flying off would shrink dt for nothing."""
+    if state == BROKEN:
+        return 0
+    if state == CONTACT:
+        if stretch_at(d0, d_eq, du, wp.length(d0 + du)) >= type(d_eq)(0.0):
+            return 0
+    return 1
+
+
 @functools.cache
 def diagnostic_kernels(real=wp.float32):
     """The diagnostic kernels for state arrays of precision ``real``, as a namespace."""
@@ -140,21 +153,24 @@ def diagnostic_kernels(real=wp.float32):
 
     @kernel(module=module)
     def link_stiffness(first: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
-                       link_d0: wp.array(dtype=vec3), link_k_n: wp.array(dtype=real),
-                       link_k_s: wp.array(dtype=real), link_state: wp.array(dtype=wp.int32),
+                       link_d0: wp.array(dtype=vec3), link_d_eq: wp.array(dtype=real),
+                       link_k_n: wp.array(dtype=real), link_k_s: wp.array(dtype=real),
+                       link_state: wp.array(dtype=wp.int32),
                        radius: wp.array(dtype=real), u: wp.array(dtype=vec3), normal_factor: real,
                        k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3)):
-        """Equivalent stiffness of the unbroken links, one thread per sphere a over its links
-        (a, b > a), a's share summed in registers; K_n is scaled by normal_factor (the largest
-        tangent stiffness of the normal law over K_n, e.g. with compaction)."""
+        """Equivalent stiffness of the links that carry load (:func:`link_is_stiff`), one thread
+        per sphere a over its links (a, b > a), a's share summed in registers; K_n is scaled by
+        normal_factor (the largest tangent stiffness of the normal law over K_n, e.g. with
+        compaction)."""
         ia = wp.tid()
         kt_a = vec3()
         kr_a = vec3()
         for l in range(first[ia], first[ia + 1]):
-            if link_state[l] == BROKEN:
-                continue
             ib = link_b[l]
-            d = link_d0[l] + u[ib] - u[ia]
+            du = u[ib] - u[ia]
+            if link_is_stiff(link_state[l], link_d0[l], link_d_eq[l], du) == 0:
+                continue
+            d = link_d0[l] + du
             n, arm_a, arm_b = contact_arms(d, radius[ia], radius[ib])
             k_n = normal_factor * link_k_n[l]
             k_s = link_k_s[l]
@@ -169,21 +185,24 @@ def diagnostic_kernels(real=wp.float32):
 
     @kernel(module=module)
     def link_stiffness_shares(link_a: wp.array(dtype=wp.int32), link_b: wp.array(dtype=wp.int32),
-                              link_d0: wp.array(dtype=vec3), link_k_n: wp.array(dtype=real),
+                              link_d0: wp.array(dtype=vec3), link_d_eq: wp.array(dtype=real),
+                              link_k_n: wp.array(dtype=real),
                               link_k_s: wp.array(dtype=real), link_state: wp.array(dtype=wp.int32),
                               radius: wp.array(dtype=real), u: wp.array(dtype=vec3), normal_factor: real,
                               share_t: wp.array(dtype=vec3), share_ra: wp.array(dtype=vec3),
                               share_rb: wp.array(dtype=vec3)):
         """One thread per link: the translational stiffness (the same at both ends) and the
-        rotational one at each end, stored for :func:`link_stiffness_gather` (zero if broken)."""
+        rotational one at each end, stored for :func:`link_stiffness_gather` (zero for a link that
+        carries no load, :func:`link_is_stiff`)."""
         l = wp.tid()
         t = vec3()
         ra = vec3()
         rb = vec3()
-        if link_state[l] != BROKEN:
-            ia = link_a[l]
-            ib = link_b[l]
-            n, arm_a, arm_b = contact_arms(link_d0[l] + u[ib] - u[ia], radius[ia], radius[ib])
+        ia = link_a[l]
+        ib = link_b[l]
+        du = u[ib] - u[ia]
+        if link_is_stiff(link_state[l], link_d0[l], link_d_eq[l], du) == 1:
+            n, arm_a, arm_b = contact_arms(link_d0[l] + du, radius[ia], radius[ib])
             k_n = normal_factor * link_k_n[l]
             k_s = link_k_s[l]
             t, ra = pair_stiffness(n, arm_a, k_n, k_s)

@@ -94,3 +94,22 @@ def test_critical_time_step_of_a_pair(link_kernel):
     expected = min(np.sqrt(m / k_n), np.sqrt(m / k_s), np.sqrt(inertia / (k_s * R ** 2)))
     assert sim.dt_critical == pytest.approx(expected, rel=1e-5)
     assert sim.dt == pytest.approx(0.5 * expected, rel=1e-5)
+
+
+@pytest.mark.parametrize("link_kernel", ["per_sphere", "per_link_gather"])
+def test_a_revived_contact_is_stiff_only_while_it_touches(link_kernel):
+    """A broken link revived as a contact (kernels.links) carries force only while D_ab < D_eq:
+    the time step counts it then (the pair's value), and not once it has come apart, when its
+    lever arms grow with D_ab and it carries nothing; a broken link never counts."""
+    from dem_warp.kernels.constants import BROKEN, CONTACT
+    centers = np.array([[0.0, 0, 0], [2 * R, 0, 0]])
+    model = dw.Model.from_spheres(centers, np.array([R, R]), interaction_radius=1.01, sort=False,
+                                  compactness=0.5)
+    sim = dw.Simulator(model, contacts=False, link_kernel=link_kernel)
+    pair = sim.dt_critical
+    for state, gap, expected in [(CONTACT, -1e-3 * R, pair), (CONTACT, 5.0 * R, float("inf")),
+                                 (BROKEN, -1e-3 * R, float("inf"))]:
+        sim.state.link_state.assign(np.array([int(state)], dtype=np.int32))
+        sim.state.u.assign(np.array([[0.0, 0, 0], [gap, 0, 0]], dtype=np.float32))
+        got = sim.critical_time_step()
+        assert got == pytest.approx(expected, rel=1e-3), (int(state), gap)
