@@ -622,8 +622,9 @@ def report(args) -> None:
             if label.startswith("hydro"):
                 txt = f"{v['peak'] / 1e6:.0f} MPa, eps_v {v['volumetric_strain'] * 100:.2f} %"
             elif label.startswith("triaxial"):
-                txt = f"q {v['peak'] / 1e6:.1f} MPa at {v['strain_at_peak'] * 100:.2f} %" + \
-                      (" (no peak before the strain limit)" if "strain" in v["stop"] else "")
+                txt = f"q {v['peak'] / 1e6:.1f} MPa at {v['strain_at_peak'] * 100:.2f} %"
+            if not label.startswith("hydro") and "strain" in v["stop"]:
+                txt += " (no peak before the strain limit)"
             cells.append(f"{txt} ({v['n']} spheres, {v['device']})")
         diffs = []
         for size in SIZES if (material, label) in EXPERIMENT else ():
