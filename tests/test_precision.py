@@ -99,9 +99,12 @@ def test_a_bad_precision_is_refused():
 
 def tension_after_a_rigid_motion(spec, precision, offset, strain=2e-6, steps=3000):
     """Glued-platen tension to ``strain`` in about ``steps`` steps, the whole specimen first moved
-    rigidly by ``offset`` (m): the situation where float32 displacements lose the increments."""
+    rigidly by ``offset`` (m): the situation where float32 displacements lose the increments.
+    Undamped: local damping switches with the sign of each velocity, which turns round-off into
+    differences of the path (float64 with the offset: 1.8e-6 of the secant modulus at damping
+    0.4, 2.5e-8 undamped), and this test is about what the precision keeps."""
     model = concrete_model(spec, precision=precision)
-    sim = dw.Simulator(model, damping=0.4)
+    sim = dw.Simulator(model, damping=0.0)
     frame = GluedPlatens(model)
     sim.add_load(frame)
     sim.state.u.assign(np.tile(np.asarray(offset, dtype=np.float64), (model.n_spheres, 1)))
