@@ -591,7 +591,9 @@ def numbers(res: dict) -> dict:
            "strain_at_peak": float(ea[int(np.argmax(q))]) if len(q) else np.nan,
            "n": int(a["n_spheres"]), "device": str(a.get("device_name", a["device"])).replace("NVIDIA ", ""),
            "wall": float(a["wall_time_s"]),
-           "steps": int(a["steps"]), "stop": str((s.get("stops") or [""])[-1])}
+           "steps": int(a["steps"]), "stop": str((s.get("stops") or [""])[-1]),
+           # still rising at the end: the last point within 1 % of the largest
+           "peak_at_end": bool(len(q) and q[-1] >= 0.99 * np.max(q))}
     if a["protocol"] == "hydrostatic":
         out["peak"] = float(np.max(c["axial_stress"]))
         out["volumetric_strain"] = float(np.max(c["volumetric_strain"]))
@@ -623,7 +625,7 @@ def report(args) -> None:
                 txt = f"{v['peak'] / 1e6:.0f} MPa, eps_v {v['volumetric_strain'] * 100:.2f} %"
             elif label.startswith("triaxial"):
                 txt = f"q {v['peak'] / 1e6:.1f} MPa at {v['strain_at_peak'] * 100:.2f} %"
-            if not label.startswith("hydro") and "strain" in v["stop"]:
+            if not label.startswith("hydro") and "strain" in v["stop"] and v["peak_at_end"]:
                 txt += " (no peak before the strain limit)"
             cells.append(f"{txt} ({v['n']} spheres, {v['device']})")
         diffs = []
