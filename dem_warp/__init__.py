@@ -25,8 +25,9 @@ class _SourceKernels(importlib.abc.MetaPathFinder):
                                                       submodule_search_locations=[str(self.source.parent)])
 
 
+# first in line: an editable install of another checkout maps dem_warp.kernels to its own folder
 if not (Path(__file__).resolve().parent / "kernels").is_dir():
-    sys.meta_path.append(_SourceKernels())
+    sys.meta_path.insert(0, _SourceKernels())
 
 from dem_warp.guard import ContactCapacityError, DivergenceError, QuasiStaticWarning  # noqa: E402
 from dem_warp.materials import MORTAR, ROCK, LinkLaw, Material, MicroMacro  # noqa: E402
