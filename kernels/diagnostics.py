@@ -10,7 +10,7 @@ import warp as wp
 
 from . import kernel
 from .constants import BROKEN, CONTACT, DRIVEN_ROT, DRIVEN_X
-from .geometry import contact_arms, stretch, stretch_at
+from .geometry import contact_arms, stretch
 from .laws import interaction_law
 from .precision import name_of, vec3_of
 from .stiffness import interaction_area, normal_stiffness, shear_stiffness
@@ -92,7 +92,7 @@ def link_is_stiff(state: wp.int32, d0: Any, d_eq: wp.Float, du: Any):
     if state == BROKEN:
         return 0
     if state == CONTACT:
-        if stretch_at(d0, d_eq, du, wp.length(d0 + du)) >= type(d_eq)(0.0):
+        if stretch(d0, d_eq, du, d0 + du) >= type(d_eq)(0.0):
             return 0
     return 1
 
