@@ -224,6 +224,15 @@ def identified_overrides(material: str) -> dict:
         out.update({"materials.rock.tensile_strength": ROCK_IDENTIFIED.tensile_strength,
                     "materials.rock.cohesion": ROCK_IDENTIFIED.cohesion})
     return out
+def variant_overrides(material: str, variant: str) -> dict:
+    """The scene overrides of a variant; ``identified_pX`` is the identified one at the time-step
+    factor p = X (MODEL.md §5), to see whether a peak is converged in the time step."""
+    base, _, p = variant.partition("_p")
+    if base == "identified":
+        return {**identified_overrides(material), **({"solver.safety_factor": float(p)} if p else {})}
+    return VARIANTS[variant]
+
+
 # (material, test) pairs of the experiment matrix
 MATRIX = [("mortar", "tension"), ("mortar", "compression"), ("rock", "tension"), ("rock", "compression"),
           ("concrete", "tension"), ("concrete", "compression")]
@@ -260,7 +269,7 @@ def run_variant(material: str, test: str, variant: str, spec_file: Path, device:
     from dem_warp.sweep import apply_overrides
     from dem_warp.scene import scene_from_dict
     from dem_warp.kernels.constants import BROKEN, SOFTENING
-    extra = identified_overrides(material) if variant == "identified" else VARIANTS[variant]
+    extra = variant_overrides(material, variant)
     kind, _, stress = test.partition(":")          # e.g. 'triaxial:60e6' (confinement, Pa)
     raw = apply_overrides(base_scene(material, spec_file), {**overrides_of(kind, float(stress or 0.0)), **extra})
     scene = scene_from_dict(raw, spec_file.parent)
@@ -746,7 +755,8 @@ def main(argv=None) -> None:
     v = sub.add_parser("variants", help="the readings MODEL.md §9 leaves open, side by side (a JSON table)")
     v.add_argument("--out", type=Path, required=True)
     v.add_argument("--size", default="coarse", choices=list(SIZES))
-    v.add_argument("--variants", type=lambda s: s.split(","), default=list(VARIANTS))
+    v.add_argument("--variants", type=lambda s: s.split(","), default=list(VARIANTS),
+                   help="comma-separated names of VARIANTS; identified_p0.25: the identified parameters at p = 0.25")
     v.add_argument("--only", type=lambda s: s.split(","), default=["mortar", "rock", "concrete"])
     v.add_argument("--tests", type=lambda s: s.split(","), default=["tension", "compression"])
     v.add_argument("--device", default=None)
