@@ -9,6 +9,7 @@ Needs Debian's ``yade`` on PATH (a peer for comparison only; nothing of it is us
 Warp's CPU backend runs kernels on one thread; YADE is run with ``-j1``.
 """
 from __future__ import annotations
+import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
 
 import argparse
 import json

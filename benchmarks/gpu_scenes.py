@@ -17,6 +17,7 @@ each kernel of a step. ``--link-kernel`` compares link kernels on the same model
 'auto': the Simulator's choice for the device).
 """
 from __future__ import annotations
+import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
 
 import argparse
 import json

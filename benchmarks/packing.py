@@ -7,6 +7,7 @@ the smaller radius, fabric deviator norm, links per sphere, packing time (mesh i
 with a synthetic mesostructure, the voxel and sphere phase fractions.
 """
 from __future__ import annotations
+import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
 
 import argparse
 import json

@@ -8,6 +8,7 @@ strain (strain rate 5, 20 and 80 /s). Prints the change of the peak, of the stra
 of the mean post-peak slope against the base, for both tests.
 """
 from __future__ import annotations
+import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
 
 import argparse
 import json

@@ -8,6 +8,7 @@ parallel one includes starting the cluster. The peaks of both runs are compared:
 on the same device must agree to the last bit.
 """
 from __future__ import annotations
+import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
 
 import argparse
 import json

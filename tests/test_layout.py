@@ -1,6 +1,7 @@
 """A checkout runs its own code: ``dem_warp.kernels`` is the ``kernels/`` folder beside the
 ``dem_warp/`` that was imported, whatever else is installed (an editable install of another
-checkout maps the name to that checkout's folder)."""
+checkout maps the name to that checkout's folder), and a benchmark script measures the checkout it
+sits in, not a copy installed from it earlier."""
 import os
 import shutil
 import subprocess
@@ -22,3 +23,20 @@ def test_a_second_checkout_imports_its_own_kernels(tmp_path):
     package, kernels = (Path(line).resolve() for line in out.stdout.split())
     assert package == (other / "dem_warp" / "__init__.py").resolve()
     assert kernels == (other / "kernels" / "diagnostics.py").resolve()
+
+
+def test_a_benchmark_script_imports_its_checkout_before_an_installed_copy(tmp_path):
+    """``python3 benchmarks/X.py`` puts ``benchmarks/`` first on sys.path, so a ``dem_warp``
+    installed by ``pip install .`` (here: a stale one on PYTHONPATH) would shadow the checkout."""
+    stale = tmp_path / "site" / "dem_warp"
+    stale.mkdir(parents=True)
+    (stale / "__init__.py").write_text("raise ImportError('the installed copy, not the checkout')\n")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path / "site")}
+    scripts = sorted(p for p in (ROOT / "benchmarks").glob("*.py") if "dem_warp" in p.read_text() and p.stem != "_checkout")
+    assert len(scripts) >= 10
+    for script in scripts:
+        assert "import _checkout" in script.read_text(), script.name
+    for name in ("pareto.py", "thesis.py"):     # import dem_warp at the top
+        out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), "--help"], cwd=tmp_path, env=env,
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr

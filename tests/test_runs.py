@@ -248,10 +248,11 @@ def test_a_benchmark_on_a_device_that_does_not_exist_says_so():
     assert out.returncode != 0 and "device 'cuda:64' does not exist here" in out.stderr
 
 
-def test_the_thesis_matrix_selects_tests_by_whole_words():
+def test_the_thesis_matrix_selects_tests_by_whole_words(monkeypatch):
     """`thesis.py run --select "triaxial 50"` runs the 50 MPa triaxial, not the 500 MPa one too."""
     import importlib.util
     path = Path(__file__).resolve().parents[1] / "benchmarks" / "thesis.py"
+    monkeypatch.syspath_prepend(str(path.parent))       # its first import, benchmarks/_checkout.py
     spec = importlib.util.spec_from_file_location("thesis_matrix", path)
     thesis = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(thesis)
