@@ -22,7 +22,7 @@ the wall time of a batch in which all scenes but one end after a tenth of the st
 kernels skip them), to be read against the batch with all running and the scene alone.
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

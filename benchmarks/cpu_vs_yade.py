@@ -9,7 +9,7 @@ Needs Debian's ``yade`` on PATH (a peer for comparison only; nothing of it is us
 Warp's CPU backend runs kernels on one thread; YADE is run with ``-j1``.
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

@@ -17,7 +17,7 @@ each kernel of a step. ``--link-kernel`` compares link kernels on the same model
 'auto': the Simulator's choice for the device).
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

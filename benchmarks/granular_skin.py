@@ -4,7 +4,7 @@ time step reached, and how far the two runs end apart. Prints one JSON line per 
 
     python benchmarks/granular_skin.py specimen_fine_one_phase.h5 float64 200
 """
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 import json
 import sys
 import time

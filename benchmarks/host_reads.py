@@ -8,7 +8,7 @@ every 500 steps, run as one batch (dem_warp.batch); the counts are the same on a
 where they happen (the top callers of ``.numpy()``) says what to remove.
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import traceback

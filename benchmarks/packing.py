@@ -7,7 +7,7 @@ the smaller radius, fabric deviator norm, links per sphere, packing time (mesh i
 with a synthetic mesostructure, the voxel and sphere phase fractions.
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

@@ -29,7 +29,7 @@ peak (to the end of the test for triaxial, which hardens), over the reference pe
 on the Pareto front when no other run is both faster and more accurate in the curve norm.
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import itertools

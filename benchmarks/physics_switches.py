@@ -9,7 +9,7 @@ precision) at the same fixed dt. The table gives the time per step of the loadin
 the axial-stress curve over the largest stress (0 = bit for bit).
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

@@ -12,7 +12,7 @@ strain-controlled wall platens, and by platens plus four servo-controlled latera
 random assemblies of the given sizes. Prints tables; ``--json`` writes the rows.
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

@@ -8,7 +8,7 @@ strain (strain rate 5, 20 and 80 /s). Prints the change of the peak, of the stra
 of the mean post-peak slope against the base, for both tests.
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

@@ -17,7 +17,7 @@ On the 392-sphere Jerier cube of mortar (thesis Table 4):
 Prints tables; ``--png`` draws maps 1 and 2; ``--sections 5`` runs only some of them.
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

@@ -8,7 +8,7 @@ parallel one includes starting the cluster. The peaks of both runs are compared:
 on the same device must agree to the last bit.
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

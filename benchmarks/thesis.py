@@ -17,7 +17,7 @@ of 300 MPa and more, off below. ``run`` works without dask (one task after the o
 host that lacks it; each material is a sweep (``dem_warp.sweep``) with its own table.
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import importlib.util

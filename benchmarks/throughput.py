@@ -9,7 +9,7 @@ table; ``--json FILE`` also writes the rows. On CUDA it measures the device-to-d
 bandwidth and the memory-traffic floor of the data layout (bytes each step must move).
 """
 from __future__ import annotations
-import _checkout  # noqa: F401  (this checkout's dem_warp, not an installed copy)
+__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

@@ -35,7 +35,7 @@ def test_a_benchmark_script_imports_its_checkout_before_an_installed_copy(tmp_pa
     scripts = sorted(p for p in (ROOT / "benchmarks").glob("*.py") if "dem_warp" in p.read_text() and p.stem != "_checkout")
     assert len(scripts) >= 10
     for script in scripts:
-        assert "import _checkout" in script.read_text(), script.name
+        assert '__import__("_checkout")' in script.read_text(), script.name
     for name in ("pareto.py", "thesis.py"):     # import dem_warp at the top
         out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), "--help"], cwd=tmp_path, env=env,
                              capture_output=True, text=True, timeout=300)
