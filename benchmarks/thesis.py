@@ -225,13 +225,14 @@ def identified_overrides(material: str) -> dict:
         out.update({"materials.rock.tensile_strength": ROCK_IDENTIFIED.tensile_strength,
                     "materials.rock.cohesion": ROCK_IDENTIFIED.cohesion})
     return out
-SOLVER_TOKENS = {"p": "solver.safety_factor", "d": "solver.damping"}
+SOLVER_TOKENS = {"p": "solver.safety_factor", "d": "solver.damping", "r": "protocol.strain_rate"}
 
 
 def variant_overrides(material: str, variant: str) -> dict:
     """The scene overrides of a variant. ``identified`` may carry solver settings after it:
     ``identified_p0.25`` at the time-step factor p = 0.25, ``identified_d0.1`` at damping 0.1,
-    ``identified_p0.25_d0.1`` both (MODEL.md §5), to see whether a peak is converged in them."""
+    ``identified_r2.5`` at the strain rate 2.5 /s, ``identified_p0.25_d0.1`` both (MODEL.md §5),
+    to see whether a peak is converged in them."""
     base, *tokens = variant.split("_")
     if base == "identified":
         return {**identified_overrides(material), **{SOLVER_TOKENS[t[0]]: float(t[1:]) for t in tokens}}
@@ -761,8 +762,8 @@ def main(argv=None) -> None:
     v.add_argument("--out", type=Path, required=True)
     v.add_argument("--size", default="coarse", choices=list(SIZES))
     v.add_argument("--variants", type=lambda s: s.split(","), default=list(VARIANTS),
-                   help="comma-separated names of VARIANTS; identified_p0.25_d0.1: the identified parameters at "
-                   "p = 0.25 and damping 0.1")
+                   help="comma-separated names of VARIANTS; identified_p0.25_d0.1_r2.5: the identified parameters "
+                   "at p = 0.25, damping 0.1 and 2.5 /s")
     v.add_argument("--only", type=lambda s: s.split(","), default=["mortar", "rock", "concrete"])
     v.add_argument("--tests", type=lambda s: s.split(","), default=["tension", "compression"])
     v.add_argument("--device", default=None)
