@@ -225,17 +225,20 @@ def identified_overrides(material: str) -> dict:
         out.update({"materials.rock.tensile_strength": ROCK_IDENTIFIED.tensile_strength,
                     "materials.rock.cohesion": ROCK_IDENTIFIED.cohesion})
     return out
-SOLVER_TOKENS = {"p": "solver.safety_factor", "d": "solver.damping", "r": "protocol.strain_rate"}
+
+
+# the settings an ``identified`` variant's name may carry: identified_p0.25_d0.1_r2.5
+SETTING_TOKENS = {"p": "solver.safety_factor", "d": "solver.damping", "r": "protocol.strain_rate"}
 
 
 def variant_overrides(material: str, variant: str) -> dict:
-    """The scene overrides of a variant. ``identified`` may carry solver settings after it:
+    """The scene overrides of a variant. ``identified`` may carry settings after it:
     ``identified_p0.25`` at the time-step factor p = 0.25, ``identified_d0.1`` at damping 0.1,
-    ``identified_r2.5`` at the strain rate 2.5 /s, ``identified_p0.25_d0.1`` both (MODEL.md §5),
+    ``identified_r2.5`` at the strain rate 2.5 /s, ``identified_p0.25_d0.1`` at both (MODEL.md §5),
     to see whether a peak is converged in them."""
     base, *tokens = variant.split("_")
     if base == "identified":
-        return {**identified_overrides(material), **{SOLVER_TOKENS[t[0]]: float(t[1:]) for t in tokens}}
+        return {**identified_overrides(material), **{SETTING_TOKENS[t[0]]: float(t[1:]) for t in tokens}}
     return VARIANTS[variant]
 
 

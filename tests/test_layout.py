@@ -32,7 +32,8 @@ def test_a_benchmark_script_imports_its_checkout_before_an_installed_copy(tmp_pa
     stale.mkdir(parents=True)
     (stale / "__init__.py").write_text("raise ImportError('the installed copy, not the checkout')\n")
     env = {**os.environ, "PYTHONPATH": str(tmp_path / "site")}
-    scripts = sorted(p for p in (ROOT / "benchmarks").glob("*.py") if "dem_warp" in p.read_text() and p.stem != "_checkout")
+    scripts = sorted(p for p in (ROOT / "benchmarks").glob("*.py")
+                     if "dem_warp" in p.read_text() and p.stem != "_checkout")
     assert len(scripts) >= 10
     for script in scripts:
         assert '__import__("_checkout")' in script.read_text(), script.name
