@@ -1,4 +1,4 @@
-"""Imported first by every benchmark: this checkout's ``dem_warp`` before an installed copy.
+"""Imported first by every benchmark that uses dem_warp: this checkout's package before an installed copy.
 
 ``python3 benchmarks/X.py`` puts ``benchmarks/`` first on ``sys.path``, not the checkout's root,
 so a package installed with ``pip install .`` (the README's set-up command copies it) would be

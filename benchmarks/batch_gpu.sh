@@ -3,7 +3,8 @@
 #   OUT=dir WORK=dir [SIZES="1 4 16 64 256"] [STEPS=1500] [PARTS="batch matrix"] bash benchmarks/batch_gpu.sh
 # WORK holds the thesis cubes (thesis.py build; thesis.py one-phase on a host without gmsh).
 # Beyond numpy, warp-lang and h5py, `batch` needs nothing; `matrix`, `identify`, `fine` and `pareto`
-# need scipy (the specimen check, the packing, the identification), the runs meshio with rich (crack files).
+# need scipy (the specimen check, the packing, the identification); runs that write result folders
+# need meshio with rich too (crack files).
 # Parts, each within its own time limit (T_BATCH, T_MATRIX, T_IDENTIFY, T_FINE seconds):
 #   batch     benchmarks/batch.py: B coarse cubes against one alone and B one after another, then
 #             B = 64 with read ahead off (T_BATCH_OFF);
