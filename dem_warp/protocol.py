@@ -193,7 +193,10 @@ class Loading(Phase):
 
     def stop(self, run, point):
         p = run.protocol
-        load = abs(point["axial_stress"] - point["lateral_stress"])
+        # signed: the deviator this phase drives (compression positive, tension and extension
+        # the other way), so a deviator of the wrong sign (the servo's overshoot after a
+        # confinement ramp) is never taken for a peak
+        load = self.axial_sign * (point["axial_stress"] - point["lateral_stress"])
         run.track_peak(load)
         strain = abs(point["axial_strain"] - run.phase_start_strain)
         if strain >= p.max_strain:

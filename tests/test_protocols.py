@@ -221,3 +221,41 @@ def test_walls_and_glued_platens_are_loading_devices(cube):
         state = device.state_dict()
         device.load_state_dict(state)
         assert all(np.array_equal(np.asarray(v), np.asarray(device.state_dict()[k])) for k, v in state.items())
+
+
+class _PhaseRun:
+    """What a loading phase's stop rule reads of its Runner, with the Runner's own peak tracking."""
+    track_peak = dw.protocols.Runner.track_peak
+    phase_start_strain = dw.protocols.Runner.phase_start_strain
+    peak_load = dw.protocols.Runner.peak_load
+
+    def __init__(self, protocol, phase_start_strain, can_pull=False):
+        self.protocol = protocol
+        self.rs = dw.protocols.RunnerState(phase_start_strain=phase_start_strain)
+        self.curve = {"step": [], "axial_strain": []}
+        self.frame = type("Frame", (), {"can_pull": can_pull})()
+
+    def stop(self, phase, strain, axial, lateral=0.0):
+        self.curve["step"].append(len(self.curve["step"]))
+        self.curve["axial_strain"].append(strain)
+        return phase.stop(self, {"axial_strain": strain, "axial_stress": axial, "lateral_stress": lateral})
+
+
+def test_a_deviator_of_the_wrong_sign_after_the_confinement_is_not_a_peak():
+    """The first two points of a fine-cube triaxial at 300 MPa once stopped it: q = -1.03 MPa
+    just after the ramp was taken for a 1.03 MPa peak and q = +0.41 MPa for a 60 % drop from it.
+    A real peak and its drop still stop the phase, in compression and in tension."""
+    p = Protocol(kind="triaxial_compression", confinement=300e6, strain_rate=10.0, max_strain=0.04, peak_drop=0.4)
+    loading = p.phases()[1]
+    run = _PhaseRun(p, phase_start_strain=0.0277)
+    assert run.stop(loading, 0.0277292, 298.40e6, 299.43e6) is None
+    assert run.stop(loading, 0.0278165, 300.30e6, 299.89e6) is None
+    assert run.peak_load == pytest.approx(0.41e6, rel=1e-6)
+    assert run.stop(loading, 0.0300, 400e6, 300e6) is None                    # q rises to 100 MPa
+    assert run.stop(loading, 0.0340, 330e6, 300e6).startswith("compression: load fell to 0.30")
+    p = Protocol(kind="uniaxial_tension", strain_rate=5.0, max_strain=0.004, peak_drop=0.4)
+    run = _PhaseRun(p, phase_start_strain=0.0, can_pull=True)                   # glued platens
+    tension = p.phases()[0]
+    assert run.stop(tension, -1e-4, -9e6) is None
+    assert run.peak_load == pytest.approx(9e6)
+    assert run.stop(tension, -2e-4, -3e6).startswith("tension: load fell to 0.33")
