@@ -209,7 +209,10 @@ def main() -> None:
                     help="reference and every run on the coarser specimen: the scheme's error alone")
     ap.add_argument("--png")
     ap.add_argument("--json")
+    ap.add_argument("--replot", type=Path, help="a --specimen grid's JSON: its front and --png, without running")
     args = ap.parse_args()
+    if args.replot is not None:
+        return replot(args.replot, args.png)
     if args.specimen is not None:
         return thesis_grid(args)
     cfg = SCENES[args.scene]
@@ -284,6 +287,16 @@ def pareto_front(rows, time_name):
     return ok
 
 
+def replot(path: Path, png: str | None) -> None:
+    """A thesis-cube grid written by ``--specimen ... --json`` (on a host without matplotlib,
+    say): its front printed and its figure drawn here."""
+    d = json.loads(path.read_text())
+    ok = pareto_front(d["rows"], "wall time alone")
+    if png:
+        plot(ok, f"mortar {d['scene']}, {Path(d['specimen']).stem} ({d['spheres']} spheres), batched on "
+                 f"{d['device']}", png, xlabel="wall time alone, estimated from ms/step (s)")
+
+
 def plot(ok, title, path, xlabel="wall time on one CPU core (s)"):
     import matplotlib
     matplotlib.use("Agg")
@@ -305,7 +318,7 @@ def plot(ok, title, path, xlabel="wall time on one CPU core (s)"):
     ax.set_xlabel(xlabel)
     ax.set_ylabel("RMS curve error / reference peak")
     sized = f", large markers {sizes[-1]} spheres" if len(sizes) > 1 else ""
-    ax.set_title(f"{title}\nsquares float64{sized}; Pareto front in red", fontsize=9)
+    ax.set_title(f"{title}\nsquares float64{sized}; Pareto front in red", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 

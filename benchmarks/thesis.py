@@ -417,19 +417,20 @@ def localisation_figure(args) -> None:
 
 def resolution(args) -> None:
     """Peak against sphere count, one line per (material, test, reading) of the variant tables,
-    with the change from one size to the next; a table on stdout and a figure."""
+    with the change from one size to the next; a table on stdout and a figure. Where two tables
+    hold the same specimen (a GPU run and its CPU check), the first one given counts."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     rows = [r for table in args.json for r in json.loads(table.read_text()) if "error" not in r]
     series: dict = {}
     for r in rows:
-        series.setdefault((r["material"], r["test"], r["variant"]), []).append((r["n_spheres"], r["peak"]))
+        series.setdefault((r["material"], r["test"], r["variant"]), {}).setdefault(r["n_spheres"], r["peak"])
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     print("| material | test | reading | spheres | peak (MPa) | change to the next size |")
     print("|---|---|---|---|---|---|")
     for (material, test, variant), points in sorted(series.items()):
-        points = sorted(set(points))
+        points = sorted(points.items())
         if len(points) < 2:
             continue
         n, peak = np.array(points).T
@@ -703,8 +704,11 @@ def figures(found: dict, where: Path) -> None:
                     c = r["curve"]
                     load = c["phase"] == c["phase"].max()
                     n = r["attrs"]["n_spheres"]
+                    # one colour per confinement in the triaxial panels (both cubes), else per cube
+                    color = f"C{labels.index(label) if panel.startswith('triaxial') else list(SIZES).index(size)}"
                     if panel == "hydrostatic 650 MPa":
-                        ax.plot(100 * c["volumetric_strain"], c["axial_stress"] / 1e6, style[size], label=f"{n} sph.")
+                        ax.plot(100 * c["volumetric_strain"], c["axial_stress"] / 1e6, style[size], color=color,
+                                label=f"{n} sph.")
                         ax.set_xlabel("volumetric strain (%)")
                         ax.set_ylabel("mean stress (MPa)")
                         continue
@@ -713,11 +717,11 @@ def figures(found: dict, where: Path) -> None:
                     name = label.replace("triaxial ", "") if panel.startswith("triaxial") else f"{n} sph."
                     if panel == "triaxial volume":   # compaction (> 0) then dilatancy
                         ax.plot(100 * ea, 100 * (c["volumetric_strain"][load] - c["volumetric_strain"][load][0]),
-                                style[size], label=name if size == "coarse" else None)
+                                style[size], color=color, label=name if size == "coarse" else None)
                         ax.set_xlabel("axial strain in the deviatoric phase (%)")
                         ax.set_ylabel("volumetric strain change (%)")
                         continue
-                    line, = ax.plot(100 * ea, q / 1e6, style[size], label=name if size == "coarse" or
+                    line, = ax.plot(100 * ea, q / 1e6, style[size], color=color, label=name if size == "coarse" or
                                     panel != "triaxial" else None)
                     if panel == "compression":
                         ax.plot(-100 * c["lateral_strain"][load], q / 1e6, style[size], color=line.get_color(),
@@ -730,7 +734,9 @@ def figures(found: dict, where: Path) -> None:
                 ax.plot(100 * EXPERIMENT_STRAIN[key], EXPERIMENT[key] / 1e6, "k*", ms=9, label="experimental peak (thesis)")
             elif key in EXPERIMENT:
                 ax.axhline(EXPERIMENT[key] / 1e6, color="k", lw=0.8, ls=":", label="experiment (thesis)")
-            ax.set_title(f"{material}: {panel}")
+            ax.set_title(f"{material}: {panel}" + (" (solid coarse, dashed fine)" if panel.startswith("triaxial")
+                                                     and any(k[0] == "fine" and k[1] == material for k in found) else ""),
+                         fontsize=9)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
         fig.tight_layout()
