@@ -131,6 +131,7 @@ def main(argv=None) -> None:
                "curve_diff": diff, "errors": [repr(e) for e in errors], "device": str(wp.get_device(device).name),
                "steps": args.steps, "mixed": args.mixed, "launches_per_step_run": tm["launches"] / tm["steps"],
                "device_ms_per_step": 1e3 * tm["device_s"] / tm["steps"], "host_ms_per_step": 1e3 * tm["host_s"] / tm["steps"],
+               "ahead_ms_per_step": 1e3 * tm["ahead_s"] / tm["steps"],
                "kernels_ms_per_step": kernels, "read_ahead": read_ahead}
         if args.held and n > 1:
             from dem_warp.protocol import Protocol
@@ -147,7 +148,8 @@ def main(argv=None) -> None:
               f"{row['speedup']:>12.1f}x {diff:>10.1e} {row['step_ms']:>8.3f} {launches:>8} {' '.join(row['errors'])}"
               + (f"  held: {row['held_batch_s']:.2f} s" if "held_batch_s" in row else ""), flush=True)
         print(f"{'':>4} graph launches/step {row['launches_per_step_run']:.4f}, device {row['device_ms_per_step']:.4f} "
-              f"ms/step, host {row['host_ms_per_step']:.4f} ms/step, read ahead {'on' if read_ahead else 'off'}"
+              f"ms/step (launching the read ahead {row['ahead_ms_per_step']:.4f}), host {row['host_ms_per_step']:.4f} "
+              f"ms/step, read ahead {'on' if read_ahead else 'off'}"
               + "".join(f"\n{'':>6}{k[:60]:<60} {v:8.4f} ms" for k, v in sorted(kernels.items(), key=lambda kv: -kv[1])),
               flush=True)
         del batch

@@ -175,8 +175,8 @@ def run(args) -> None:
         print(f"{sum(len(t) for t in tables)} tests in batches: {time.perf_counter() - t:.1f} s", flush=True)
         for tm in timings:        # where each batch's time went (dem_warp.batch.Batch.timing)
             print(f"  batch of {tm['places']} places for {tm['scenes']} scenes, {tm['spheres']:,} spheres: "
-                  f"{tm['steps']:,} steps in {tm['launches']:,} launches, device {tm['device_s']:.1f} s, "
-                  f"host {tm['host_s']:.1f} s", flush=True)
+                  f"{tm['steps']:,} steps in {tm['launches']:,} launches, device {tm['device_s']:.1f} s (launching the "
+                  f"read ahead {tm['ahead_s']:.1f} s), host {tm['host_s']:.1f} s", flush=True)
 
 
 def print_rows(size: str, material: str, rows: list[dict]) -> None:

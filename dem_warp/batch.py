@@ -41,6 +41,7 @@ import numpy as np
 import warp as wp
 
 from dem_warp.kernels.constants import HELD, STATUS_NONFINITE, STATUS_SIZE
+from dem_warp.kernels.diagnostics import BLOCK, reduction_threads
 from dem_warp.model import Links, Model
 from dem_warp.simulator import Simulator
 from dem_warp.state import State
@@ -354,8 +355,9 @@ class Batch:
             kernel = "per_link_gather" if self.model.device.is_cuda else "per_sphere"
         self.stepper = BatchStepper(self, self.model, self.state, self.scenes[0].sim, kernel)
         # where a run's wall time goes (benchmarks/batch.py --parts): launches with the packed
-        # status read that waits for them, and the scenes' own host work between launches
-        self.timing = {"launches": 0, "steps": 0, "device_s": 0.0, "host_s": 0.0}
+        # status read that waits for them (of which ahead_s: launching the ending scenes' check
+        # reductions and queueing their copies), and the scenes' own host work between launches
+        self.timing = {"launches": 0, "steps": 0, "device_s": 0.0, "ahead_s": 0.0, "host_s": 0.0}
 
     def _scene(self, spec: SceneSpec, spheres, links) -> BatchScene:
         from dem_warp.run import make_run
@@ -457,6 +459,38 @@ class Batch:
         self.invalidate_graph()
 
     # the loop ----------------------------------------------------------------------------------
+    def _launch_checks(self) -> list:
+        """The kinetic energy and the skin test's motion of every place's scene in one launch
+        (kernels.diagnostics scene_checks), their two copies queued: what each ending scene's
+        host check would otherwise launch and copy on its own (Simulator.shared_checks)."""
+        ranges = tuple(scene.spheres for scene in self.scenes)
+        if getattr(self, "_check_ranges", None) != ranges:      # places refilled: new ranges
+            self._check_ranges = ranges
+            first, last = (np.array(r, dtype=np.int32) for r in zip(*ranges))
+            dev = self.model.device
+            self._check_first, self._check_last = wp.array(first, device=dev), wp.array(last, device=dev)
+            self._check_energy = wp.zeros(len(ranges), dtype=wp.float64, device=dev)
+            self._check_motion = wp.zeros(2 * len(ranges), dtype=wp.float64, device=dev)
+            self._check_stride = reduction_threads(int(np.max(last - first)), dev)
+        m, st = self.model, self.state
+        self._check_energy.zero_()
+        self._check_motion.zero_()
+        wp.launch(self.stepper.D.scene_checks, len(self._check_ranges) * self._check_stride,
+                  inputs=[self._check_first, self._check_last, m.mass, m.inertia, st.v, st.w, m.flags, st.u,
+                          st.u_build, st.u_chunk, self._check_energy, self._check_motion, self._check_stride],
+                  device=m.device, block_dim=BLOCK)
+        return self.stepper._queue([self._check_energy, self._check_motion])
+
+    def _give_checks(self, shared: list, ending: list) -> None:
+        """After the batch's wait: each ending scene's share of :meth:`_launch_checks`."""
+        energy, motion = (Simulator._host(b) for b in shared)
+        place = {id(scene): k for k, scene in enumerate(self.scenes)}
+        for scene in ending:
+            if scene.sim._ahead is None:          # dropped (a non-finite value): it reads its own
+                continue
+            k = place[id(scene)]
+            scene.sim.give_ahead([energy[k:k + 1].copy(), motion[2 * k:2 * k + 2].copy()])
+
     def _check_finite(self) -> None:
         """After a launch: a non-finite value anywhere is traced to its scenes, whose own guard
         then stops them; the others are left alone."""
@@ -538,10 +572,15 @@ class Batch:
             t0 = time.perf_counter()
             self.stepper.launch_steps(n)
             ending = [scene for scene in live if scene.left == n]
+            t_ahead = time.perf_counter()
             if self.read_ahead:      # their checks' read-backs queued: the status read waits once for all
+                shared = self._launch_checks()
                 for scene in ending:
-                    scene.sim.read_ahead()
+                    scene.sim.read_ahead(shared=True)
+            t_ahead = time.perf_counter() - t_ahead
             self._check_finite()
+            if self.read_ahead:
+                self._give_checks(shared, ending)
             t1 = time.perf_counter()
             for scene in live:
                 scene.left -= n
@@ -552,5 +591,6 @@ class Batch:
             tm["launches"] += 1
             tm["steps"] += n
             tm["device_s"] += t1 - t0
+            tm["ahead_s"] += t_ahead
             tm["host_s"] += time.perf_counter() - t1
             yield

@@ -107,12 +107,14 @@ class ContactRows:
                   device=self.device)
 
     # the skin test -----------------------------------------------------------------------------
-    def reductions(self) -> list:
-        """Launches the reductions of the skin test; the arrays to read back after the chunk."""
+    def reductions(self, motion: bool = True) -> list:
+        """Launches the reductions of the skin test; the arrays to read back after the chunk.
+        ``motion=False``: the motion's (``_motion``) is a batch's, for all its scenes at once."""
         s = self.state
-        self._motion.zero_()
-        reduction_launch(self.D.max_displacements, self.model.n_spheres, [s.u, s.u_build, s.u_chunk, self._motion],
-                         self.device)
+        if motion:
+            self._motion.zero_()
+            reduction_launch(self.D.max_displacements, self.model.n_spheres,
+                             [s.u, s.u_build, s.u_chunk, self._motion], self.device)
         if self._fit_used:
             self._launch_moments()
             return [self._motion, self._moments]

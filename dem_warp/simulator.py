@@ -383,26 +383,44 @@ class Simulator:
             wp.synchronize_device(self.device)
         return [self._host(b) for b in buffers]
 
-    def _check_arrays(self) -> list:
+    def _check_arrays(self, shared: bool = False) -> list:
         """Launches the reductions of the host check after a chunk (the guard's kinetic energy,
-        the skin test's motion); the arrays it reads back."""
-        self._launch_kinetic_energy(free_only=True)
+        the skin test's motion); the arrays it reads back. ``shared``: a batch launches the two
+        for all its scenes at once (:meth:`shared_checks`), so only the skin fit's, if any."""
+        if not shared:
+            self._launch_kinetic_energy(free_only=True)
         arrays = [self.state.status, self._energy]
         if self.contacts:
-            arrays += self.contact_rows.reductions()
+            arrays += self.contact_rows.reductions(motion=not shared)
         return arrays
 
-    def read_ahead(self) -> None:
+    def shared_checks(self) -> list:
+        """The arrays of the host check whose values a batch's one launch gives every scene:
+        the kinetic energy, and the skin test's motion where there are contacts."""
+        return [self._energy] + ([self.contact_rows._motion] if self.contacts else [])
+
+    def read_ahead(self, shared: bool = False) -> None:
         """For a scene of a batch whose chunk has just ended (dem_warp.batch): the reductions of
         its host check launched and their copies queued, not waited for, and, when the chunk ends
         a ``run``/``chunks`` call (a protocol records then), the reads of ``record_reads`` too. The
         batch waits once for all its scenes; :meth:`after_chunk` and :meth:`fetch` then read them
-        with no wait of their own, and the batch drops what was not read (:meth:`drop_ahead`)."""
-        self._ahead = self._check_arrays()
-        self.queue_ahead(*self._ahead)
+        with no wait of their own, and the batch drops what was not read (:meth:`drop_ahead`).
+        ``shared``: the batch hands in the values of :meth:`shared_checks` after its wait
+        (:meth:`give_ahead`) instead."""
+        self._ahead = self._check_arrays(shared)
+        own = self._ahead
+        if shared:
+            common = {id(a) for a in self.shared_checks()}
+            own = [a for a in own if id(a) not in common]
+        self.queue_ahead(*own)
         if self._call_ends:
             for queue_reads in self.record_reads:
                 queue_reads()
+
+    def give_ahead(self, values: list) -> None:
+        """Host values of :meth:`shared_checks`, in its order, read by the batch for this scene."""
+        for a, value in zip(self.shared_checks(), values):
+            self._ahead_reads[id(a)] = (a, value)
 
     def queue_ahead(self, *arrays) -> None:
         """Copies of ``arrays`` queued for the host work after this chunk (see :meth:`fetch`)."""

@@ -97,6 +97,18 @@ def link_is_stiff(state: wp.int32, d0: Any, d_eq: wp.Float, du: Any):
     return 1
 
 
+@wp.func
+def sphere_kinetic_energy(mass: Any, inertia: Any, v: Any, w: Any, mask: wp.int32):
+    """One sphere's kinetic energy, less the degrees of freedom that ``mask`` marks driven."""
+    e = type(mass)(0.0)
+    for k in range(3):
+        if (mask & (DRIVEN_X << k)) == 0:
+            e += type(mass)(0.5) * mass * v[k] * v[k]
+    if (mask & DRIVEN_ROT) == 0:
+        e += type(mass)(0.5) * inertia * wp.dot(w, w)
+    return e
+
+
 @functools.cache
 def diagnostic_kernels(real=wp.float32):
     """The diagnostic kernels for state arrays of precision ``real``, as a namespace."""
@@ -113,14 +125,7 @@ def diagnostic_kernels(real=wp.float32):
         t = wp.tid()
         total = wp.float64(0.0)
         for i in range(t, mass.shape[0], stride):
-            mask = flags[i] * free_only
-            e = real(0.0)
-            for k in range(3):
-                if (mask & (DRIVEN_X << k)) == 0:
-                    e += real(0.5) * mass[i] * v[i][k] * v[i][k]
-            if (mask & DRIVEN_ROT) == 0:
-                e += real(0.5) * inertia[i] * wp.dot(w[i], w[i])
-            total += wp.float64(e)
+            total += wp.float64(sphere_kinetic_energy(mass[i], inertia[i], v[i], w[i], flags[i] * free_only))
         block_add(out, 0, total)
 
     @kernel(module=module)
@@ -300,6 +305,31 @@ def diagnostic_kernels(real=wp.float32):
         block_max(out, 1, wp.float64(this_chunk), t)
 
     @kernel(module=module)
+    def scene_checks(first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32), mass: wp.array(dtype=real),
+                     inertia: wp.array(dtype=real), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
+                     flags: wp.array(dtype=wp.int32), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
+                     u_chunk: wp.array(dtype=vec3), energy: wp.array(dtype=wp.float64),
+                     motion: wp.array(dtype=wp.float64), stride: int):
+        """The reductions of every scene's host check in a batch (dem_warp.batch) in one launch:
+        scene s (spheres first[s] to last[s]) gets the kinetic energy of its free degrees of
+        freedom in energy[s] (kinetic_energy with free_only) and max |u - u_build|, max
+        |u - u_chunk| in motion[2s], motion[2s + 1] (max_displacements). Thread t works for
+        scene t // stride; the stride is whole blocks, so no block spans two scenes (on the CPU
+        one thread a scene: the same sums in the same order as the scene's own launches)."""
+        t = wp.tid()
+        s = t // stride
+        total = wp.float64(0.0)
+        since_build = real(0.0)
+        this_chunk = real(0.0)
+        for i in range(first[s] + t % stride, last[s], stride):
+            total += wp.float64(sphere_kinetic_energy(mass[i], inertia[i], v[i], w[i], flags[i]))
+            since_build = wp.max(since_build, wp.length(u[i] - u_build[i]))
+            this_chunk = wp.max(this_chunk, wp.length(u[i] - u_chunk[i]))
+        block_add(energy, s, total)
+        block_max(motion, 2 * s, wp.float64(since_build), t)
+        block_max(motion, 2 * s + 1, wp.float64(this_chunk), t)
+
+    @kernel(module=module)
     def motion_moments(x: wp.array(dtype=wp.vec3f), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
                        out: wp.array(dtype=wp.float64), stride: int):
         """Sums of the least-squares affine fit of u - u_build over the positions x at the last
@@ -362,7 +392,7 @@ def diagnostic_kernels(real=wp.float32):
         du = u[link_b[l]] - u[link_a[l]]
         out[l] = stretch(link_d0[l], link_d_eq[l], du, link_d0[l] + du) / link_d_eq[l]
 
-    return SimpleNamespace(kinetic_energy=kinetic_energy, momentum=momentum, link_elastic_energy=link_elastic_energy,
+    return SimpleNamespace(kinetic_energy=kinetic_energy, scene_checks=scene_checks, momentum=momentum, link_elastic_energy=link_elastic_energy,
                            link_stiffness=link_stiffness, link_stiffness_shares=link_stiffness_shares,
                            link_stiffness_gather=link_stiffness_gather, contact_stiffness=contact_stiffness,
                            critical_time_step=critical_time_step, link_pair_stiffness=link_pair_stiffness,

@@ -300,3 +300,23 @@ def test_scenes_whose_chunks_end_together_wait_once_per_launch_and_give_the_same
     assert reads_off >= launches          # every launch ends some scene's chunk: its own wait
     for a, b in zip(on.scenes, off.scenes):
         assert_same_run(a.run, b.run)
+
+
+def test_the_batch_check_launch_gives_each_scene_its_own_check_values_bit_for_bit():
+    """One launch for every scene (Batch._launch_checks) against each scene's own reductions of
+    its host check: the same kinetic energy and skin-test motion, bit for bit on the CPU, for
+    three specimens of different sizes mid-run."""
+    protocols = three_protocols()
+    specs = [SceneSpec(concrete_model(small_cube(seed)), p, OPTS, f"seed {seed}") for seed, p in enumerate(protocols)]
+    batch = Batch(specs)
+    for k, _ in enumerate(batch.stepping()):
+        if k == 30:
+            break
+    shared = [b.copy() for b in batch._launch_checks()]
+    assert len({s.spheres[1] - s.spheres[0] for s in batch.scenes}) == 3
+    for k, scene in enumerate(batch.scenes):
+        sim = scene.sim
+        own = sim._read(*sim._check_arrays()[1:3])
+        assert own[0][0] > 0.0 and own[1][0] > 0.0
+        assert np.array_equal(own[0], shared[0][k:k + 1])
+        assert np.array_equal(own[1], shared[1][2 * k:2 * k + 2])
