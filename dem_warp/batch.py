@@ -358,6 +358,7 @@ class Batch:
         # status read that waits for them (of which ahead_s: launching the ending scenes' check
         # reductions and queueing their copies), and the scenes' own host work between launches
         self.timing = {"launches": 0, "steps": 0, "device_s": 0.0, "ahead_s": 0.0, "host_s": 0.0}
+        self._check_ranges = None           # the places' sphere ranges of _launch_checks' arrays
 
     def _scene(self, spec: SceneSpec, spheres, links) -> BatchScene:
         from dem_warp.run import make_run
@@ -464,7 +465,7 @@ class Batch:
         (kernels.diagnostics scene_checks), their two copies queued: what each ending scene's
         host check would otherwise launch and copy on its own (Simulator.shared_checks)."""
         ranges = tuple(scene.spheres for scene in self.scenes)
-        if getattr(self, "_check_ranges", None) != ranges:      # places refilled: new ranges
+        if self._check_ranges != ranges:      # the first launch, or places refilled with new ranges
             self._check_ranges = ranges
             first, last = (np.array(r, dtype=np.int32) for r in zip(*ranges))
             dev = self.model.device
