@@ -392,7 +392,8 @@ def diagnostic_kernels(real=wp.float32):
         du = u[link_b[l]] - u[link_a[l]]
         out[l] = stretch(link_d0[l], link_d_eq[l], du, link_d0[l] + du) / link_d_eq[l]
 
-    return SimpleNamespace(kinetic_energy=kinetic_energy, scene_checks=scene_checks, momentum=momentum, link_elastic_energy=link_elastic_energy,
+    return SimpleNamespace(kinetic_energy=kinetic_energy, scene_checks=scene_checks, momentum=momentum,
+                           link_elastic_energy=link_elastic_energy,
                            link_stiffness=link_stiffness, link_stiffness_shares=link_stiffness_shares,
                            link_stiffness_gather=link_stiffness_gather, contact_stiffness=contact_stiffness,
                            critical_time_step=critical_time_step, link_pair_stiffness=link_pair_stiffness,
