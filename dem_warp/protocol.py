@@ -32,7 +32,8 @@ class Protocol:
                       onto the specimen's faces under this axial stress (servo), Pa; a rough
                       face otherwise touches a few spheres only and the first points are bedding
       max_strain      stop when the axial strain of the loading phase passes this (absolute)
-      peak_drop       stop when the load falls below this fraction of its peak (0 disables)
+      peak_drop       stop when the load falls below this fraction of its peak (0 disables); in a
+                      triaxial a peak counts once above tolerance x confinement (servo noise)
       max_steps       stop after this many steps in all
       tolerance       a stress-controlled phase is reached when every wall is within this
                       fraction of its target
@@ -203,10 +204,14 @@ class Loading(Phase):
             return f"{self.name}: axial strain limit {p.max_strain:g} reached"
         peak_strain = (abs(run.curve["axial_strain"][run.rs.peak_index] - run.phase_start_strain)
                        if run.rs.peak_index >= 0 else 0.0)
+        # a peak within the servo's tolerance of the confinement is the servo's noise, not a
+        # strength: a 1.3 cm fine concrete cube at 500 MPa once stopped at 0.05 % strain on a
+        # 7.9 MPa "peak" (its lateral walls may sit 10 MPa off their target)
+        noise = p.tolerance * p.confinement if self.lateral == "stress" else 0.0
         # past the peak (by a tenth of its strain, so one noisy point cannot stop a test) and
         # below the drop fraction
         if (p.peak_drop > 0.0 and peak_strain > 0.0 and strain >= 1.1 * peak_strain
-                and load < p.peak_drop * run.peak_load):
+                and run.peak_load > noise and load < p.peak_drop * run.peak_load):
             return f"{self.name}: load fell to {load / run.peak_load:.2f} of its peak {run.peak_load / 1e6:.2f} MPa"
         if self.axial_sign < 0 and not run.frame.can_pull and point["axial_stress"] <= 0.0:
             return f"{self.name}: the platens lost contact (axial stress <= 0)"

@@ -259,3 +259,22 @@ def test_a_deviator_of_the_wrong_sign_after_the_confinement_is_not_a_peak():
     assert run.stop(tension, -1e-4, -9e6) is None
     assert run.peak_load == pytest.approx(9e6)
     assert run.stop(tension, -2e-4, -3e6).startswith("tension: load fell to 0.33")
+
+
+def test_a_peak_within_the_servos_tolerance_of_the_confinement_does_not_stop_a_triaxial():
+    """A 1.3 cm fine concrete cube at 500 MPa once stopped at 0.05 % strain: its deviator rose to
+    7.87 MPa and dipped to 0.76 of it, inside the 2 % (10 MPa) the lateral walls may sit off their
+    target. That is no peak; one above the band and its drop still stop the phase."""
+    p = Protocol(kind="triaxial_compression", confinement=500e6, strain_rate=10.0, max_strain=0.04, peak_drop=0.9)
+    loading = p.phases()[1]
+    run = _PhaseRun(p, phase_start_strain=0.08)
+    assert run.stop(loading, 0.0804, 503.0e6, 495.13e6) is None           # q = 7.87 MPa
+    assert run.stop(loading, 0.0805, 500.0e6, 494.02e6) is None           # 0.76 of it: servo noise
+    assert run.stop(loading, 0.0900, 780e6, 500e6) is None                # q = 280 MPa
+    assert run.stop(loading, 0.0930, 740e6, 500e6).startswith("compression: load fell to 0.86")
+    # without confinement every peak counts, however small
+    p = Protocol(kind="uniaxial_compression", strain_rate=1.0, max_strain=0.02, peak_drop=0.9)
+    run = _PhaseRun(p, phase_start_strain=0.0)
+    compression = p.phases()[-1]
+    assert run.stop(compression, 1e-4, 5e6) is None
+    assert run.stop(compression, 2e-4, 4e6).startswith("compression: load fell to 0.80")
