@@ -228,17 +228,20 @@ def identified_overrides(material: str) -> dict:
 
 
 # the settings an ``identified`` variant's name may carry: identified_p0.25_d0.1_r2.5
-SETTING_TOKENS = {"p": "solver.safety_factor", "d": "solver.damping", "r": "protocol.strain_rate"}
+SETTING_TOKENS = {"p": "solver.safety_factor", "d": "solver.damping", "r": "protocol.strain_rate",
+                  "z": "model.interface_zone"}
 
 
 def variant_overrides(material: str, variant: str) -> dict:
-    """The scene overrides of a variant. ``identified`` may carry settings after it:
-    ``identified_p0.25`` at the time-step factor p = 0.25, ``identified_d0.1`` at damping 0.1,
+    """The scene overrides of a variant. ``identified`` and ``default`` may carry settings after
+    them: ``identified_p0.25`` at the time-step factor p = 0.25, ``identified_d0.1`` at damping 0.1,
     ``identified_r2.5`` at the strain rate 2.5 /s, ``identified_p0.25_d0.1`` at both (MODEL.md §5),
-    to see whether a peak is converged in them."""
+    to see whether a peak is converged in them; ``default_z0.0005`` with an interface zone 0.5 mm
+    thick (MODEL.md §2)."""
     base, *tokens = variant.split("_")
-    if base == "identified":
-        return {**identified_overrides(material), **{SETTING_TOKENS[t[0]]: float(t[1:]) for t in tokens}}
+    if base in ("identified", "default"):
+        fixed = identified_overrides(material) if base == "identified" else {}
+        return {**fixed, **{SETTING_TOKENS[t[0]]: float(t[1:]) for t in tokens}}
     return VARIANTS[variant]
 
 

@@ -9,13 +9,14 @@ from dem_warp.specimen import AGGREGATE_PHASE, PORE_PHASE, Specimen
 
 
 def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor: float = 3.0,
-                   keep_pores: bool = False, device: str = "cpu", **kw):
+                   keep_pores: bool = False, device: str = "cpu", interface_zone: float = 0.0, **kw):
     """Model of a specimen with the link rules of MODEL.md §2.
 
     mortar-mortar: mortar; same aggregate: rock; mortar-aggregate: mean E and nu, mortar C0 and
     T / interface_factor; different aggregates: mortar E and nu, mortar C0 and T /
-    interface_factor. Pore spheres stand for voids and are removed unless ``keep_pores`` (they
-    are then mortar).
+    interface_factor; with ``interface_zone`` > 0 (m) also the mortar-mortar links whose midpoint
+    lies within that distance of an aggregate: mortar E and nu, C0 and T / interface_factor. Pore
+    spheres stand for voids and are removed unless ``keep_pores`` (they are then mortar).
     """
     mortar = mortar or MORTAR
     rock = rock or ROCK
@@ -23,6 +24,7 @@ def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor:
     phase = np.where(specimen.phase[keep] == AGGREGATE_PHASE, 1, 0)
     aggregate = np.where(phase == 1, specimen.aggregate[keep], -1)
     model = Model.from_spheres(specimen.center[keep], specimen.radius[keep], [mortar, rock], phase,
-                               aggregate=aggregate, strength_factor=interface_factor, device=device, **kw)
+                               aggregate=aggregate, strength_factor=interface_factor, device=device,
+                               interface_zone=interface_zone, **kw)
     model.specimen_rows = np.flatnonzero(keep)[model.order]    # device sphere -> row of the specimen file
     return model

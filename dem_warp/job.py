@@ -100,7 +100,7 @@ class Job:
         if mo["interaction_radius"] > 0:
             kw["interaction_radius"] = mo["interaction_radius"]
         self.model = concrete_model(specimen, mortar, rock, mo["interface_factor"], scene["specimen"]["keep_pores"],
-                                    device=device, **kw)
+                                    device=device, interface_zone=mo["interface_zone"], **kw)
         self.protocol = protocol_of(scene)
         self.shape = specimen.shape if specimen.shape in ("box", "cylinder") else "box"
         if make:

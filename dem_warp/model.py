@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
+from scipy.spatial import cKDTree
 
 from dem_warp.linking import find_links
 from dem_warp.materials import MORTAR, Material, MicroMacro, interface_law, law_table, validate_material
@@ -149,6 +150,21 @@ class Links:
         return self.a.shape[0]
 
 
+def near_aggregate(points, centers, radii, aggregate, distance: float, candidates: int = 32) -> np.ndarray:
+    """Whether each point lies within ``distance`` of an aggregate, the union of the spheres with
+    ``aggregate >= 0``: the gap to a sphere is |x - c| - R, the least over the ``candidates``
+    aggregate spheres whose centres are nearest (every sphere within distance + R_max of the point
+    when fewer are)."""
+    grains = np.flatnonzero(np.asarray(aggregate) >= 0)
+    if not len(grains):
+        return np.zeros(len(points), dtype=bool)
+    k = min(candidates, len(grains))
+    dist, idx = cKDTree(centers[grains]).query(points, k=k, distance_upper_bound=distance + radii[grains].max())
+    dist, idx = dist.reshape(len(points), k), idx.reshape(len(points), k)
+    gap = np.where(idx < len(grains), dist - radii[grains][np.minimum(idx, len(grains) - 1)], np.inf)
+    return gap.min(axis=1) < distance
+
+
 class Model:
     """Spheres, links and laws that do not change during a run.
 
@@ -157,7 +173,8 @@ class Model:
     """
 
     def __init__(self, *, centers, radii, phase, materials, micro_macro, link_set, compactness,
-                 strength_factor, order, device, aggregate=None, precision: str = "float32"):
+                 strength_factor, order, device, aggregate=None, precision: str = "float32",
+                 interface_zone: float = 0.0):
         self.device = wp.get_device(device)
         self.precision = precision
         self.real = real = real_of(precision)
@@ -184,6 +201,15 @@ class Model:
                 rows.append(interface_law(self.materials[0], self.materials[0], strength_factor)
                             .with_name("between aggregates"))
                 law[between] = len(rows) - 1
+        if interface_zone > 0.0 and aggregate is not None and len(la):
+            # a zone of fixed thickness instead of the one sphere layer the crossing links make
+            # (docs/THESIS.md, "Resolution"): the first phase's E, nu with C0, T / strength_factor
+            zone = ((phase[la] == 0) & (phase[lb] == 0)
+                    & near_aggregate(0.5 * (centers[la] + centers[lb]), centers, radii, aggregate, interface_zone))
+            if zone.any():
+                rows.append(interface_law(self.materials[0], self.materials[0], strength_factor)
+                            .with_name("interface zone"))
+                law[zone] = len(rows) - 1
         for row in rows:
             validate_material(row, micro_macro)
         self.law_rows = rows
@@ -258,15 +284,19 @@ class Model:
                      interaction_radius: float | None = None, compactness: float | None = None,
                      micro_macro: MicroMacro = MicroMacro(), strength_factor: float = 3.0,
                      sort: bool = True, aggregate=None, device: str | None = "cpu",
-                     precision: str = "float32") -> "Model":
+                     precision: str = "float32", interface_zone: float = 0.0) -> "Model":
         """Model of spheres (centres in m, radii in m) with links made at t = 0 (MODEL.md §3).
 
         ``interaction_radius`` fixes lambda; otherwise lambda is searched so that the mean
         number of links per sphere is ``links_per_sphere`` within ``tolerance``.
         ``compactness`` c corrects masses (thesis eq. 3.12); by default it is the solid
         fraction of the spheres' bounding box. ``precision`` ('float32' or 'float64') is the type
-        of every float array on the device (MODEL.md §1).
+        of every float array on the device (MODEL.md §1). ``interface_zone`` (m, with ``aggregate``)
+        gives the interface law to the links of the first phase whose midpoint lies within that
+        distance of an aggregate (MODEL.md §2); 0 keeps it to the links that cross a surface.
         """
+        if not (interface_zone >= 0.0 and np.isfinite(interface_zone)):
+            raise ValueError(f"interface_zone = {interface_zone} m must be >= 0.")
         centers = np.ascontiguousarray(centers, dtype=np.float64)
         radii = np.ascontiguousarray(radii, dtype=np.float64)
         materials = list(materials)
@@ -297,7 +327,7 @@ class Model:
         link_set = find_links(centers, radii, x, r, dev, links_per_sphere, tolerance, interaction_radius)
         return cls(centers=centers, radii=radii, phase=phase, materials=materials, micro_macro=micro_macro,
                    link_set=link_set, compactness=compactness, strength_factor=strength_factor, order=order,
-                   device=dev, aggregate=aggregate, precision=precision)
+                   device=dev, aggregate=aggregate, precision=precision, interface_zone=interface_zone)
 
     # host-side views -------------------------------------------------------------------------
     def link_pairs(self) -> tuple[np.ndarray, np.ndarray]:

@@ -66,6 +66,9 @@ class ModelOptions:
     interaction_radius: float = param(0.0, "-", "fixed lambda instead of tuning it (0: tune)", lo=0.0)
     interface_factor: float = param(3.0, "-", "interface C0 and T are the mortar's divided by this", lo=0.0,
                                     lo_open=True)
+    interface_zone: float = param(0.0, "m", "mortar-mortar links with their midpoint within this distance of an "
+                                  "aggregate take the interface law too (MODEL.md §2); 0: only the links that cross "
+                                  "an aggregate's surface, one sphere thick, as the thesis counts them", lo=0.0)
     # the thesis' (Rousseau 2009); those identified on this project's packings are 2.850, 2.399, 4.329
     alpha: float = param(3.7, "-", "micro-macro constant alpha of K_n, K_s (MODEL.md §4; thesis, Rousseau "
                                    "2009; dem-warp's packings: 2.850)", lo=0.0, lo_open=True)

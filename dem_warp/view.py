@@ -72,7 +72,7 @@ def mid_slab(spheres: dict, axis: int = 1) -> np.ndarray:
 
 PHASE_NAMES = {0: "mortar", 1: "aggregate", 2: "pore"}
 TYPE_GROUPS = {"mortar": ("mortar",), "aggregate": ("rock", "between aggregates"),
-               "interface": ("mortar-rock", "interface")}
+               "interface": ("mortar-rock", "interface", "interface zone")}
 
 
 def type_groups(legend: dict) -> dict[str, list[int]]:

@@ -143,6 +143,7 @@ def test_checkpoint_of_another_scene_is_refused(tmp_path):
     ({"solver": {"chunk": 2.5}}, "integer"),
     ({"model": {"links_per_sphere": 0.0}}, "links_per_sphere = 0.0 must be >= 4"),
     ({"model": {"interface_factor": 0.0}}, "interface_factor = 0.0 must be > 0"),
+    ({"model": {"interface_zone": -0.001}}, "interface_zone = -0.001 must be >= 0"),
     ({"solver": {"contact_capacity": 1000000}}, "contact_capacity = 1000000 must be <= 64"),
     ({"physics": {"softening_shear": "halved"}}, "must be one of 'kept', 'cohesion_scaled'"),
 ])

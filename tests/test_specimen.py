@@ -93,6 +93,39 @@ def test_concrete_link_rules():
     np.testing.assert_allclose(kn_rock, E * s_int / d_eq * (1 + al) / (be * (1 + nu) + ga * (1 - al * nu)), rtol=1e-5)
 
 
+def test_interface_zone_gives_the_mortar_links_near_an_aggregate_the_interface_law():
+    """MODEL.md §2, interface thickness: the mortar-mortar links whose midpoint lies within h of
+    an aggregate's spheres take the interface row; h = 0 leaves every row as before."""
+    from dem_warp.model import near_aggregate
+    s = small_specimen()
+    base = concrete_model(s)
+    h = 1.5 * float(s.radius.mean())
+    zoned = concrete_model(s, interface_zone=h)
+    names = [row.name for row in zoned.law_rows]
+    a, b = zoned.link_pairs()
+    law, base_law = zoned.links.law.numpy(), base.links.law.numpy()
+    np.testing.assert_array_equal(a, base.link_pairs()[0])
+    ph, agg, x, r = zoned.phase_host, zoned.aggregate, zoned.centers, zoned.radii
+    mid = 0.5 * (x[a] + x[b])
+    # the gap to every aggregate sphere, by brute force
+    grains = np.flatnonzero(agg >= 0)
+    gap = (np.linalg.norm(mid[:, None, :] - x[grains][None, :, :], axis=2) - r[grains][None, :]).min(axis=1)
+    mortar = (ph[a] == 0) & (ph[b] == 0)
+    inside = mortar & (gap < h)
+    assert 0 < inside.sum() < mortar.sum()
+    np.testing.assert_array_equal(near_aggregate(mid, x, r, agg, h) & mortar, inside)
+    assert {names[i] for i in np.unique(law[inside])} == {"interface zone"}
+    assert {names[i] for i in np.unique(law[mortar & ~inside])} == {"mortar"}
+    np.testing.assert_array_equal(law[~inside], base_law[~inside])
+    row = zoned.law_rows[names.index("interface zone")]
+    assert row.young == dw.MORTAR.young and row.poisson == dw.MORTAR.poisson
+    assert row.tensile_strength == pytest.approx(dw.MORTAR.tensile_strength / 3)
+    assert row.cohesion == pytest.approx(dw.MORTAR.cohesion / 3)
+    # a weaker law, the same stiffness: K_n of a zone link is the mortar's
+    np.testing.assert_array_equal(zoned.links.k_n.numpy(), base.links.k_n.numpy())
+    assert "interface zone" not in [row.name for row in base.law_rows]
+
+
 def test_model_spheres_know_their_row_in_the_specimen_file():
     """Pores removed and spheres sorted along a Morton curve: specimen_rows maps each device
     sphere back to its row of the file (the snapshots' sphere_id)."""
