@@ -117,8 +117,10 @@ def span(lo: float, hi: float) -> str:
 
 
 def setting(text: str) -> tuple:
-    """KEY=VALUE of --set: the value a number where it reads as one."""
+    """KEY=VALUE of --set: the value a number or true / false where it reads as one."""
     key, value = text.split("=", 1)
+    if value.lower() in ("true", "false"):
+        return key, value.lower() == "true"
     try:
         return key, float(value)
     except ValueError:

@@ -3,6 +3,7 @@
 
     python benchmarks/interface_zone.py [--edge 0.013] [--sizes coarse fine large] [--zones 0 0.001]
         [--tests compression] [--links-only] [--device cpu] [--work runs/zone] [--json rows.json]
+    python benchmarks/interface_zone.py --figure zone.png --from rows.json [more.json ...]
 
 With the thesis' rule (the links that cross an aggregate's surface take the weak interface law)
 the interface is one layer of spheres, its share of the links falls as the mean radius, and the
@@ -38,6 +39,37 @@ def interface_share(f: Path, zone: float) -> dict:
             "share_by_law": {n: float(np.mean(law == i)) for i, n in enumerate(names)}}
 
 
+def figure(tables: list[Path], out: Path) -> None:
+    """Two panels from result tables: the interface links' share and the compression peak against
+    the spheres in the cube, one line per zone."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = [r for t in tables for r in json.loads(t.read_text())]
+    from matplotlib.ticker import NullFormatter
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 4.6), sharex=True)
+    for zone in sorted({r["zone"] for r in rows}):
+        label = "one sphere layer (thesis)" if zone == 0 else f"zone {1e3 * zone:g} mm"
+        share = sorted({(r["n_spheres"], r["interface_share"]) for r in rows if r["zone"] == zone})
+        ax0.plot(*np.array(share).T * [[1], [100]], "o-", label=label)
+        peak = sorted((r["n_spheres"], r["peak"]) for r in rows if r["zone"] == zone and r.get("test") == "compression")
+        if peak:
+            ax1.plot(*np.array(peak).T * [[1], [1e-6]], "o-", label=label)
+    edge = rows[0]["edge"]
+    for ax, what in ((ax0, "links with an interface law (%)"), (ax1, "compression peak (MPa)")):
+        ax.set_xscale("log")
+        ax.set_xlabel(f"spheres in the {100 * edge:g} cm concrete cube")
+        ax.set_ylabel(what)
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.grid(alpha=0.3)
+    handles, labels = ax0.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.suptitle("Interface of one sphere layer against a zone of fixed thickness (MODEL.md §2)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.savefig(out, dpi=120)
+    print(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--edge", type=float, default=0.013, help="m; a whole number of the fine voxel (52 um)")
@@ -48,7 +80,12 @@ def main() -> None:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--work", type=Path, default=Path("runs/zone"))
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--figure", type=Path, help="draw this PNG from the tables of --from instead of running")
+    ap.add_argument("--from", dest="tables", nargs="+", type=Path, default=[])
     args = ap.parse_args()
+    if args.figure:
+        figure(args.tables, args.figure)
+        return
     args.work.mkdir(parents=True, exist_ok=True)
     rows = json.loads(args.json.read_text()) if args.json and args.json.exists() else []
     done = {(r["size"], r["zone"], r.get("test")) for r in rows}
