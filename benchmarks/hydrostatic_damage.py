@@ -1,8 +1,10 @@
-"""Links broken by a hydrostatic ramp: the thesis concrete's cubes of one edge at the coarse and the
-fine sphere sizes, with compaction on and off (docs/THESIS.md, "The fine cube, and the two devices").
+"""Links broken by a hydrostatic ramp (or a triaxial at its pressure): the thesis concrete's cubes of
+one edge at the coarse and the fine sphere sizes, with compaction on and off (docs/THESIS.md, "The
+fine cube, and the two devices").
 
-    python benchmarks/hydrostatic_damage.py [--edge 0.013] [--pressure 500e6] [--sizes coarse fine]
-        [--compaction on off] [--device cpu] [--json rows.json]
+    python benchmarks/hydrostatic_damage.py [--edge 0.013] [--pressure 500e6] [--test triaxial]
+        [--sizes coarse fine] [--compaction on off] [--set SECTION.KEY=VALUE ...] [--device cpu]
+        [--json rows.json]
 
 The fine concrete cube enters its 500 and 650 MPa triaxials with 17-19 % of its links broken by the
 confining ramp, the coarse one with 10-11 %. This asks whether the sphere size or compaction
@@ -25,15 +27,11 @@ import thesis
 def specimen_of(size: str, edge: float, work: Path) -> Path:
     """The concrete cube of ``edge`` at the sphere size ``size``: thesis.py build's own for its
     2.5 cm, else built here once (gmsh) and kept in ``work``."""
-    from dem_warp.build import build_specimen
     if edge == 0.025:
         return thesis.specimen_files(work, size)["concrete"]
     f = work / f"specimen_{size}_{edge:g}_concrete.h5"
     if not f.exists():
-        s = thesis.SIZES[size]
-        spec, _ = build_specimen("box", edge, r_min=thesis.R_MIN * s, r_max=thesis.R_MAX * s,
-                                 mesostructure="synthetic", voxel_size=thesis.VOXEL[size], seed=0)
-        spec.save(f)
+        thesis.concrete_cube(size, edge)[0].save(f)
     return f
 
 
@@ -116,33 +114,24 @@ def span(lo: float, hi: float) -> str:
     return f"over {1e3 * lo:g} mm" if hi >= 1.0 else f"{1e3 * lo:g}-{1e3 * hi:g} mm"
 
 
-def setting(text: str) -> tuple:
-    """KEY=VALUE of --set: the value a number or true / false where it reads as one."""
-    key, value = text.split("=", 1)
-    if value.lower() in ("true", "false"):
-        return key, value.lower() == "true"
-    try:
-        return key, float(value)
-    except ValueError:
-        return key, value
-
-
 def main() -> None:
+    from dem_warp.cli import parse_overrides
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--edge", type=float, default=0.013, help="m; a whole number of the fine voxel (52 um)")
     ap.add_argument("--pressure", type=float, default=500e6, help="Pa: the ramp's end, the triaxial's confinement")
     ap.add_argument("--test", default="hydrostatic", choices=("hydrostatic", "triaxial"))
     ap.add_argument("--sizes", nargs="+", default=["coarse", "fine"], choices=list(thesis.SIZES))
     ap.add_argument("--compaction", nargs="+", default=["on", "off"], choices=["on", "off"])
-    ap.add_argument("--set", type=setting, action="append", default=[], metavar="KEY=VALUE",
-                    help="a scene key for every run, e.g. materials.mortar.contact_friction_angle=30")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="a scene key for every run, as dem-warp run --set reads it, e.g. "
+                         "materials.mortar.contact_friction_angle=30")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--work", type=Path, default=Path("runs/hydrostatic_damage"),
                     help="specimens (thesis.py build's, for --edge 0.025) and the runs' folders")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
-    settings = dict(args.set)
+    settings = parse_overrides(args.set)
     rows = []
     triaxial = args.test == "triaxial"
     print(f"{args.test} at {args.pressure / 1e6:g} MPa, {args.edge * 1e3:g} mm cubes" +

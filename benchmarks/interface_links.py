@@ -22,7 +22,6 @@ import thesis
 
 
 def main() -> None:
-    from dem_warp.build import build_specimen
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--edge", type=float, default=0.013, help="m; a whole number of the fine voxel (52 um)")
     ap.add_argument("--sizes", nargs="+", default=list(thesis.SIZES), choices=list(thesis.SIZES))
@@ -33,10 +32,8 @@ def main() -> None:
           "mortar-aggregate / mean R (1/mm) | build (s) |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for size in args.sizes:
-        s = thesis.SIZES[size]
         t = time.perf_counter()
-        spec, rep = build_specimen("box", args.edge, r_min=thesis.R_MIN * s, r_max=thesis.R_MAX * s,
-                                   mesostructure="synthetic", voxel_size=thesis.VOXEL[size], seed=0)
+        spec, rep = thesis.concrete_cube(size, args.edge)
         rep_links = rep["link_repartition"]
         r_mean = float(spec.radius.mean())
         row = {"size": size, "edge": args.edge, "n_spheres": int(len(spec.radius)), "r_mean": r_mean,

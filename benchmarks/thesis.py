@@ -101,13 +101,19 @@ def label_of(test: str, stress: float) -> str:
     return test if stress == 0.0 else f"{test} {stress / 1e6:.0f} MPa"
 
 
-def build(args) -> None:
+def concrete_cube(size: str, edge: float = 0.025):
+    """(specimen, build report) of the thesis concrete cube of ``edge`` at the sphere size
+    ``size``: the thesis' radii x SIZES[size], the synthetic mesostructure at VOXEL[size], seed 0."""
     from dem_warp.build import build_specimen
+    s = SIZES[size]
+    return build_specimen("box", edge, r_min=R_MIN * s, r_max=R_MAX * s, mesostructure="synthetic",
+                          voxel_size=VOXEL[size], seed=0)
+
+
+def build(args) -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     for size in args.sizes:
-        s = SIZES[size]
-        spec, rep = build_specimen("box", 0.025, r_min=R_MIN * s, r_max=R_MAX * s, mesostructure="synthetic",
-                                   voxel_size=VOXEL[size], seed=0)
+        spec, rep = concrete_cube(size)
         files = specimen_files(args.out, size)
         spec.save(files["concrete"])
         one_phase_of(spec).save(files["one_phase"])

@@ -194,22 +194,22 @@ class Model:
         la, lb = link_set.a, link_set.b
         law = np.array(pair, dtype=np.int32)[phase[la], phase[lb]] if len(la) else np.zeros(0, np.int32)
         self.aggregate = aggregate
+
+        def weak_first_phase(links, name):
+            # the first phase's E, nu with its C0, T / strength_factor, for the links of ``links``
+            if len(links):
+                rows.append(interface_law(self.materials[0], self.materials[0], strength_factor).with_name(name))
+                law[links] = len(rows) - 1
         if aggregate is not None and len(la):
-            # two different aggregates: the first phase's E, nu with its C0, T / strength_factor
-            between = (aggregate[la] >= 0) & (aggregate[lb] >= 0) & (aggregate[la] != aggregate[lb])
-            if between.any():
-                rows.append(interface_law(self.materials[0], self.materials[0], strength_factor)
-                            .with_name("between aggregates"))
-                law[between] = len(rows) - 1
-        if interface_zone > 0.0 and aggregate is not None and len(la):
-            # a zone of fixed thickness instead of the one sphere layer the crossing links make
-            # (docs/THESIS.md, "Resolution"): the first phase's E, nu with C0, T / strength_factor
-            zone = ((phase[la] == 0) & (phase[lb] == 0)
-                    & near_aggregate(0.5 * (centers[la] + centers[lb]), centers, radii, aggregate, interface_zone))
-            if zone.any():
-                rows.append(interface_law(self.materials[0], self.materials[0], strength_factor)
-                            .with_name("interface zone"))
-                law[zone] = len(rows) - 1
+            weak_first_phase(np.flatnonzero((aggregate[la] >= 0) & (aggregate[lb] >= 0)
+                                            & (aggregate[la] != aggregate[lb])), "between aggregates")
+            if interface_zone > 0.0:
+                # a zone of fixed thickness instead of the one sphere layer the crossing links
+                # make (docs/THESIS.md, "Resolution")
+                mortar = np.flatnonzero((phase[la] == 0) & (phase[lb] == 0))
+                mid = 0.5 * (centers[la[mortar]] + centers[lb[mortar]])
+                weak_first_phase(mortar[near_aggregate(mid, centers, radii, aggregate, interface_zone)],
+                                 "interface zone")
         for row in rows:
             validate_material(row, micro_macro)
         self.law_rows = rows
