@@ -233,9 +233,11 @@ def identified_overrides(material: str) -> dict:
     return out
 
 
-# the settings an ``identified`` variant's name may carry: identified_p0.25_d0.1_r2.5
+# the settings an ``identified`` variant's name may carry: identified_p0.25_d0.1_r2.5; a flag
+# (``k``: the pore spheres kept as mortar) takes no number
 SETTING_TOKENS = {"p": "solver.safety_factor", "d": "solver.damping", "r": "protocol.strain_rate",
                   "z": "model.interface_zone"}
+FLAG_TOKENS = {"k": "specimen.keep_pores"}
 
 
 def variant_overrides(material: str, variant: str) -> dict:
@@ -243,11 +245,12 @@ def variant_overrides(material: str, variant: str) -> dict:
     them: ``identified_p0.25`` at the time-step factor p = 0.25, ``identified_d0.1`` at damping 0.1,
     ``identified_r2.5`` at the strain rate 2.5 /s, ``identified_p0.25_d0.1`` at both (MODEL.md §5),
     to see whether a peak is converged in them; ``default_z0.0005`` with an interface zone 0.5 mm
-    thick (MODEL.md §2)."""
+    thick (MODEL.md §2); ``default_k`` with the pore spheres kept as mortar."""
     base, *tokens = variant.split("_")
     if base in ("identified", "default"):
         fixed = identified_overrides(material) if base == "identified" else {}
-        return {**fixed, **{SETTING_TOKENS[t[0]]: float(t[1:]) for t in tokens}}
+        return {**fixed, **{FLAG_TOKENS[t] if t in FLAG_TOKENS else SETTING_TOKENS[t[0]]:
+                            True if t in FLAG_TOKENS else float(t[1:]) for t in tokens}}
     return VARIANTS[variant]
 
 
