@@ -236,7 +236,7 @@ def identified_overrides(material: str) -> dict:
 # the settings an ``identified`` variant's name may carry: identified_p0.25_d0.1_r2.5; a flag
 # (``k``: the pore spheres kept as mortar) takes no number
 SETTING_TOKENS = {"p": "solver.safety_factor", "d": "solver.damping", "r": "protocol.strain_rate",
-                  "z": "model.interface_zone"}
+                  "z": "model.interface_zone", "f": "model.interface_factor"}
 FLAG_TOKENS = {"k": "specimen.keep_pores"}
 
 
