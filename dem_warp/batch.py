@@ -301,6 +301,7 @@ class BatchScene:
     steps: object = None            # the runner's generator of chunk lengths
     left: int = 0                   # steps to the end of its current chunk
     on_end: object = None
+    place: int = 0                  # its index in the batch (the rows of the batch's check arrays)
 
     @property
     def sim(self):
@@ -348,7 +349,8 @@ class Batch:
         # each, as alone; benchmarks/batch.py --read-ahead off)
         self.read_ahead = bool(read_ahead)
         self._free: list[int] = []          # places whose scene ended, in the order they ended
-        self.scenes: list[BatchScene] = [self._scene(spec, sph, lk) for spec, sph, lk in zip(specs, spheres, links)]
+        self.scenes: list[BatchScene] = [self._scene(spec, sph, lk, k)
+                                         for k, (spec, sph, lk) in enumerate(zip(specs, spheres, links))]
         self.walls = PackedWalls(self)
         kernel = first.get("link_kernel", "auto")
         if kernel == "auto":
@@ -360,11 +362,11 @@ class Batch:
         self.timing = {"launches": 0, "steps": 0, "device_s": 0.0, "ahead_s": 0.0, "host_s": 0.0}
         self._check_ranges = None           # the places' sphere ranges of _launch_checks' arrays
 
-    def _scene(self, spec: SceneSpec, spheres, links) -> BatchScene:
+    def _scene(self, spec: SceneSpec, spheres, links, place: int) -> BatchScene:
         from dem_warp.run import make_run
         opts = dict(spec.options)
         opts.pop("contact_capacity", None)
-        scene = BatchScene(None, spheres, links, spec.name)
+        scene = BatchScene(None, spheres, links, spec.name, place=place)
         view = SceneState(self, spheres, links)
         # the scene's own simulator steps nothing: the per-sphere kernel needs no shares
         scene.run = make_run(spec.model, spec.protocol, state=view, contact_capacity=view.contact_capacity,
@@ -413,7 +415,7 @@ class Batch:
             for k in ("friction_work", "damping_work", "driver_work"):
                 getattr(st, k)[s0:s1].zero_()
         self.scene_models[index] = new
-        scene = self._scene(spec, old.spheres, old.links)
+        scene = self._scene(spec, old.spheres, old.links, index)
         self.scenes[index] = scene
         g = self.walls.groups.get(index)
         if g is not None:       # walls like the place's join the packed ones; others launch their own
@@ -485,11 +487,10 @@ class Batch:
     def _give_checks(self, shared: list, ending: list) -> None:
         """After the batch's wait: each ending scene's share of :meth:`_launch_checks`."""
         energy, motion = (Simulator._host(b) for b in shared)
-        place = {id(scene): k for k, scene in enumerate(self.scenes)}
         for scene in ending:
-            if scene.sim._ahead is None:          # dropped (a non-finite value): it reads its own
+            if not scene.sim.ahead_pending:       # dropped (a non-finite value): it reads its own
                 continue
-            k = place[id(scene)]
+            k = scene.place
             scene.sim.give_ahead([energy[k:k + 1].copy(), motion[2 * k:2 * k + 2].copy()])
 
     def _check_finite(self) -> None:

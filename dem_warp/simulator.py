@@ -417,6 +417,11 @@ class Simulator:
             for queue_reads in self.record_reads:
                 queue_reads()
 
+    @property
+    def ahead_pending(self) -> bool:
+        """Whether :meth:`read_ahead` has launched this scene's next host check (not yet dropped)."""
+        return self._ahead is not None
+
     def give_ahead(self, values: list) -> None:
         """Host values of :meth:`shared_checks`, in its order, read by the batch for this scene."""
         for a, value in zip(self.shared_checks(), values):
