@@ -158,6 +158,10 @@ def run(args) -> None:
         base, tasks = base_scene(material, spec, args.identified, args.checkpoint_every), tasks_of(material, args.tests, args.select)
         if args.law == "written":       # the law exactly as MODEL.md §4 writes it
             base["physics"] = {"softening_shear": "kept", "shear_rupture": False}
+        if args.set:                    # e.g. specimen.keep_pores=true, on top of every test
+            from dem_warp.cli import parse_overrides
+            from dem_warp.sweep import apply_overrides
+            base = apply_overrides(base, parse_overrides(args.set))
         if not tasks:
             continue
         where = args.out / args.size / material
@@ -777,6 +781,9 @@ def main(argv=None) -> None:
                    "(dem_warp.batch)")
     r.add_argument("--law", default="default", choices=("default", "written"),
                    help="the default reading of the law, or the law as written (the first table of docs/THESIS.md)")
+    r.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="a scene setting for every test, e.g. specimen.keep_pores=true (give --out a root "
+                        "of its own, with the specimens, so as not to mix it with the default's results)")
     r.add_argument("--checkpoint-every", type=int, default=0,
                    help="curve points between checkpoints: a run killed midway continues when run again")
     v = sub.add_parser("variants", help="the readings MODEL.md §9 leaves open, side by side (a JSON table)")

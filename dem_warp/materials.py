@@ -40,6 +40,27 @@ ROCK_IDENTIFIED = ROCK.with_(tensile_strength=15.79e6)
 
 
 @dataclass(frozen=True)
+class Interface:
+    """The mortar-aggregate interface of MODEL.md §2: its C0 and T are the mortar's divided by
+    ``factor``; with ``zone`` (m) > 0 the mortar links whose midpoint lies within it of an
+    aggregate take that law too. Scene keys ``[model] interface_factor, interface_zone``."""
+    factor: float = 3.0
+    zone: float = 0.0
+
+    def scene(self) -> dict:
+        """The scene overrides (dotted keys) that select this interface."""
+        return {"model.interface_factor": self.factor, "model.interface_zone": self.zone}
+
+
+# The thesis' rule (its §2.4.3): factor 3, only the links that cross an aggregate's surface.
+THESIS_INTERFACE = Interface()
+# A zone 0.5 mm thick with the factor identified on the thesis' 37 MPa concrete compression
+# (Table 4, the default law): 34.9 / 37.0 / 37.1 / 35.8 MPa on the 2.5 cm cubes of 10k to 1M
+# spheres, where the thesis' rule gives 38.7 to 52.2 (docs/THESIS.md, "The zone on the 2.5 cm cubes").
+INTERFACE_CALIBRATED = Interface(factor=2.5, zone=5e-4)
+
+
+@dataclass(frozen=True)
 class MicroMacro:
     """Constants of the Hentz micro-macro relation (thesis eq. 3.15). The defaults (declared with
     the scene keys in dem_warp.params) are the thesis' own, from Rousseau (2009); those

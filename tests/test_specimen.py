@@ -140,3 +140,27 @@ def test_model_spheres_know_their_row_in_the_specimen_file():
     rows = model.specimen_rows
     assert len(rows) == np.count_nonzero(phase != PORE_PHASE) and not np.any(phase[rows] == PORE_PHASE)
     assert np.array_equal(model.centers, spec.center[rows]) and len(set(rows.tolist())) == len(rows)
+
+
+def test_the_thesis_interface_is_the_scene_default_and_the_calibrated_one_selects_zone_and_factor():
+    """MODEL.md §2: THESIS_INTERFACE is what a scene gets without [model] keys; the scene keys of
+    INTERFACE_CALIBRATED reach the model (the zone's rows at the mortar's C0 and T / 2.5)."""
+    from dem_warp.job import Job
+    from dem_warp.materials import INTERFACE_CALIBRATED, THESIS_INTERFACE
+    from dem_warp.params import ModelOptions
+    from dem_warp.scene import scene_from_dict
+    from dem_warp.sweep import apply_overrides
+    assert (ModelOptions().interface_factor, ModelOptions().interface_zone) == (THESIS_INTERFACE.factor,
+                                                                                THESIS_INTERFACE.zone)
+    s = small_specimen()
+    h = 1.5 * float(s.radius.mean())
+    raw = apply_overrides({"specimen": {"file": "unused.h5"}, "protocol": {"kind": "uniaxial_compression"}},
+                          {**INTERFACE_CALIBRATED.scene(), "model.interface_zone": h})
+    model = Job(scene_from_dict(raw), s, "cpu").model
+    direct = concrete_model(s, interface_factor=INTERFACE_CALIBRATED.factor, interface_zone=h)
+    np.testing.assert_array_equal(model.links.law.numpy(), direct.links.law.numpy())
+    names = [row.name for row in model.law_rows]
+    for name in ("interface zone", "mortar-rock"):
+        row = model.law_rows[names.index(name)]
+        assert row.tensile_strength == pytest.approx(dw.MORTAR.tensile_strength / 2.5)
+        assert row.cohesion == pytest.approx(dw.MORTAR.cohesion / 2.5)
