@@ -441,8 +441,14 @@ def resolution(args) -> None:
     rows = [r for table in args.json for r in json.loads(table.read_text()) if "error" not in r]
     series: dict = {}
     for r in rows:
+        if "variant" not in r:     # a row of benchmarks/interface_zone.py: the default at its zone
+            if r.get("edge") != 0.025 or not r.get("test"):
+                continue
+            r = {**r, "material": "concrete", "variant": "default" if r["zone"] == 0 else f"default_z{r['zone']:g}"}
+        if args.tests and r["test"] not in args.tests.split(","):
+            continue
         series.setdefault((r["material"], r["test"], r["variant"]), {}).setdefault(r["n_spheres"], r["peak"])
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig, ax = plt.subplots(figsize=(9.0, 4.5))
     print("| material | test | reading | spheres | peak (MPa) | change to the next size |")
     print("|---|---|---|---|---|---|")
     for (material, test, variant), points in sorted(series.items()):
@@ -459,7 +465,7 @@ def resolution(args) -> None:
     ax.set_ylabel("peak axial stress (MPa)")
     ax.set_title("Peaks against resolution, one 2.5 cm cube per size (devices: docs/THESIS.md)", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))     # beside the lines, not on them
     fig.tight_layout()
     fig.savefig(args.out, dpi=120)
     print(args.out)
@@ -807,6 +813,7 @@ def main(argv=None) -> None:
     rs = sub.add_parser("resolution", help="peaks against sphere count from the variant tables (table and figure)")
     rs.add_argument("--json", type=Path, nargs="+", required=True)
     rs.add_argument("--out", type=Path, default=Path("benchmarks/results/thesis_resolution.png"))
+    rs.add_argument("--tests", default="", help="comma-separated tests to draw (default: all), e.g. compression")
     mm = sub.add_parser("micro-macro", help="alpha, beta, gamma identified on the packing (elastic tests)")
     mm.add_argument("--out", type=Path, required=True)
     mm.add_argument("--size", default="coarse", choices=list(SIZES))

@@ -58,6 +58,9 @@ THESIS_INTERFACE = Interface()
 # (Table 4, the default law): 34.9 / 37.0 / 37.1 / 35.8 MPa on the 2.5 cm cubes of 10k to 1M
 # spheres, where the thesis' rule gives 38.7 to 52.2 (docs/THESIS.md, "The zone on the 2.5 cm cubes").
 INTERFACE_CALIBRATED = Interface(factor=2.5, zone=5e-4)
+# The zone alone, with the thesis' factor: with the pore spheres kept as mortar (as Sdec kept
+# them; specimen.keep_pores) 37.1 / 39.3 MPa on the coarse / fine 2.5 cm cubes (docs/THESIS.md).
+INTERFACE_ZONE = Interface(zone=5e-4)
 
 
 @dataclass(frozen=True)
