@@ -145,12 +145,15 @@ def one_phase(args) -> None:
 
 
 def run(args) -> None:
+    from dem_warp.cli import parse_overrides
+    from dem_warp.sweep import apply_overrides
     files = specimen_files(args.out, args.size)
     if args.identified is not None:
         if not args.identified.exists():
             sys.exit(f"{args.identified} does not exist (write it with 'dem-warp identify --out').")
         args.only = ["concrete_identified"]
     batched = []          # with --batch: every material's tests in the same batches
+    settings = parse_overrides(args.set)      # --set: on top of every test, e.g. specimen.keep_pores=true
     for material in args.only:
         spec = files["concrete" if material.startswith("concrete") else "one_phase"]
         if not spec.exists():
@@ -158,10 +161,8 @@ def run(args) -> None:
         base, tasks = base_scene(material, spec, args.identified, args.checkpoint_every), tasks_of(material, args.tests, args.select)
         if args.law == "written":       # the law exactly as MODEL.md §4 writes it
             base["physics"] = {"softening_shear": "kept", "shear_rupture": False}
-        if args.set:                    # e.g. specimen.keep_pores=true, on top of every test
-            from dem_warp.cli import parse_overrides
-            from dem_warp.sweep import apply_overrides
-            base = apply_overrides(base, parse_overrides(args.set))
+        if settings:
+            base = apply_overrides(base, settings)
         if not tasks:
             continue
         where = args.out / args.size / material
@@ -253,8 +254,8 @@ def variant_overrides(material: str, variant: str) -> dict:
     base, *tokens = variant.split("_")
     if base in ("identified", "default"):
         fixed = identified_overrides(material) if base == "identified" else {}
-        return {**fixed, **{FLAG_TOKENS[t] if t in FLAG_TOKENS else SETTING_TOKENS[t[0]]:
-                            True if t in FLAG_TOKENS else float(t[1:]) for t in tokens}}
+        flags = {FLAG_TOKENS[t]: True for t in tokens if t in FLAG_TOKENS}
+        return {**fixed, **{SETTING_TOKENS[t[0]]: float(t[1:]) for t in tokens if t not in FLAG_TOKENS}, **flags}
     return VARIANTS[variant]
 
 

@@ -43,9 +43,10 @@ ROCK_IDENTIFIED = ROCK.with_(tensile_strength=15.79e6)
 class Interface:
     """The mortar-aggregate interface of MODEL.md §2: its C0 and T are the mortar's divided by
     ``factor``; with ``zone`` (m) > 0 the mortar links whose midpoint lies within it of an
-    aggregate take that law too. Scene keys ``[model] interface_factor, interface_zone``."""
-    factor: float = 3.0
-    zone: float = 0.0
+    aggregate take that law too. The defaults (declared with the scene keys ``[model]
+    interface_factor, interface_zone`` in dem_warp.params) are the thesis' rule."""
+    factor: float = ModelOptions.interface_factor
+    zone: float = ModelOptions.interface_zone
 
     def scene(self) -> dict:
         """The scene overrides (dotted keys) that select this interface."""
