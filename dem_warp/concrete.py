@@ -3,13 +3,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from dem_warp.materials import MORTAR, ROCK
+from dem_warp.materials import MORTAR, ROCK, THESIS_INTERFACE
 from dem_warp.model import Model
 from dem_warp.specimen import AGGREGATE_PHASE, PORE_PHASE, Specimen
 
 
-def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor: float = 3.0,
-                   keep_pores: bool = False, device: str = "cpu", interface_zone: float = 0.0, **kw):
+def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor: float = THESIS_INTERFACE.factor,
+                   keep_pores: bool = False, device: str = "cpu", interface_zone: float = THESIS_INTERFACE.zone, **kw):
     """Model of a specimen with the link rules of MODEL.md §2.
 
     mortar-mortar: mortar; same aggregate: rock; mortar-aggregate: mean E and nu, mortar C0 and
