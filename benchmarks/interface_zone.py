@@ -2,7 +2,7 @@
 "Resolution"): the interface links' share and the concrete's peaks at several sphere sizes.
 
     python benchmarks/interface_zone.py [--edge 0.013] [--sizes coarse fine large] [--zones 0 0.001]
-        [--tests compression] [--links-only] [--device cpu] [--work runs/zone] [--json rows.json]
+        [--tests compression] [--pores removed] [--links-only] [--device cpu] [--work runs/zone] [--json rows.json]
     python benchmarks/interface_zone.py --figure zone.png --from rows.json [more.json ...]
 
 With the thesis' rule (the links that cross an aggregate's surface take the weak interface law)
@@ -10,7 +10,9 @@ the interface is one layer of spheres, its share of the links falls as the mean 
 concrete's compression peak keeps rising with resolution. With ``model.interface_zone = h`` the
 mortar links within h of an aggregate take the interface law too, so that (hypothesis) the
 share and the peak stop depending on the sphere size once the spheres are smaller than h.
-Zone 0 is the thesis' rule. Cubes as benchmarks/hydrostatic_damage.py builds them (the thesis'
+Zone 0 is the thesis' rule. The pore spheres are removed (the reading of the tables in
+docs/THESIS.md, "Resolution") unless ``--pores kept`` (the scene default since the zone became
+it). Cubes as benchmarks/hydrostatic_damage.py builds them (the thesis'
 radii x thesis.py's SIZES, one synthetic mesostructure); tests with thesis.py's protocols.
 """
 from __future__ import annotations
@@ -26,12 +28,12 @@ import thesis
 from hydrostatic_damage import specimen_of
 
 
-def interface_share(f: Path, zone: float) -> dict:
+def interface_share(f: Path, zone: float, keep_pores: bool) -> dict:
     """Share of the links with an interface law (crossing a surface, between aggregates, in the
     zone) among all links of the concrete model of ``f``."""
     from dem_warp.concrete import concrete_model
     from dem_warp.specimen import Specimen
-    model = concrete_model(Specimen.load(f), interface_zone=zone)
+    model = concrete_model(Specimen.load(f), interface_zone=zone, keep_pores=keep_pores)
     law = model.links.law.numpy()
     names = [row.name for row in model.law_rows]
     weak = np.isin(law, [i for i, n in enumerate(names) if n not in ("mortar", "rock")])
@@ -76,6 +78,7 @@ def main() -> None:
     ap.add_argument("--sizes", nargs="+", default=["coarse", "fine", "large"], choices=list(thesis.SIZES))
     ap.add_argument("--zones", nargs="+", type=float, default=[0.0, 1e-3], help="m; 0 is the thesis' rule")
     ap.add_argument("--tests", nargs="+", default=["compression"], choices=["compression", "tension"])
+    ap.add_argument("--pores", default="removed", choices=["removed", "kept"])
     ap.add_argument("--links-only", action="store_true", help="the interface shares only, no test")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--work", type=Path, default=Path("runs/zone"))
@@ -88,21 +91,22 @@ def main() -> None:
         return
     args.work.mkdir(parents=True, exist_ok=True)
     rows = json.loads(args.json.read_text()) if args.json and args.json.exists() else []
-    done = {(r["size"], r["zone"], r.get("test")) for r in rows}
+    keep = args.pores == "kept"
+    done = {(r["size"], r["zone"], r.get("test")) for r in rows if r.get("keep_pores", False) == keep}
     print("| size | spheres | mean R (mm) | zone (mm) | interface links | test | peak (MPa) at strain | "
           "broken at the peak | wall (s) |")
     print("|---|---:|---:|---:|---:|---|---|---:|---:|")
     for size in args.sizes:
         f = specimen_of(size, args.edge, args.work)
         for zone in args.zones:
-            share = interface_share(f, zone)
+            share = interface_share(f, zone, keep)
             for test in [None] if args.links_only else args.tests:
                 if (size, zone, test) in done:
                     continue
-                row = {"size": size, "edge": args.edge, "zone": zone, "test": test, **share}
+                row = {"size": size, "edge": args.edge, "zone": zone, "keep_pores": keep, "test": test, **share}
                 cells = "| - | - | - |"
                 if test:
-                    r = thesis.run_variant("concrete", test, f"default_z{zone:g}", f, args.device)
+                    r = thesis.run_variant("concrete", test, f"default_z{zone:g}_k{'' if keep else '0'}", f, args.device)
                     row.update({k: r[k] for k in ("peak", "strain_at_peak", "gauge_strain_at_peak", "broken_at_peak",
                                                   "softening_at_peak", "stop", "steps", "wall_s", "device")})
                     cells = (f"{row['peak'] / 1e6:.2f} at {100 * row['strain_at_peak']:.3f} % | "

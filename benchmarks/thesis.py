@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_warp.materials import PACKING_MICRO_MACRO, ROCK, THESIS_MICRO_MACRO
+from dem_warp.materials import PACKING_MICRO_MACRO, ROCK, THESIS_MICRO_MACRO, THESIS_RULE_PORES_REMOVED
 from dem_warp.sweep import run_serial, run_sweep
 
 SIZES = {"coarse": 0.91, "fine": 0.51, "large": 0.36, "million": 0.19}
@@ -159,8 +159,9 @@ def run(args) -> None:
         if not spec.exists():
             sys.exit(f"{spec} does not exist: run 'thesis.py build --out {args.out}' first.")
         base, tasks = base_scene(material, spec, args.identified, args.checkpoint_every), tasks_of(material, args.tests, args.select)
-        if args.law == "written":       # the law exactly as MODEL.md §4 writes it
-            base["physics"] = {"softening_shear": "kept", "shear_rupture": False}
+        if args.law == "written":       # the law exactly as MODEL.md §4 writes it, the first table's concrete
+            base = apply_overrides(base, {"physics.softening_shear": "kept", "physics.shear_rupture": False,
+                                          **THESIS_RULE_PORES_REMOVED})
         if settings:
             base = apply_overrides(base, settings)
         if not tasks:
@@ -202,10 +203,12 @@ def print_rows(size: str, material: str, rows: list[dict]) -> None:
 # variants: the readings of the text that MODEL.md §9 leaves open, side by side on one specimen
 
 # name -> scene overrides (dotted keys) on top of each test's own. "written" is the law as
-# MODEL.md §4 writes it, with the thesis' micro-macro constants; every other variant changes one
-# thing of it, or two ("micro_macro+..."); "default" is the scene defaults (the chosen model)
+# MODEL.md §4 writes it, with the thesis' micro-macro constants and the concrete of the first
+# tables (the thesis' interface rule, pores removed); every other variant changes one thing of it,
+# or two ("micro_macro+..."); "default" is the scene defaults (the chosen model)
 WRITTEN = {"model.alpha": THESIS_MICRO_MACRO.alpha, "model.beta": THESIS_MICRO_MACRO.beta,
-           "model.gamma": THESIS_MICRO_MACRO.gamma, "physics.softening_shear": "kept", "physics.shear_rupture": False}
+           "model.gamma": THESIS_MICRO_MACRO.gamma, "physics.softening_shear": "kept", "physics.shear_rupture": False,
+           **THESIS_RULE_PORES_REMOVED}
 _MM = {"model.alpha": PACKING_MICRO_MACRO.alpha, "model.beta": PACKING_MICRO_MACRO.beta,
        "model.gamma": PACKING_MICRO_MACRO.gamma}
 _ONE = {"cohesion_scaled": {"physics.softening_shear": "cohesion_scaled"},
@@ -239,7 +242,7 @@ def identified_overrides(material: str) -> dict:
 
 
 # the settings an ``identified`` variant's name may carry: identified_p0.25_d0.1_r2.5; a flag
-# (``k``: the pore spheres kept as mortar) takes no number
+# (``k``: the pore spheres kept as mortar) takes no number, or 0 (``k0``: removed)
 SETTING_TOKENS = {"p": "solver.safety_factor", "d": "solver.damping", "r": "protocol.strain_rate",
                   "z": "model.interface_zone", "f": "model.interface_factor"}
 FLAG_TOKENS = {"k": "specimen.keep_pores"}
@@ -250,12 +253,15 @@ def variant_overrides(material: str, variant: str) -> dict:
     them: ``identified_p0.25`` at the time-step factor p = 0.25, ``identified_d0.1`` at damping 0.1,
     ``identified_r2.5`` at the strain rate 2.5 /s, ``identified_p0.25_d0.1`` at both (MODEL.md §5),
     to see whether a peak is converged in them; ``default_z0.0005`` with an interface zone 0.5 mm
-    thick (MODEL.md §2); ``default_k`` with the pore spheres kept as mortar."""
+    thick (MODEL.md §2); ``default_k`` with the pore spheres kept as mortar, ``default_z0_k0`` the
+    thesis' interface rule with the pores removed (the default before the zone)."""
     base, *tokens = variant.split("_")
     if base in ("identified", "default"):
         fixed = identified_overrides(material) if base == "identified" else {}
-        flags = {FLAG_TOKENS[t]: True for t in tokens if t in FLAG_TOKENS}
-        return {**fixed, **{SETTING_TOKENS[t[0]]: float(t[1:]) for t in tokens if t not in FLAG_TOKENS}, **flags}
+        flag_tokens = [t for t in tokens if t[0] in FLAG_TOKENS and t[1:] in ("", "0")]
+        flags = {FLAG_TOKENS[t[0]]: t[1:] != "0" for t in flag_tokens}
+        settings = {SETTING_TOKENS[t[0]]: float(t[1:]) for t in tokens if t not in flag_tokens}
+        return {**fixed, **settings, **flags}
     return VARIANTS[variant]
 
 

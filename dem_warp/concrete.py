@@ -3,20 +3,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from dem_warp.materials import MORTAR, ROCK, THESIS_INTERFACE
+from dem_warp.materials import INTERFACE_ZONE, MORTAR, ROCK
 from dem_warp.model import Model
+from dem_warp.params import SpecimenOptions
 from dem_warp.specimen import AGGREGATE_PHASE, PORE_PHASE, Specimen
 
 
-def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor: float = THESIS_INTERFACE.factor,
-                   keep_pores: bool = False, device: str = "cpu", interface_zone: float = THESIS_INTERFACE.zone, **kw):
+def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor: float = INTERFACE_ZONE.factor,
+                   keep_pores: bool = SpecimenOptions.keep_pores, device: str = "cpu",
+                   interface_zone: float = INTERFACE_ZONE.zone, **kw):
     """Model of a specimen with the link rules of MODEL.md §2.
 
     mortar-mortar: mortar; same aggregate: rock; mortar-aggregate: mean E and nu, mortar C0 and
     T / interface_factor; different aggregates: mortar E and nu, mortar C0 and T /
     interface_factor; with ``interface_zone`` > 0 (m) also the mortar-mortar links whose midpoint
     lies within that distance of an aggregate: mortar E and nu, C0 and T / interface_factor. Pore
-    spheres stand for voids and are removed unless ``keep_pores`` (they are then mortar).
+    spheres are mortar (``keep_pores``, as Sdec kept them) or, with ``keep_pores=False``, voids,
+    removed. The defaults are the scene's (dem_warp.params): the interface zone of 0.5 mm, the
+    pores kept. ``interface_zone=0.0, keep_pores=False`` is the reading before it (the scene keys
+    of dem_warp.materials.THESIS_RULE_PORES_REMOVED).
     """
     mortar = mortar or MORTAR
     rock = rock or ROCK

@@ -43,8 +43,8 @@ ROCK_IDENTIFIED = ROCK.with_(tensile_strength=15.79e6)
 class Interface:
     """The mortar-aggregate interface of MODEL.md §2: its C0 and T are the mortar's divided by
     ``factor``; with ``zone`` (m) > 0 the mortar links whose midpoint lies within it of an
-    aggregate take that law too. The defaults (declared with the scene keys ``[model]
-    interface_factor, interface_zone`` in dem_warp.params) are the thesis' rule."""
+    aggregate take that law too. The defaults are the scene keys' ``[model] interface_factor,
+    interface_zone`` (declared in dem_warp.params): the interface zone with the thesis' factor."""
     factor: float = ModelOptions.interface_factor
     zone: float = ModelOptions.interface_zone
 
@@ -53,15 +53,20 @@ class Interface:
         return {"model.interface_factor": self.factor, "model.interface_zone": self.zone}
 
 
-# The thesis' rule (its §2.4.3): factor 3, only the links that cross an aggregate's surface.
-THESIS_INTERFACE = Interface()
-# A zone 0.5 mm thick with the factor identified on the thesis' 37 MPa concrete compression
-# (Table 4, the default law): 34.9 / 37.0 / 37.1 / 35.8 MPa on the 2.5 cm cubes of 10k to 1M
-# spheres, where the thesis' rule gives 38.7 to 52.2 (docs/THESIS.md, "The zone on the 2.5 cm cubes").
+# The default: a zone 0.5 mm thick with the thesis' factor 3; with the pore spheres kept as
+# mortar (as Sdec kept them, the scene default specimen.keep_pores) 37.1 / 39.3 / 40.3 / 39.2 MPa
+# in compression on the 2.5 cm cubes of 10k to 1M spheres, Table 4 (docs/THESIS.md).
+INTERFACE_ZONE = Interface()
+# The thesis' rule (its §2.4.3): factor 3, only the links that cross an aggregate's surface (one
+# sphere thick); 38.7 to 52.2 MPa on the same cubes with the pores removed.
+THESIS_INTERFACE = Interface(zone=0.0)
+# The zone with the factor identified on the thesis' 37 MPa with the pores removed (with it,
+# specimen.keep_pores = false): 34.9 / 37.0 / 37.1 / 35.8 MPa on the same cubes (docs/THESIS.md,
+# "The zone on the 2.5 cm cubes").
 INTERFACE_CALIBRATED = Interface(factor=2.5, zone=5e-4)
-# The zone alone, with the thesis' factor: with the pore spheres kept as mortar (as Sdec kept
-# them; specimen.keep_pores) 37.1 / 39.3 MPa on the coarse / fine 2.5 cm cubes (docs/THESIS.md).
-INTERFACE_ZONE = Interface(zone=5e-4)
+# The concrete's reading before the zone became the default (the first tables of docs/THESIS.md,
+# `thesis.py --law written`, every "written" variant): the thesis' rule, the pore spheres removed.
+THESIS_RULE_PORES_REMOVED = {**THESIS_INTERFACE.scene(), "specimen.keep_pores": False}
 
 
 @dataclass(frozen=True)

@@ -54,8 +54,8 @@ class SpecimenOptions:
     mesostructure: str = param("", "-", "'' (all mortar), 'synthetic', or a labelled volume (.tif/.npy/.h5)")
     voxel_size: float = param(1e-4, "m", "voxel size of the (synthetic or read) volume", lo=0.0, lo_open=True)
     seed: int = param(0, "-", "seed of the packing and of the synthetic mesostructure", lo=0)
-    keep_pores: bool = param(False, "-", "keep pore spheres (as mortar) instead of removing them (the thesis gives "
-                                         "pores no law: removing them is this project's reading)")
+    keep_pores: bool = param(True, "-", "keep pore spheres as mortar, as Sdec did (thesis Table 2 counts their links; "
+                                        "MODEL.md §2); false: remove them (voids, the reading before the interface zone)")
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ class ModelOptions:
     interaction_radius: float = param(0.0, "-", "fixed lambda instead of tuning it (0: tune)", lo=0.0)
     interface_factor: float = param(3.0, "-", "interface C0 and T are the mortar's divided by this", lo=0.0,
                                     lo_open=True)
-    interface_zone: float = param(0.0, "m", "mortar-mortar links with their midpoint within this distance of an "
+    interface_zone: float = param(5e-4, "m", "mortar-mortar links with their midpoint within this distance of an "
                                   "aggregate take the interface law too (MODEL.md §2); 0: only the links that cross "
                                   "an aggregate's surface, one sphere thick, as the thesis counts them", lo=0.0)
     # the thesis' (Rousseau 2009); those identified on this project's packings are 2.850, 2.399, 4.329

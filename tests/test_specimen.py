@@ -64,8 +64,9 @@ def test_bad_files(tmp_path, broken, message):
 
 
 def test_concrete_link_rules():
+    """MODEL.md §2, the thesis' rule: the law of a link by the phases of its two spheres."""
     s = small_specimen()
-    model = concrete_model(s)
+    model = concrete_model(s, interface_zone=0.0, keep_pores=False)
     assert model.n_spheres == len(s.radius) - 5        # pores removed
     names = [row.name for row in model.law_rows]
     a, b = model.link_pairs()
@@ -98,7 +99,7 @@ def test_interface_zone_gives_the_mortar_links_near_an_aggregate_the_interface_l
     an aggregate's spheres take the interface row; h = 0 leaves every row as before."""
     from dem_warp.model import near_aggregate
     s = small_specimen()
-    base = concrete_model(s)
+    base = concrete_model(s, interface_zone=0.0)
     h = 1.5 * float(s.radius.mean())
     zoned = concrete_model(s, interface_zone=h)
     names = [row.name for row in zoned.law_rows]
@@ -136,27 +137,38 @@ def test_model_spheres_know_their_row_in_the_specimen_file():
     phase = np.where(rng.random(len(center)) < 0.1, PORE_PHASE, 0).astype(np.int8)
     spec = Specimen(center, np.full(len(center), 1e-3), phase, np.full(len(center), -1), "box",
                     center.min(0) - 1e-3, center.max(0) + 1e-3)
-    model = concrete_model(spec, interaction_radius=1.05)
+    model = concrete_model(spec, interaction_radius=1.05, keep_pores=False)
     rows = model.specimen_rows
     assert len(rows) == np.count_nonzero(phase != PORE_PHASE) and not np.any(phase[rows] == PORE_PHASE)
     assert np.array_equal(model.centers, spec.center[rows]) and len(set(rows.tolist())) == len(rows)
 
 
-def test_the_thesis_interface_is_the_scene_default_and_the_calibrated_one_selects_zone_and_factor():
-    """MODEL.md §2: THESIS_INTERFACE is what a scene gets without [model] keys; the scene keys of
-    INTERFACE_CALIBRATED reach the model (the zone's rows at the mortar's C0 and T / 2.5)."""
+def test_the_interface_zone_with_pores_kept_is_the_scene_default_and_the_earlier_reading_is_selectable():
+    """MODEL.md §2: INTERFACE_ZONE (0.5 mm, the thesis' factor) and the pore spheres kept as mortar
+    are what a scene and concrete_model get without keys; the scene keys of INTERFACE_CALIBRATED
+    and of THESIS_RULE_PORES_REMOVED reach the model as the direct arguments do."""
     from dem_warp.job import Job
-    from dem_warp.materials import INTERFACE_CALIBRATED, THESIS_INTERFACE
-    from dem_warp.params import ModelOptions
+    from dem_warp.materials import INTERFACE_CALIBRATED, INTERFACE_ZONE, THESIS_INTERFACE, THESIS_RULE_PORES_REMOVED
+    from dem_warp.params import ModelOptions, SpecimenOptions
     from dem_warp.scene import scene_from_dict
     from dem_warp.sweep import apply_overrides
-    assert (ModelOptions().interface_factor, ModelOptions().interface_zone) == (THESIS_INTERFACE.factor,
-                                                                                THESIS_INTERFACE.zone)
+    assert (ModelOptions().interface_factor, ModelOptions().interface_zone) == (INTERFACE_ZONE.factor, 5e-4)
+    assert (THESIS_INTERFACE.factor, THESIS_INTERFACE.zone) == (3.0, 0.0) and SpecimenOptions().keep_pores
     s = small_specimen()
+    base = {"specimen": {"file": "unused.h5"}, "protocol": {"kind": "uniaxial_compression"}}
     h = 1.5 * float(s.radius.mean())
-    raw = apply_overrides({"specimen": {"file": "unused.h5"}, "protocol": {"kind": "uniaxial_compression"}},
-                          {**INTERFACE_CALIBRATED.scene(), "model.interface_zone": h})
-    model = Job(scene_from_dict(raw), s, "cpu").model
+
+    def job_model(overrides):
+        return Job(scene_from_dict(apply_overrides(base, overrides)), s, "cpu").model
+    default = job_model({})
+    assert default.n_spheres == len(s.radius) == concrete_model(s).n_spheres       # the pores are mortar
+    np.testing.assert_array_equal(default.links.law.numpy(), concrete_model(s).links.law.numpy())
+    assert "interface zone" in [row.name for row in default.law_rows]
+    earlier = job_model(THESIS_RULE_PORES_REMOVED)
+    direct = concrete_model(s, interface_zone=0.0, keep_pores=False)
+    assert earlier.n_spheres == len(s.radius) - 5 == direct.n_spheres
+    np.testing.assert_array_equal(earlier.links.law.numpy(), direct.links.law.numpy())
+    model = job_model({**INTERFACE_CALIBRATED.scene(), "model.interface_zone": h})
     direct = concrete_model(s, interface_factor=INTERFACE_CALIBRATED.factor, interface_zone=h)
     np.testing.assert_array_equal(model.links.law.numpy(), direct.links.law.numpy())
     names = [row.name for row in model.law_rows]
@@ -164,3 +176,29 @@ def test_the_thesis_interface_is_the_scene_default_and_the_calibrated_one_select
         row = model.law_rows[names.index(name)]
         assert row.tensile_strength == pytest.approx(dw.MORTAR.tensile_strength / 2.5)
         assert row.cohesion == pytest.approx(dw.MORTAR.cohesion / 2.5)
+
+
+def test_the_earlier_reading_gives_the_curves_it_gave_before_the_zone_became_the_default():
+    """Selected, the thesis' interface rule with the pore spheres removed gives the curves of the
+    code whose default it was (tests/data/thesis_interface_reference.npz, made with that code at
+    commit 7ff3521 on this CPU backend), bit for bit; the default (zone, pores kept) does not."""
+    from pathlib import Path
+    from dem_warp.protocol import Protocol
+    from dem_warp.run import make_run
+    ref = np.load(Path(__file__).parent / "data" / "thesis_interface_reference.npz")
+    s = small_specimen()
+
+    def run(kind, **reading):
+        r = make_run(concrete_model(s, **reading), Protocol(kind=kind, strain_rate=20.0, max_strain=1.0, peak_drop=0.0,
+                                                            max_steps=3000), record_every=100, track_energy=False,
+                     damping=0.4)
+        r.runner.run()
+        return r
+    for name, kind in (("compression", "uniaxial_compression"), ("tension", "uniaxial_tension")):
+        r = run(kind, interface_zone=0.0, keep_pores=False)
+        for k in ("step", "axial_strain", "axial_stress", "lateral_strain", "broken_link_fraction"):
+            assert np.array_equal(np.asarray(r.runner.curve[k]), ref[f"{name}/{k}"]), (name, k)
+        assert np.array_equal(r.sim.state.u.numpy(), ref[f"{name}/u"]), name
+    now = run("uniaxial_tension")
+    assert now.sim.state.u.numpy().shape[0] == len(s.radius) != ref["tension/u"].shape[0]
+    assert not np.array_equal(np.asarray(now.runner.curve["axial_stress"]), ref["tension/axial_stress"])
