@@ -340,8 +340,33 @@ def run_variant(material: str, test: str, variant: str, spec_file: Path, device:
            "band_width_over_height": width / height,
            "mean_abs_nz_broken": float(np.mean(np.abs(normal[broken, 2]))) if broken.any() else float("nan"),
            "stop": (summary.get("stops") or [""])[-1], "steps": job.sim.state.step, "wall_s": wall,
-           "links_per_sphere": float(job.model.links_per_sphere)}
+           "links_per_sphere": float(job.model.links_per_sphere),
+           "reading": {"interface_zone": job.scene["model"]["interface_zone"],      # the concrete's (MODEL.md §2)
+                       "interface_factor": job.scene["model"]["interface_factor"],
+                       "keep_pores": job.scene["specimen"]["keep_pores"]}}
     return row
+
+
+# the concrete's reading of rows written before they recorded it (before the zone became the default)
+EARLIER_READING = {"interface_zone": 0.0, "interface_factor": 3.0, "keep_pores": False}
+
+
+def reading_label(row: dict) -> str:
+    """The variant of a row, and for ``default`` / ``identified`` ones the concrete's reading it
+    ran with (a row that does not record it ran before the zone became the default)."""
+    variant = row["variant"]
+    if row.get("material") != "concrete" or variant.split("_")[0] not in ("default", "identified"):
+        return variant
+    r = row.get("reading") or {**EARLIER_READING, **{k.split(".")[1]: v for k, v in
+                                                      variant_overrides("concrete", variant).items()
+                                                      if k.split(".")[1] in EARLIER_READING}}
+    from dem_warp.params import ModelOptions, SpecimenOptions
+    zone = "thesis' interface" if r["interface_zone"] == 0 else f"zone {1e3 * r['interface_zone']:g} mm"
+    label = f"{zone}, factor {r['interface_factor']:g}, pores {'kept' if r['keep_pores'] else 'removed'}"
+    now = (ModelOptions.interface_zone, ModelOptions.interface_factor, SpecimenOptions.keep_pores)
+    if (r["interface_zone"], r["interface_factor"], r["keep_pores"]) == now:
+        label += " (the default)"
+    return label if variant.startswith("default") else f"identified, {label}"
 
 
 def variants(args) -> None:
@@ -454,7 +479,7 @@ def resolution(args) -> None:
             r = {**r, "material": "concrete", "variant": "default" if r["zone"] == 0 else f"default_z{r['zone']:g}"}
         if args.tests and r["test"] not in args.tests.split(","):
             continue
-        series.setdefault((r["material"], r["test"], r["variant"]), {}).setdefault(r["n_spheres"], r["peak"])
+        series.setdefault((r["material"], r["test"], reading_label(r)), {}).setdefault(r["n_spheres"], r["peak"])
     fig, ax = plt.subplots(figsize=(9.0, 4.5))
     print("| material | test | reading | spheres | peak (MPa) | change to the next size |")
     print("|---|---|---|---|---|---|")

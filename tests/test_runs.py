@@ -249,20 +249,47 @@ def test_a_benchmark_on_a_device_that_does_not_exist_says_so():
     assert out.returncode != 0 and "device 'cuda:64' does not exist here" in out.stderr
 
 
-def test_the_thesis_matrix_selects_tests_by_whole_words(monkeypatch):
-    """`thesis.py run --select "triaxial 50"` runs the 50 MPa triaxial, not the 500 MPa one too."""
+def thesis_script(monkeypatch):
+    """benchmarks/thesis.py as a module."""
     import importlib.util
     path = Path(__file__).resolve().parents[1] / "benchmarks" / "thesis.py"
     monkeypatch.syspath_prepend(str(path.parent))       # its first import, benchmarks/_checkout.py
     spec = importlib.util.spec_from_file_location("thesis_matrix", path)
     thesis = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(thesis)
+    return thesis
+
+
+def test_the_thesis_matrix_selects_tests_by_whole_words(monkeypatch):
+    """`thesis.py run --select "triaxial 50"` runs the 50 MPa triaxial, not the 500 MPa one too."""
+    thesis = thesis_script(monkeypatch)
     labels = lambda select: [thesis.label_of(t, s) for t, s in thesis.TESTS["concrete"]
                              if thesis.selects(select, thesis.label_of(t, s))]
     assert labels("triaxial 50") == labels("triaxial 50 MPa") == ["triaxial 50 MPa"]
     assert labels("650 MPa") == ["hydrostatic 650 MPa", "triaxial 650 MPa"]
     assert labels("compression") == ["compression"]
     assert len(labels("")) == len(thesis.TESTS["concrete"])
+
+
+def test_the_thesis_readings_name_the_concrete_they_ran_with(monkeypatch):
+    """The law as written (thesis.py's first table) keeps the concrete of that table, the thesis'
+    interface rule with the pores removed; ``_z0_k0`` selects it under the default law; a row
+    that does not record its reading ran before the zone became the default (MODEL.md §2)."""
+    from dem_warp.materials import THESIS_RULE_PORES_REMOVED
+    thesis = thesis_script(monkeypatch)
+    assert THESIS_RULE_PORES_REMOVED == {"model.interface_factor": 3.0, "model.interface_zone": 0.0,
+                                         "specimen.keep_pores": False}
+    for name in ("written", "cohesion_lost", "micro_macro+shear_rupture"):
+        assert thesis.VARIANTS[name].items() >= THESIS_RULE_PORES_REMOVED.items(), name
+    assert thesis.variant_overrides("concrete", "default_z0_k0") == {"model.interface_zone": 0.0,
+                                                                      "specimen.keep_pores": False}
+    assert thesis.variant_overrides("concrete", "default_k") == {"specimen.keep_pores": True}
+    old = {"material": "concrete", "variant": "default"}
+    assert thesis.reading_label(old) == "thesis' interface, factor 3, pores removed"
+    assert thesis.reading_label({**old, "variant": "default_z0.0005_k"}) == "zone 0.5 mm, factor 3, pores kept (the default)"
+    now = {**old, "reading": {"interface_zone": 5e-4, "interface_factor": 2.5, "keep_pores": False}}
+    assert thesis.reading_label({**now, "variant": "identified"}) == "identified, zone 0.5 mm, factor 2.5, pores removed"
+    assert thesis.reading_label({"material": "mortar", "variant": "default"}) == "default"
 
 
 def test_run_scene_calls_back_after_every_point(tmp_path):
