@@ -18,6 +18,7 @@ from dem_warp.guard import check_run_parameters, diagnose
 from dem_warp.materials import LinkLaw
 from dem_warp.model import check_share_memory
 from dem_warp.params import LINK_KERNELS  # noqa: F401  (declared with the scene keys; imported from here too)
+from dem_warp.params import Solver        # the defaults below are the scene's [solver] keys
 from dem_warp.kernels.compaction import compaction_law
 from dem_warp.kernels.constants import STATUS_NONFINITE
 from dem_warp.kernels.contacts import contact_kernel
@@ -86,12 +87,13 @@ class Simulator:
     and :meth:`parts` what a benchmark times.
     """
 
-    def __init__(self, model, state: State | None = None, *, safety_factor: float = 0.5, damping: float = 0.2,
-                 time_step: float | None = None, contacts: bool = True, rotations: bool = True,
-                 contact_interaction_radius: float = 1.0, skin: float = 1.0, contact_capacity: int = 8,
-                 max_contact_capacity: int | None = None,
-                 chunk: int = 50, energy_growth: float = 100.0, use_graph: bool = True,
-                 link_kernel: str = "auto", compaction=None, track_work: bool = False, law: LinkLaw | None = None):
+    def __init__(self, model, state: State | None = None, *, safety_factor: float = Solver.safety_factor,
+                 damping: float = Solver.damping, time_step: float | None = None, contacts: bool = True,
+                 rotations: bool = True, contact_interaction_radius: float = 1.0, skin: float = Solver.skin,
+                 contact_capacity: int = Solver.contact_capacity, max_contact_capacity: int | None = None,
+                 chunk: int = Solver.chunk, energy_growth: float = 100.0, use_graph: bool = True,
+                 link_kernel: str = Solver.link_kernel, compaction=None, track_work: bool = False,
+                 law: LinkLaw | None = None):
         check_run_parameters(safety_factor, damping, time_step, chunk, skin, contact_interaction_radius)
         if link_kernel not in LINK_KERNELS:
             raise ValueError(f"link_kernel = {link_kernel!r} must be one of {', '.join(map(repr, LINK_KERNELS))}.")
