@@ -680,6 +680,8 @@ def report(args) -> None:
         found.update(f)
     if not found:
         sys.exit(f"no results under {args.out}")
+    if args.figures is None:      # each table its own figures: the default table's do not overwrite the first's
+        args.figures = Path("benchmarks/results/thesis_default" if args.marker == "default-table" else "benchmarks/results")
     args.figures.mkdir(parents=True, exist_ok=True)
     figures(found, args.figures)
     rows = ["| material | test | experiment (quoted by the thesis) | thesis simulation | dem-warp coarse | "
@@ -871,7 +873,8 @@ def main(argv=None) -> None:
     p.add_argument("--docs", type=Path, default=None, help="page whose table (between markers) is replaced")
     p.add_argument("--marker", default="thesis-table", help="the markers' name: <!-- NAME:start --> ... "
                    "<!-- NAME:end --> (one table of the page per law: thesis-table, default-table)")
-    p.add_argument("--figures", type=Path, default=Path("benchmarks/results"))
+    p.add_argument("--figures", type=Path, default=None, help="where the figures go (default: benchmarks/results "
+                   "for the first table, benchmarks/results/thesis_default for --marker default-table)")
     args = ap.parse_args(argv)
     {"build": build, "one-phase": one_phase, "run": run, "variants": variants, "variants-report": variants_report, "localisation": localisation_figure, "resolution": resolution, "micro-macro": micro_macro,
      "identify-concrete": identify_concrete, "report": report}[args.cmd](args)
