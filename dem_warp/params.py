@@ -54,8 +54,9 @@ class SpecimenOptions:
     mesostructure: str = param("", "-", "'' (all mortar), 'synthetic', or a labelled volume (.tif/.npy/.h5)")
     voxel_size: float = param(1e-4, "m", "voxel size of the (synthetic or read) volume", lo=0.0, lo_open=True)
     seed: int = param(0, "-", "seed of the packing and of the synthetic mesostructure", lo=0)
-    keep_pores: bool = param(True, "-", "keep pore spheres as mortar, as Sdec did (thesis Table 2 counts their links; "
-                                        "MODEL.md §2); false: remove them (voids, the reading before the interface zone)")
+    keep_pores: bool = param(True, "-", "keep pore spheres, with the mortar's law (Sdec kept them: thesis Table 2 "
+                                        "counts their links, their law is not given; MODEL.md §2); false: remove them "
+                                        "(voids, the reading before the interface zone)")
 
 
 @dataclass(frozen=True)
