@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from dem_warp.materials import PACKING_MICRO_MACRO, ROCK, THESIS_MICRO_MACRO, THESIS_RULE_PORES_REMOVED
+from dem_warp.params import ModelOptions, SpecimenOptions
 from dem_warp.sweep import run_serial, run_sweep
 
 SIZES = {"coarse": 0.91, "fine": 0.51, "large": 0.36, "million": 0.19}
@@ -160,8 +161,7 @@ def run(args) -> None:
             sys.exit(f"{spec} does not exist: run 'thesis.py build --out {args.out}' first.")
         base, tasks = base_scene(material, spec, args.identified, args.checkpoint_every), tasks_of(material, args.tests, args.select)
         if args.law == "written":       # the law exactly as MODEL.md §4 writes it, the first table's concrete
-            base = apply_overrides(base, {"physics.softening_shear": "kept", "physics.shear_rupture": False,
-                                          **THESIS_RULE_PORES_REMOVED})
+            base = apply_overrides(base, {**WRITTEN_PHYSICS, **THESIS_RULE_PORES_REMOVED})
         if settings:
             base = apply_overrides(base, settings)
         if not tasks:
@@ -206,9 +206,9 @@ def print_rows(size: str, material: str, rows: list[dict]) -> None:
 # MODEL.md §4 writes it, with the thesis' micro-macro constants and the concrete of the first
 # tables (the thesis' interface rule, pores removed); every other variant changes one thing of it,
 # or two ("micro_macro+..."); "default" is the scene defaults (the chosen model)
+WRITTEN_PHYSICS = {"physics.softening_shear": "kept", "physics.shear_rupture": False}
 WRITTEN = {"model.alpha": THESIS_MICRO_MACRO.alpha, "model.beta": THESIS_MICRO_MACRO.beta,
-           "model.gamma": THESIS_MICRO_MACRO.gamma, "physics.softening_shear": "kept", "physics.shear_rupture": False,
-           **THESIS_RULE_PORES_REMOVED}
+           "model.gamma": THESIS_MICRO_MACRO.gamma, **WRITTEN_PHYSICS, **THESIS_RULE_PORES_REMOVED}
 _MM = {"model.alpha": PACKING_MICRO_MACRO.alpha, "model.beta": PACKING_MICRO_MACRO.beta,
        "model.gamma": PACKING_MICRO_MACRO.gamma}
 _ONE = {"cohesion_scaled": {"physics.softening_shear": "cohesion_scaled"},
@@ -348,7 +348,7 @@ def run_variant(material: str, test: str, variant: str, spec_file: Path, device:
 
 
 # the concrete's reading of rows written before they recorded it (before the zone became the default)
-EARLIER_READING = {"interface_zone": 0.0, "interface_factor": 3.0, "keep_pores": False}
+EARLIER_READING = {key.split(".")[1]: value for key, value in THESIS_RULE_PORES_REMOVED.items()}
 
 
 def reading_label(row: dict) -> str:
@@ -357,10 +357,10 @@ def reading_label(row: dict) -> str:
     variant = row["variant"]
     if row.get("material") != "concrete" or variant.split("_")[0] not in ("default", "identified"):
         return variant
-    r = row.get("reading") or {**EARLIER_READING, **{k.split(".")[1]: v for k, v in
-                                                      variant_overrides("concrete", variant).items()
-                                                      if k.split(".")[1] in EARLIER_READING}}
-    from dem_warp.params import ModelOptions, SpecimenOptions
+    r = row.get("reading")
+    if r is None:           # the earlier defaults, with the variant's own settings on top
+        named = {key.split(".")[1]: value for key, value in variant_overrides("concrete", variant).items()}
+        r = {key: named.get(key, value) for key, value in EARLIER_READING.items()}
     zone = "thesis' interface" if r["interface_zone"] == 0 else f"zone {1e3 * r['interface_zone']:g} mm"
     label = f"{zone}, factor {r['interface_factor']:g}, pores {'kept' if r['keep_pores'] else 'removed'}"
     now = (ModelOptions.interface_zone, ModelOptions.interface_factor, SpecimenOptions.keep_pores)
@@ -476,7 +476,8 @@ def resolution(args) -> None:
         if "variant" not in r:     # a row of benchmarks/interface_zone.py: the default at its zone
             if r.get("edge") != 0.025 or not r.get("test"):
                 continue
-            r = {**r, "material": "concrete", "variant": "default" if r["zone"] == 0 else f"default_z{r['zone']:g}"}
+            pores = "" if r.get("keep_pores", False) else "0"
+            r = {**r, "material": "concrete", "variant": f"default_z{r['zone']:g}_k{pores}"}
         if args.tests and r["test"] not in args.tests.split(","):
             continue
         series.setdefault((r["material"], r["test"], reading_label(r)), {}).setdefault(r["n_spheres"], r["peak"])
