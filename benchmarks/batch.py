@@ -13,7 +13,10 @@ the batch's wall time per step and the kernel launches in one of its steps with 
 Then where the batch's wall time goes: graph launches per step (a launch runs up to the
 nearest chunk end of any scene), the device part (launches and the packed status read that waits
 for them) and the host part (each scene's host check, protocol and records between launches),
-both in ms per step; on CUDA ``--parts`` adds each kernel of one step, timed apart.
+both in ms per step; on CUDA ``--parts`` adds each kernel of one step, timed apart, and one
+chunk's graph replayed alone (launch to synchronisation: the device's own time for a step), both
+on a second batch of the same scenes stopped halfway, while every scene runs (a batch that has
+ended holds its scenes, and held scenes' kernels return at once).
 ``--read-ahead off`` makes each scene's host check wait for the device on its own (as alone),
 ``both`` runs each B both ways.
 ``--mixed`` gives the scenes of a batch different protocols instead (compression, tension,
@@ -57,6 +60,31 @@ def step_kernels(stepper, repeats: int = 5) -> dict:
     for r in wp.timing_end():
         out[r.name] = out.get(r.name, 0.0) + r.elapsed / repeats
     return out
+
+
+def running_parts(specs: list, steps: int, repeats: int = 5) -> dict:
+    """On a batch of ``specs`` run to half of ``steps`` (every scene still running): the step's
+    kernels timed apart (:func:`step_kernels`) and the ms per step of one chunk's graph replayed
+    ``repeats`` times, each replay waited for. The batch is thrown away (its state moved on)."""
+    from dem_warp.batch import Batch
+    probe = Batch(specs)
+    stepping = probe.stepping()
+    while probe.timing["steps"] < steps // 2:
+        next(stepping)
+    stepper, device = probe.stepper, probe.model.device
+    kernels = step_kernels(stepper)
+    n = min(s.sim.chunk for s in probe.scenes if s.active)
+    stepper.launch_steps(n)         # captured if it was not
+    wp.synchronize_device(device)
+    t = time.perf_counter()
+    for _ in range(repeats):
+        stepper.launch_steps(n)
+        wp.synchronize_device(device)
+    graph_ms = 1e3 * (time.perf_counter() - t) / (repeats * n)
+    running = sum(s.active for s in probe.scenes)
+    del stepping, probe
+    return {"kernels_ms_per_step": kernels, "graph_ms_per_step": graph_ms, "graph_steps": n,
+            "running_scenes": running}
 
 
 def main(argv=None) -> None:
@@ -114,17 +142,21 @@ def main(argv=None) -> None:
         wp.synchronize_device(device)
         wall = time.perf_counter() - t
         tm = dict(batch.timing)
-        kernels = step_kernels(batch.stepper) if args.parts and wp.get_device(device).is_cuda else {}
-        errors = [s.error for s in batch.scenes if s.error is not None]
+        scenes, spheres = batch.scenes, batch.model.n_spheres
+        parts = {}
+        if args.parts and wp.get_device(device).is_cuda:
+            parts = running_parts([SceneSpec(copy_model(base), p, opts, f"scene{k}") for k, p in enumerate(kinds[:n])],
+                                  args.steps)
+        kernels = parts.get("kernels_ms_per_step", {})
+        errors = [s.error for s in scenes if s.error is not None]
         diff = 0.0
-        for s in batch.scenes:
+        for s in scenes:
             ref = solo[repr(s.run.runner.protocol)][1].runner.curve["axial_stress"]
             got = s.run.runner.curve["axial_stress"]
             m = min(len(ref), len(got))
             scale = max(np.max(np.abs(ref)), 1e-30)
             diff = max(diff, float(np.max(np.abs(np.asarray(ref[:m]) - np.asarray(got[:m])))) / scale)
-        one = np.mean([solo[repr(s.run.runner.protocol)][0] for s in batch.scenes])
-        spheres = batch.model.n_spheres
+        one = np.mean([solo[repr(s.run.runner.protocol)][0] for s in scenes])
         row = {"scenes": n, "spheres": spheres, "batch_s": wall, "alone_s": float(one), "pack_s": pack,
                "launches_per_step": launches, "step_ms": 1e3 * wall / args.steps,
                "particle_steps_per_s": spheres * args.steps / wall, "speedup": n * one / wall,
@@ -132,7 +164,7 @@ def main(argv=None) -> None:
                "steps": args.steps, "mixed": args.mixed, "launches_per_step_run": tm["launches"] / tm["steps"],
                "device_ms_per_step": 1e3 * tm["device_s"] / tm["steps"], "host_ms_per_step": 1e3 * tm["host_s"] / tm["steps"],
                "ahead_ms_per_step": 1e3 * tm["ahead_s"] / tm["steps"],
-               "kernels_ms_per_step": kernels, "read_ahead": read_ahead}
+               "read_ahead": read_ahead, **parts, "kernels_ms_per_step": kernels}
         if args.held and n > 1:
             from dem_warp.protocol import Protocol
             short = [Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0, max_steps=max(args.steps // 10, 1))] * (n - 1)
@@ -150,9 +182,12 @@ def main(argv=None) -> None:
         print(f"{'':>4} graph launches/step {row['launches_per_step_run']:.4f}, device {row['device_ms_per_step']:.4f} "
               f"ms/step (launching the read ahead {row['ahead_ms_per_step']:.4f}), host {row['host_ms_per_step']:.4f} "
               f"ms/step, read ahead {'on' if read_ahead else 'off'}"
+              + (f"\n{'':>4} every scene running: a chunk's graph alone {parts['graph_ms_per_step']:.4f} ms/step "
+                 f"({parts['graph_steps']} steps, {parts['running_scenes']} scenes), the kernels apart "
+                 f"{sum(kernels.values()):.4f} ms/step" if parts else "")
               + "".join(f"\n{'':>6}{k[:60]:<60} {v:8.4f} ms" for k, v in sorted(kernels.items(), key=lambda kv: -kv[1])),
               flush=True)
-        del batch
+        del batch, scenes
         if args.json:         # after every row: a run cut short keeps the rows it finished
             args.json.write_text(json.dumps(rows, indent=1))
 
