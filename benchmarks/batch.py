@@ -62,6 +62,41 @@ def step_kernels(stepper, repeats: int = 5) -> dict:
     return out
 
 
+def step_bytes(stepper) -> int | None:
+    """Bytes the CUDA step (per_link_gather, rotations) moves at least, counting each array once
+    per kernel that reads it in full and once more where it also writes it, and nothing a kernel
+    touches only for some spheres or links (contacts, wall contacts, ruptures): the per-link and
+    per-sphere streams of the link, gather, wall-contact and leapfrog kernels."""
+    if stepper.link_kernel != "per_link_gather" or not stepper.rotations:
+        return None
+    m, s, L = stepper.model, stepper.state, stepper.model.links
+    first, incoming, share_f, share_ta, share_tb = stepper.shares
+    size = lambda *arrays: sum(a.size * wp.types.type_size_in_bytes(a.dtype) for a in arrays)
+    links = (size(L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, s.link_state, s.link_u_max)
+             + 2 * size(s.link_shear) + size(s.link_f_n, share_f, share_ta, share_tb)          # link kernel
+             + size(first, incoming, share_f, share_ta, share_tb))                             # gather
+    spheres = (size(s.u, s.v, s.w, m.radius, m.flags, s.dt)                                    # link kernel
+               + size(L.first, s.force, s.torque)                                              # gather
+               + size(m.x0, s.u, m.radius, m.flags)                                            # wall contacts
+               + size(m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, s.dt)              # leapfrog
+               + 2 * size(s.u, s.v, s.w, s.clock))
+    return int(links + spheres)
+
+
+def copy_bandwidth(device, mib: int = 2048, repeats: int = 10) -> float:
+    """Bytes/s of a device-to-device copy of ``mib`` MiB (read plus write), the device's own
+    measure of what a memory-bound kernel can reach."""
+    a = wp.zeros(mib << 18, dtype=wp.float32, device=device)
+    b = wp.empty_like(a)
+    wp.copy(b, a)
+    wp.synchronize_device(device)
+    t = time.perf_counter()
+    for _ in range(repeats):
+        wp.copy(b, a)
+    wp.synchronize_device(device)
+    return 2.0 * repeats * a.size * 4 / (time.perf_counter() - t)
+
+
 def running_parts(specs: list, steps: int, repeats: int = 5) -> dict:
     """On a batch of ``specs`` run to half of ``steps`` (every scene still running): the step's
     kernels timed apart (:func:`step_kernels`) and the ms per step of one chunk's graph replayed
@@ -82,9 +117,10 @@ def running_parts(specs: list, steps: int, repeats: int = 5) -> dict:
         wp.synchronize_device(device)
     graph_ms = 1e3 * (time.perf_counter() - t) / (repeats * n)
     running = sum(s.active for s in probe.scenes)
+    moved = step_bytes(stepper)
     del stepping, probe
     return {"kernels_ms_per_step": kernels, "graph_ms_per_step": graph_ms, "graph_steps": n,
-            "running_scenes": running}
+            "running_scenes": running, "step_bytes": moved}
 
 
 def main(argv=None) -> None:
@@ -127,6 +163,9 @@ def main(argv=None) -> None:
         if repr(p) not in solo:
             solo[repr(p)] = alone(p)
     rows = []
+    bandwidth = copy_bandwidth(device) if args.parts and wp.get_device(device).is_cuda else None
+    if bandwidth:
+        print(f"device-to-device copy: {bandwidth / 1e12:.3f} TB/s")
     print(f"{'B':>4} {'spheres':>9} {'batch s':>8} {'alone s':>8} {'ratio':>6} {'particle-steps/s':>17} "
           f"{'vs one by one':>13} {'curve diff':>10} {'ms/step':>8} {'launches':>8}")
     ahead = {"on": [True], "off": [False], "both": [True, False]}[args.read_ahead]
@@ -164,7 +203,7 @@ def main(argv=None) -> None:
                "steps": args.steps, "mixed": args.mixed, "launches_per_step_run": tm["launches"] / tm["steps"],
                "device_ms_per_step": 1e3 * tm["device_s"] / tm["steps"], "host_ms_per_step": 1e3 * tm["host_s"] / tm["steps"],
                "ahead_ms_per_step": 1e3 * tm["ahead_s"] / tm["steps"],
-               "read_ahead": read_ahead, **parts, "kernels_ms_per_step": kernels}
+               "read_ahead": read_ahead, **parts, "kernels_ms_per_step": kernels, "copy_bytes_per_s": bandwidth}
         if args.held and n > 1:
             from dem_warp.protocol import Protocol
             short = [Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0, max_steps=max(args.steps // 10, 1))] * (n - 1)
@@ -184,7 +223,9 @@ def main(argv=None) -> None:
               f"ms/step, read ahead {'on' if read_ahead else 'off'}"
               + (f"\n{'':>4} every scene running: a chunk's graph alone {parts['graph_ms_per_step']:.4f} ms/step "
                  f"({parts['graph_steps']} steps, {parts['running_scenes']} scenes), the kernels apart "
-                 f"{sum(kernels.values()):.4f} ms/step" if parts else "")
+                 f"{sum(kernels.values()):.4f} ms/step"
+                 + (f"; at least {parts['step_bytes'] / 1e6:.1f} MB a step, {parts['step_bytes'] / bandwidth * 1e3:.4f} "
+                    f"ms at the copy's rate" if parts.get("step_bytes") and bandwidth else "") if parts else "")
               + "".join(f"\n{'':>6}{k[:60]:<60} {v:8.4f} ms" for k, v in sorted(kernels.items(), key=lambda kv: -kv[1])),
               flush=True)
         del batch, scenes

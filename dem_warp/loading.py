@@ -111,7 +111,8 @@ class Walls:
         self.W.shape = int(SHAPE_BOX if shape == "box" else SHAPE_CYLINDER)
         self.kernels = wall_kernels(model.real)
         self._none = wp.zeros(1, dtype=wp.int32, device=dev)     # the batched kernels' arrays, unused here
-        self.wall_k = wp.array(mirror_stiffness(model).astype(numpy_of(model.real)), dtype=model.real, device=dev)
+        self._mirror = mirror_stiffness(model)       # float64, for the time step after each rebuild
+        self.wall_k = wp.array(self._mirror.astype(numpy_of(model.real)), dtype=model.real, device=dev)
         self.membrane = None
         self._sim = self._pulled = None     # bind(), pull()
         self._gathered = wp.empty((len(DEVICE_FIELDS), self.n), dtype=wp.float64, device=model.device)
@@ -302,7 +303,7 @@ class Walls:
         m = self.model
         x = m.centers - m.origin + sim.state.u.numpy()
         k = k_t.numpy()
-        kw = mirror_stiffness(m)
+        kw = self._mirror
         p = self.positions()
         for w in range(self.n):
             a = self.host["axis"][w]

@@ -73,16 +73,24 @@ def span(W: WallSet, axis: int, lo: int, hi: int):
 
 
 @wp.func
-def current_area(W: WallSet, w: int, lo: int, hi: int, group: int):
-    """Area of wall w of the specimen whose walls are lo .. hi-1 (cylinder radius: radius[group])."""
+def spans(W: WallSet, lo: int, hi: int):
+    """The distances between the walls of each axis (x, y, z) of the specimen whose walls are
+    lo .. hi-1, computed once for all its walls' areas."""
+    return wp.vec3d(span(W, 0, lo, hi), span(W, 1, lo, hi), span(W, 2, lo, hi))
+
+
+@wp.func
+def current_area(W: WallSet, w: int, between: wp.vec3d, group: int):
+    """Area of wall w of a specimen with spans ``between`` (:func:`spans`; cylinder radius:
+    radius[group])."""
     axis = W.axis[w]
     r = W.radius[group]
     pi = wp.float64(3.141592653589793)
     if axis == RADIAL:
-        return wp.float64(2.0) * pi * r * span(W, 2, lo, hi)
+        return wp.float64(2.0) * pi * r * between[2]
     if W.shape == SHAPE_CYLINDER:
         return pi * r * r
-    return span(W, (axis + 1) % 3, lo, hi) * span(W, (axis + 2) % 3, lo, hi)
+    return between[(axis + 1) % 3] * between[(axis + 2) % 3]
 
 
 @wp.func
@@ -191,8 +199,9 @@ def wall_kernels(real=wp.float32, batched: bool = False):
             lo = first[g]
             n = first[g + 1]
             dt = wp.float64(dt_value[dt_index[g]])      # the group's specimen's time step
+        between = spans(W, lo, n)      # once: the areas of all the walls are made of them
         for w in range(lo, n):
-            area = current_area(W, w, lo, n, g)
+            area = current_area(W, w, between, g)
             W.area[w] = area
             W.reaction[w] = W.force[w]
             if W.mode[w] == WALL_PRESSURE:
