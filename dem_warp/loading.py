@@ -112,6 +112,7 @@ class Walls:
         self.kernels = wall_kernels(model.real)
         self._none = wp.zeros(1, dtype=wp.int32, device=dev)     # the batched kernels' arrays, unused here
         self._mirror = mirror_stiffness(model)       # float64, for the time step after each rebuild
+        self._stiffness_inputs = None
         self.wall_k = wp.array(self._mirror.astype(numpy_of(model.real)), dtype=model.real, device=dev)
         self.membrane = None
         self._sim = self._pulled = None     # bind(), pull()
@@ -299,19 +300,19 @@ class Walls:
                           record_cmd=True).launch]
 
     def add_stiffness(self, sim: Simulator, k_t: wp.array) -> None:
-        """Adds K_w on its axis to the spheres of the layer next to each wall (time step)."""
+        """Adds K_w on its axis to the spheres of the layer next to each wall (time step), on the
+        device (kernels.walls wall_stiffness), at the wall positions of the host copy."""
         m = self.model
-        x = m.centers - m.origin + sim.state.u.numpy()
-        k = k_t.numpy()
-        kw = self._mirror
-        p = self.positions()
-        for w in range(self.n):
-            a = self.host["axis"][w]
-            if a == int(RADIAL):
-                continue
-            near = self.host["side"][w] * (x[:, a] - p[w]) - m.radii < m.r_max
-            k[near, a] += kw[near]
-        k_t.assign(k)
+        if self._stiffness_inputs is None:      # float64 geometry, made once
+            dev = m.device
+            self._stiffness_inputs = (wp.zeros(self.n, dtype=wp.float64, device=dev),
+                                      wp.array(m.centers - m.origin, dtype=wp.vec3d, device=dev),
+                                      wp.array(m.radii, dtype=wp.float64, device=dev),
+                                      wp.array(self._mirror, dtype=wp.float64, device=dev))
+        where, x0, radius, mirror = self._stiffness_inputs
+        where.assign(self.positions())
+        wp.launch(self.kernels.wall_stiffness, m.n_spheres,
+                  inputs=[self.W, where, x0, sim.state.u, radius, mirror, float(m.r_max), k_t], device=m.device)
 
     def elastic_energy(self, sim: Simulator) -> float:
         m, s = sim.model, sim.state

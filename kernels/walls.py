@@ -237,6 +237,24 @@ def wall_kernels(real=wp.float32, batched: bool = False):
             W.stiffness[w] = wp.float64(0.0)
 
     @kernel(module=module)
+    def wall_stiffness(W: WallSet, positions: wp.array(dtype=wp.float64), x0: wp.array(dtype=wp.vec3d),
+                       u: wp.array(dtype=vec3), radius: wp.array(dtype=wp.float64),
+                       mirror: wp.array(dtype=wp.float64), r_max: wp.float64, k_t: wp.array(dtype=vec3)):
+        """The critical time step's share of the walls (MODEL.md §5): K_w (``mirror``) added on a
+        wall's axis to every sphere of the layer next to it (closer than R_max), at the wall
+        ``positions`` the host knows; float64 geometry, the sum rounded once to the run's precision."""
+        i = wp.tid()
+        k = k_t[i]
+        for w in range(W.axis.shape[0]):
+            a = W.axis[w]
+            if a == RADIAL:
+                continue
+            x = x0[i][a] + wp.float64(u[i][a])
+            if wp.float64(float(W.side[w])) * (x - positions[w]) - radius[i] < r_max:
+                k[a] = real(wp.float64(k[a]) + mirror[i])
+        k_t[i] = k
+
+    @kernel(module=module)
     def gather_walls(W: WallSet, out: wp.array2d(dtype=wp.float64)):
         """The fields the step writes (dem_warp.loading.DEVICE_FIELDS, in that order), packed for
         one copy to the host: the host reads walls at every chunk end."""
@@ -253,4 +271,5 @@ def wall_kernels(real=wp.float32, batched: bool = False):
         out[9, w] = W.work[w]
 
     return SimpleNamespace(wall_contacts=wall_contacts, membrane_forces=membrane_forces, wall_energy=wall_energy,
-                           update_walls=update_walls, gather_walls=gather_walls)
+                           update_walls=update_walls, gather_walls=gather_walls,
+                           wall_stiffness=wall_stiffness)

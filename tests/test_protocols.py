@@ -159,6 +159,37 @@ def test_membrane_pressure_totals_p_times_the_lateral_area(cylinder):
     assert inward.sum() == pytest.approx(10e6 * 2 * np.pi * frame.radius0 * height, rel=1e-5)
 
 
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+@pytest.mark.parametrize("shape", ["box", "cylinder"])
+def test_the_walls_share_of_the_time_step_is_k_w_on_the_layer_next_to_each_wall(cube, cylinder, shape, precision):
+    """MODEL.md §5: a sphere closer to a wall than R_max gets K_w on that wall's axis (the
+    membrane adds none). The device's sum against the formula in float64 on the host, with the
+    spheres and walls moved off their places: equal to the last bit."""
+    from dem_warp.loading import RADIAL
+    model = concrete_model(cube if shape == "box" else cylinder, precision=precision)
+    sim = dw.Simulator(model)
+    walls = Walls(model, shape)
+    sim.add_load(walls)
+    rng = np.random.default_rng(3)
+    u = (rng.normal(size=(model.n_spheres, 3)) * 0.3 * model.r_max).astype(sim.state.u.numpy().dtype)
+    sim.state.u.assign(u)
+    walls.host["disp"][:] = rng.normal(size=walls.n) * 0.2 * model.r_max
+    k0 = (rng.random((model.n_spheres, 3)) * 1e7).astype(u.dtype)
+    k_t = wp.array(k0, dtype=model.vec3, device="cpu")
+    walls.add_stiffness(sim, k_t)
+    x = model.centers - model.origin + u
+    expected, k_w, p = k0.copy(), mirror_stiffness(model), walls.positions()
+    for w in range(walls.n):
+        axis = walls.host["axis"][w]
+        if axis == int(RADIAL):
+            continue
+        near = walls.host["side"][w] * (x[:, axis] - p[w]) - model.radii < model.r_max
+        assert near.any()
+        expected[near, axis] += k_w[near]
+    assert np.array_equal(k_t.numpy(), expected)
+    assert not np.array_equal(expected, k0)
+
+
 def test_triaxial_compression_of_a_cylinder_between_platens_and_membrane(cylinder):
     model = concrete_model(cylinder)
     p = Protocol(kind="triaxial_compression", confinement=10e6, stress_rate=1e12, strain_rate=20.0, max_strain=0.004)
