@@ -302,37 +302,16 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
             i = wp.tid()
             f = vec3()
             t = vec3()
-            # four links a pass (the constant loops unroll): their loads go out together instead
-            # of one link's after another's, the sums still in link order (the same floats)
             if wp.static(a_ends):
-                l = first[i]
-                end = first[i + 1]
-                while l + 4 <= end:
-                    for j in range(4):
-                        f += share_f[l + j]
-                        if rotations != 0:
-                            t += share_ta[l + j]
-                    l += 4
-                while l < end:
+                for l in range(first[i], first[i + 1]):
                     f += share_f[l]
                     if rotations != 0:
                         t += share_ta[l]
-                    l += 1
-            k = incoming_first[i]
-            end_b = incoming_first[i + 1]
-            while k + 4 <= end_b:
-                for j in range(4):
-                    l = incoming[k + j]
-                    f -= share_f[l]
-                    if rotations != 0:
-                        t += share_tb[l]
-                k += 4
-            while k < end_b:
+            for k in range(incoming_first[i], incoming_first[i + 1]):
                 l = incoming[k]
                 f -= share_f[l]
                 if rotations != 0:
                     t += share_tb[l]
-                k += 1
             if wp.static(a_ends):
                 force[i] = f
                 if rotations != 0:
