@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
+from dem_warp.kernels import recorded_launch
 from dem_warp.kernels.constants import HELD, STATUS_NONFINITE, STATUS_SIZE
 from dem_warp.kernels.diagnostics import BLOCK, reduction_threads
 from dem_warp.model import Links, Model
@@ -241,15 +242,14 @@ class PackedWalls:
 
     def force_commands(self, batch: "Batch") -> list:
         m, s = batch.model, batch.state
-        return [wp.launch(self.kernels.wall_contacts, m.n_spheres,
-                          inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, s.force, self.group, self.first, m.flags,
-                                  self.active],
-                          device=m.device, record_cmd=True).launch] if self.count else []
+        return [recorded_launch(self.kernels.wall_contacts, m.n_spheres,
+                                [self.W, m.x0, s.u, m.radius, self.wall_k, s.force, self.group, self.first, m.flags,
+                                 self.active], m.device)] if self.count else []
 
     def update_commands(self, batch: "Batch") -> list:
-        return [wp.launch(self.kernels.update_walls, self.count,
-                          inputs=[self.W, batch.state.dt, self.first, self.dt_index, self.active],
-                          device=batch.model.device, record_cmd=True).launch] if self.count else []
+        return [recorded_launch(self.kernels.update_walls, self.count,
+                                [self.W, batch.state.dt, self.first, self.dt_index, self.active],
+                                batch.model.device)] if self.count else []
 
 
 class BatchStepper(Simulator):

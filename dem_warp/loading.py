@@ -15,6 +15,7 @@ import numpy as np
 import warp as wp
 
 from dem_warp.simulator import Simulator
+from dem_warp.kernels import recorded_launch
 from dem_warp.kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z
 from dem_warp.kernels.diagnostics import diagnostic_kernels
 from dem_warp.kernels.precision import numpy_of
@@ -277,9 +278,9 @@ class Walls:
     # the step -------------------------------------------------------------------------------
     def force_commands(self, sim: Simulator) -> list:
         m, s = sim.model, sim.state
-        return [wp.launch(self.kernels.wall_contacts, m.n_spheres,
-                          inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, s.force, self._none, self._none,
-                                  self._none, self._none], device=m.device, record_cmd=True).launch] + \
+        return [recorded_launch(self.kernels.wall_contacts, m.n_spheres,
+                                [self.W, m.x0, s.u, m.radius, self.wall_k, s.force, self._none, self._none,
+                                 self._none, self._none], m.device)] + \
             self.membrane_commands(sim)
 
     def membrane_commands(self, sim: Simulator) -> list:
@@ -288,16 +289,14 @@ class Walls:
         cmds = []
         if self.membrane is not None:
             ids, weight = self.membrane
-            cmds.append(wp.launch(self.kernels.membrane_forces, len(self.membrane_ids),
-                                  inputs=[self.W, self.n - 1, ids, weight, m.x0, s.u, s.v, s.dt,
-                                          1 if sim.track_work else 0, s.force, s.driver_work],
-                                  device=m.device, record_cmd=True).launch)
+            cmds.append(recorded_launch(self.kernels.membrane_forces, len(self.membrane_ids),
+                                        [self.W, self.n - 1, ids, weight, m.x0, s.u, s.v, s.dt,
+                                         1 if sim.track_work else 0, s.force, s.driver_work], m.device))
         return cmds
 
     def update_commands(self, sim: Simulator) -> list:
-        return [wp.launch(self.kernels.update_walls, 1, inputs=[self.W, sim.state.dt, self._none, self._none,
-                                                                 self._none], device=sim.model.device,
-                          record_cmd=True).launch]
+        return [recorded_launch(self.kernels.update_walls, 1, [self.W, sim.state.dt, self._none, self._none,
+                                                               self._none], sim.model.device)]
 
     def add_stiffness(self, sim: Simulator, k_t: wp.array) -> None:
         """Adds K_w on its axis to the spheres of the layer next to each wall (time step), on the

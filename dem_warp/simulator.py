@@ -19,6 +19,7 @@ from dem_warp.materials import LinkLaw
 from dem_warp.model import check_share_memory
 from dem_warp.params import LINK_KERNELS  # noqa: F401  (declared with the scene keys; imported from here too)
 from dem_warp.params import Solver        # the defaults below are the scene's [solver] keys
+from dem_warp.kernels import recorded_launch
 from dem_warp.kernels.compaction import compaction_law
 from dem_warp.kernels.constants import STATUS_NONFINITE
 from dem_warp.kernels.contacts import contact_kernel
@@ -196,11 +197,10 @@ class Simulator:
             if self.rotations:
                 cmds.append(s.torque.zero_)
         cmds += self._force_commands()
-        cmds.append(wp.launch(leapfrog_kernel(self.track_work, m.real), m.n_spheres,
-                              inputs=[m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, self.damping, s.dt,
-                                      1 if self.rotations else 0, s.u, s.v, s.w, s.status, s.damping_work,
-                                      s.driver_work, s.clock],
-                              device=self.device, record_cmd=True).launch)
+        cmds.append(recorded_launch(leapfrog_kernel(self.track_work, m.real), m.n_spheres,
+                                    [m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, self.damping, s.dt,
+                                     1 if self.rotations else 0, s.u, s.v, s.w, s.status, s.damping_work,
+                                     s.driver_work, s.clock], self.device))
         cmds += self._load_commands("update_commands")
         return cmds
 
@@ -219,22 +219,21 @@ class Simulator:
                                                     SOFTENING_SHEAR[self.law.softening_shear],
                                                     self.law.shear_rupture)[self.link_kernel]
             incoming_first, incoming, share_f, share_ta, share_tb = self.shares
-            cmds.append(wp.launch(kernel, L.count if per_link else m.n_spheres,
-                                  inputs=[self._link_arrays(), m.laws, self.compaction_law, m.radius, s.u, s.v,
-                                          s.w, s.dt, rot, s.force, s.torque, s.friction_work, share_f, share_ta,
-                                          share_tb], device=dev, record_cmd=True).launch)
+            cmds.append(recorded_launch(kernel, L.count if per_link else m.n_spheres,
+                                        [self._link_arrays(), m.laws, self.compaction_law, m.radius, s.u, s.v,
+                                         s.w, s.dt, rot, s.force, s.torque, s.friction_work, share_f, share_ta,
+                                         share_tb], dev))
             if gather is not None:
-                cmds.append(wp.launch(gather, m.n_spheres,
-                                      inputs=[L.first, incoming_first, incoming, share_f, share_ta, share_tb, rot,
-                                              s.force, s.torque], device=dev, record_cmd=True).launch)
+                cmds.append(recorded_launch(gather, m.n_spheres,
+                                            [L.first, incoming_first, incoming, share_f, share_ta, share_tb, rot,
+                                             s.force, s.torque], dev))
         if self.contacts:
             mm = m.micro_macro
-            cmds.append(wp.launch(
+            cmds.append(recorded_launch(
                 contact_kernel(self.track_work, m.real), m.n_spheres,
-                inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.scene_base, m.flags,
-                        m.x0, s.u, s.v, s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
-                        mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque, s.friction_work],
-                device=dev, record_cmd=True).launch)
+                [s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.scene_base, m.flags,
+                 m.x0, s.u, s.v, s.w, m.radius, m.phase, m.n_phases, m.pair_law, m.laws, self.contact_radius,
+                 mm.alpha, mm.beta, mm.gamma, s.dt, rot, s.force, s.torque, s.friction_work], dev))
         cmds += self._load_commands("force_commands")
         return cmds
 
