@@ -17,7 +17,6 @@ both in ms per step; on CUDA ``--parts`` adds each kernel of one step, timed apa
 chunk's graph replayed alone (launch to synchronisation: the device's own time for a step), both
 on a second batch of the same scenes stopped halfway, while every scene runs (a batch that has
 ended holds its scenes, and held scenes' kernels return at once).
-``--blocks-per-sm 0 2 4`` runs everything with each rule of the step kernels' CUDA blocks.
 ``--read-ahead off`` makes each scene's host check wait for the device on its own (as alone),
 ``both`` runs each B both ways.
 ``--mixed`` gives the scenes of a batch different protocols instead (compression, tension,
@@ -35,8 +34,6 @@ from pathlib import Path
 
 import numpy as np
 import warp as wp
-
-import dem_warp.kernels as dem_kernels
 
 
 def protocols(n: int, steps: int, mixed: bool):
@@ -144,10 +141,6 @@ def main(argv=None) -> None:
     ap.add_argument("--read-ahead", choices=["on", "off", "both"], default="on",
                     help="the scenes' host checks wait once per launch for all (on, the default) or once each "
                          "(off); both: each B run both ways")
-    ap.add_argument("--blocks-per-sm", type=int, nargs="+", default=[dem_kernels.STEP_BLOCKS_PER_SM],
-                    help="the step kernels' CUDA blocks shrink until there are this many a multiprocessor "
-                         "(dem_warp.kernels.step_block_dim; 0: always STEP_BLOCK threads); several: each B run with "
-                         "each, every scene alone again with it")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     device = resolve_device(args.device)
@@ -169,80 +162,75 @@ def main(argv=None) -> None:
     bandwidth = copy_bandwidth(device) if args.parts and wp.get_device(device).is_cuda else None
     if bandwidth:
         print(f"device-to-device copy: {bandwidth / 1e12:.3f} TB/s")
-    for per_sm in args.blocks_per_sm:
-        dem_kernels.STEP_BLOCKS_PER_SM = per_sm      # read when a step's launches are recorded
-        if len(args.blocks_per_sm) > 1:
-            print(f"the step's blocks: {dem_kernels.STEP_BLOCK} threads, at least {per_sm} a multiprocessor "
-                  "(0: always that size)")
-        solo = {}
-        for p in kinds:
-            if repr(p) not in solo:
-                solo[repr(p)] = alone(p)
-        print(f"{'B':>4} {'spheres':>9} {'batch s':>8} {'alone s':>8} {'ratio':>6} {'particle-steps/s':>17} "
-              f"{'vs one by one':>13} {'curve diff':>10} {'ms/step':>8} {'launches':>8}")
-        ahead = {"on": [True], "off": [False], "both": [True, False]}[args.read_ahead]
-        for n, read_ahead in ((n, a) for n in args.sizes for a in ahead):
-            specs = [SceneSpec(copy_model(base), p, opts, f"scene{k}") for k, p in enumerate(kinds[:n])]
-            t = time.perf_counter()
-            batch = Batch(specs, read_ahead=read_ahead)
-            pack = time.perf_counter() - t
-            launches = len(batch.stepper._step_commands())       # every scene running
+    solo = {}
+    for p in kinds:
+        if repr(p) not in solo:
+            solo[repr(p)] = alone(p)
+    print(f"{'B':>4} {'spheres':>9} {'batch s':>8} {'alone s':>8} {'ratio':>6} {'particle-steps/s':>17} "
+          f"{'vs one by one':>13} {'curve diff':>10} {'ms/step':>8} {'launches':>8}")
+    ahead = {"on": [True], "off": [False], "both": [True, False]}[args.read_ahead]
+    for n, read_ahead in ((n, a) for n in args.sizes for a in ahead):
+        specs = [SceneSpec(copy_model(base), p, opts, f"scene{k}") for k, p in enumerate(kinds[:n])]
+        t = time.perf_counter()
+        batch = Batch(specs, read_ahead=read_ahead)
+        pack = time.perf_counter() - t
+        launches = len(batch.stepper._step_commands())       # every scene running
+        wp.synchronize_device(device)
+        t = time.perf_counter()
+        batch.run()
+        wp.synchronize_device(device)
+        wall = time.perf_counter() - t
+        tm = dict(batch.timing)
+        scenes, spheres = batch.scenes, batch.model.n_spheres
+        parts = {}
+        if args.parts and wp.get_device(device).is_cuda:
+            parts = running_parts([SceneSpec(copy_model(base), p, opts, f"scene{k}") for k, p in enumerate(kinds[:n])],
+                                  args.steps)
+        kernels = parts.get("kernels_ms_per_step", {})
+        errors = [s.error for s in scenes if s.error is not None]
+        diff = 0.0
+        for s in scenes:
+            ref = solo[repr(s.run.runner.protocol)][1].runner.curve["axial_stress"]
+            got = s.run.runner.curve["axial_stress"]
+            m = min(len(ref), len(got))
+            scale = max(np.max(np.abs(ref)), 1e-30)
+            diff = max(diff, float(np.max(np.abs(np.asarray(ref[:m]) - np.asarray(got[:m])))) / scale)
+        one = np.mean([solo[repr(s.run.runner.protocol)][0] for s in scenes])
+        row = {"scenes": n, "spheres": spheres, "batch_s": wall, "alone_s": float(one), "pack_s": pack,
+               "launches_per_step": launches, "step_ms": 1e3 * wall / args.steps,
+               "particle_steps_per_s": spheres * args.steps / wall, "speedup": n * one / wall,
+               "curve_diff": diff, "errors": [repr(e) for e in errors], "device": str(wp.get_device(device).name),
+               "steps": args.steps, "mixed": args.mixed, "launches_per_step_run": tm["launches"] / tm["steps"],
+               "device_ms_per_step": 1e3 * tm["device_s"] / tm["steps"], "host_ms_per_step": 1e3 * tm["host_s"] / tm["steps"],
+               "ahead_ms_per_step": 1e3 * tm["ahead_s"] / tm["steps"],
+               "read_ahead": read_ahead, **parts, "kernels_ms_per_step": kernels, "copy_bytes_per_s": bandwidth}
+        if args.held and n > 1:
+            from dem_warp.protocol import Protocol
+            short = [Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0, max_steps=max(args.steps // 10, 1))] * (n - 1)
+            held = Batch([SceneSpec(copy_model(base), p, opts) for p in [kinds[0]] + short])
             wp.synchronize_device(device)
             t = time.perf_counter()
-            batch.run()
+            held.run()
             wp.synchronize_device(device)
-            wall = time.perf_counter() - t
-            tm = dict(batch.timing)
-            scenes, spheres = batch.scenes, batch.model.n_spheres
-            parts = {}
-            if args.parts and wp.get_device(device).is_cuda:
-                parts = running_parts([SceneSpec(copy_model(base), p, opts, f"scene{k}") for k, p in enumerate(kinds[:n])],
-                                      args.steps)
-            kernels = parts.get("kernels_ms_per_step", {})
-            errors = [s.error for s in scenes if s.error is not None]
-            diff = 0.0
-            for s in scenes:
-                ref = solo[repr(s.run.runner.protocol)][1].runner.curve["axial_stress"]
-                got = s.run.runner.curve["axial_stress"]
-                m = min(len(ref), len(got))
-                scale = max(np.max(np.abs(ref)), 1e-30)
-                diff = max(diff, float(np.max(np.abs(np.asarray(ref[:m]) - np.asarray(got[:m])))) / scale)
-            one = np.mean([solo[repr(s.run.runner.protocol)][0] for s in scenes])
-            row = {"scenes": n, "spheres": spheres, "batch_s": wall, "alone_s": float(one), "pack_s": pack,
-                   "launches_per_step": launches, "step_ms": 1e3 * wall / args.steps,
-                   "particle_steps_per_s": spheres * args.steps / wall, "speedup": n * one / wall,
-                   "curve_diff": diff, "errors": [repr(e) for e in errors], "device": str(wp.get_device(device).name),
-                   "steps": args.steps, "mixed": args.mixed, "launches_per_step_run": tm["launches"] / tm["steps"],
-                   "device_ms_per_step": 1e3 * tm["device_s"] / tm["steps"], "host_ms_per_step": 1e3 * tm["host_s"] / tm["steps"],
-                   "ahead_ms_per_step": 1e3 * tm["ahead_s"] / tm["steps"],
-                   "read_ahead": read_ahead, "blocks_per_sm": per_sm, **parts, "kernels_ms_per_step": kernels, "copy_bytes_per_s": bandwidth}
-            if args.held and n > 1:
-                from dem_warp.protocol import Protocol
-                short = [Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0, max_steps=max(args.steps // 10, 1))] * (n - 1)
-                held = Batch([SceneSpec(copy_model(base), p, opts) for p in [kinds[0]] + short])
-                wp.synchronize_device(device)
-                t = time.perf_counter()
-                held.run()
-                wp.synchronize_device(device)
-                row["held_batch_s"] = time.perf_counter() - t
-                del held
-            rows.append(row)
-            print(f"{n:>4} {spheres:>9,} {wall:>8.2f} {one:>8.2f} {wall / one:>6.2f} {row['particle_steps_per_s']:>17.3e} "
-                  f"{row['speedup']:>12.1f}x {diff:>10.1e} {row['step_ms']:>8.3f} {launches:>8} {' '.join(row['errors'])}"
-                  + (f"  held: {row['held_batch_s']:.2f} s" if "held_batch_s" in row else ""), flush=True)
-            print(f"{'':>4} graph launches/step {row['launches_per_step_run']:.4f}, device {row['device_ms_per_step']:.4f} "
-                  f"ms/step (launching the read ahead {row['ahead_ms_per_step']:.4f}), host {row['host_ms_per_step']:.4f} "
-                  f"ms/step, read ahead {'on' if read_ahead else 'off'}"
-                  + (f"\n{'':>4} every scene running: a chunk's graph alone {parts['graph_ms_per_step']:.4f} ms/step "
-                     f"({parts['graph_steps']} steps, {parts['running_scenes']} scenes), the kernels apart "
-                     f"{sum(kernels.values()):.4f} ms/step"
-                     + (f"; at least {parts['step_bytes'] / 1e6:.1f} MB a step, {parts['step_bytes'] / bandwidth * 1e3:.4f} "
-                        f"ms at the copy's rate" if parts.get("step_bytes") and bandwidth else "") if parts else "")
-                  + "".join(f"\n{'':>6}{k[:60]:<60} {v:8.4f} ms" for k, v in sorted(kernels.items(), key=lambda kv: -kv[1])),
-                  flush=True)
-            del batch, scenes
-            if args.json:         # after every row: a run cut short keeps the rows it finished
-                args.json.write_text(json.dumps(rows, indent=1))
+            row["held_batch_s"] = time.perf_counter() - t
+            del held
+        rows.append(row)
+        print(f"{n:>4} {spheres:>9,} {wall:>8.2f} {one:>8.2f} {wall / one:>6.2f} {row['particle_steps_per_s']:>17.3e} "
+              f"{row['speedup']:>12.1f}x {diff:>10.1e} {row['step_ms']:>8.3f} {launches:>8} {' '.join(row['errors'])}"
+              + (f"  held: {row['held_batch_s']:.2f} s" if "held_batch_s" in row else ""), flush=True)
+        print(f"{'':>4} graph launches/step {row['launches_per_step_run']:.4f}, device {row['device_ms_per_step']:.4f} "
+              f"ms/step (launching the read ahead {row['ahead_ms_per_step']:.4f}), host {row['host_ms_per_step']:.4f} "
+              f"ms/step, read ahead {'on' if read_ahead else 'off'}"
+              + (f"\n{'':>4} every scene running: a chunk's graph alone {parts['graph_ms_per_step']:.4f} ms/step "
+                 f"({parts['graph_steps']} steps, {parts['running_scenes']} scenes), the kernels apart "
+                 f"{sum(kernels.values()):.4f} ms/step"
+                 + (f"; at least {parts['step_bytes'] / 1e6:.1f} MB a step, {parts['step_bytes'] / bandwidth * 1e3:.4f} "
+                    f"ms at the copy's rate" if parts.get("step_bytes") and bandwidth else "") if parts else "")
+              + "".join(f"\n{'':>6}{k[:60]:<60} {v:8.4f} ms" for k, v in sorted(kernels.items(), key=lambda kv: -kv[1])),
+              flush=True)
+        del batch, scenes
+        if args.json:         # after every row: a run cut short keeps the rows it finished
+            args.json.write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

@@ -56,29 +56,9 @@ _init_quietly()
 kernel = functools.partial(wp.kernel, enable_backward=False)
 
 
-# The CUDA block of the step's kernels. 256 threads a block fill a GPU once a launch has many
-# blocks on every multiprocessor; a small specimen's launch (10k spheres: 40 blocks of 256 on
-# the 132 multiprocessors of an H100) leaves most of them idle, so its blocks shrink, to 32
-# threads at least, until there are STEP_BLOCKS_PER_SM blocks per multiprocessor (0: always
-# STEP_BLOCK). The threads' arithmetic is the same whatever the block (benchmarks/batch.py
-# --block-dims measures the rule).
-STEP_BLOCK = 256
-STEP_BLOCKS_PER_SM = 0
-
-
-def step_block_dim(threads: int, device) -> int:
-    """Threads per block of a step kernel launched over ``threads`` threads on ``device``."""
-    dev = wp.get_device(device)
-    if not dev.is_cuda or STEP_BLOCKS_PER_SM <= 0:
-        return STEP_BLOCK
-    block = STEP_BLOCK
-    while block > 32 and threads < STEP_BLOCKS_PER_SM * dev.sm_count * block:
-        block //= 2
-    return block
-
 
 def recorded_launch(kernel, threads: int, inputs: list, device):
-    """A step kernel's launch recorded once (Warp ``record_cmd``) with the block of
-    :func:`step_block_dim`: the callable that replays it."""
-    return wp.launch(kernel, threads, inputs=inputs, device=device, record_cmd=True,
-                     block_dim=step_block_dim(threads, device)).launch
+    """A step kernel's launch recorded once (Warp ``record_cmd``): the callable that replays it
+    with no argument packing, which is most of a small CPU step. (Smaller CUDA blocks for small
+    launches were measured and gained nothing: benchmarks/RESULTS.md, "The step's CUDA blocks".)"""
+    return wp.launch(kernel, threads, inputs=inputs, device=device, record_cmd=True).launch
