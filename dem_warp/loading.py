@@ -20,7 +20,7 @@ from dem_warp.kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z
 from dem_warp.kernels.diagnostics import diagnostic_kernels
 from dem_warp.kernels.precision import numpy_of
 from dem_warp.kernels.walls import (RADIAL, SHAPE_BOX, SHAPE_CYLINDER, WALL_OFF, WALL_PRESSURE, WALL_STRESS, WALL_VELOCITY,
-                           WallSet, wall_kernels)
+                           WALLS_MAX, WallSet, wall_kernels, wall_positions)
 
 MODES = {"off": int(WALL_OFF), "strain": int(WALL_VELOCITY), "stress": int(WALL_STRESS),
          "pressure": int(WALL_PRESSURE)}
@@ -53,7 +53,7 @@ class LoadingDevice(Protocol):
     def force_commands(self, sim) -> list: ...
     def update_commands(self, sim) -> list: ...
     def add_stiffness(self, sim, k_t) -> None: ...
-    def elastic_energy(self, sim) -> float: ...
+    def elastic_energy(self, sim, out) -> None: ...
     def external_work(self) -> float: ...
     def state_dict(self) -> dict: ...
     def load_state_dict(self, arrays: dict) -> None: ...
@@ -304,21 +304,22 @@ class Walls:
         m = self.model
         if self._stiffness_inputs is None:      # float64 geometry, made once
             dev = m.device
-            self._stiffness_inputs = (wp.zeros(self.n, dtype=wp.float64, device=dev),
-                                      wp.array(m.centers - m.origin, dtype=wp.vec3d, device=dev),
+            self._stiffness_inputs = (wp.array(m.centers - m.origin, dtype=wp.vec3d, device=dev),
                                       wp.array(m.radii, dtype=wp.float64, device=dev),
                                       wp.array(self._mirror, dtype=wp.float64, device=dev))
-        where, x0, radius, mirror = self._stiffness_inputs
-        where.assign(self.positions())
+        x0, radius, mirror = self._stiffness_inputs
+        where = np.zeros(WALLS_MAX)
+        where[:self.n] = self.positions()
         wp.launch(self.kernels.wall_stiffness, m.n_spheres,
-                  inputs=[self.W, where, x0, sim.state.u, radius, mirror, float(m.r_max), k_t], device=m.device)
+                  inputs=[self.W, wall_positions(*where), x0, sim.state.u, radius, mirror, float(m.r_max), k_t],
+                  device=m.device)
 
-    def elastic_energy(self, sim: Simulator) -> float:
+    def elastic_energy(self, sim: Simulator, out: wp.array) -> None:
+        """Adds the energy stored in the sphere-wall contacts (J) to ``out[0]`` (float64, on the
+        device; measure.energy_terms reads it with the other terms)."""
         m, s = sim.model, sim.state
-        out = wp.zeros(1, dtype=wp.float64, device=m.device)
         wp.launch(self.kernels.wall_energy, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, out],
                   device=m.device)
-        return float(out.numpy()[0])
 
     def state_dict(self) -> dict:
         """Every wall field (the servo's state included), for a checkpoint."""
@@ -419,8 +420,8 @@ class GluedPlatens:
     def add_stiffness(self, sim, k_t):
         return None
 
-    def elastic_energy(self, sim) -> float:
-        return 0.0
+    def elastic_energy(self, sim, out) -> None:
+        """The platens store no energy of their own (their spheres' links hold it)."""
 
     def external_work(self) -> float:
         return 0.0           # the work on driven spheres is the State's driver_work

@@ -140,37 +140,42 @@ def energy_terms(sim, loads) -> dict[str, float]:
     balance residual W_ext - (E_el + E_kin + D_damping + D_friction + D_softening + D_slider).
 
     The damping, friction and driver terms exist only when the run tracks work (``track_work``).
+    Every sum is launched into one float64 buffer and read with one synchronisation.
     """
     m, s = sim.model, sim.state
     dev = m.device
-    out = wp.zeros(3, dtype=wp.float64, device=dev)
+    buf = getattr(sim, "_energy_terms", None)
+    if buf is None:
+        # links: elastic, softening, slider; contacts; loading devices; kinetic; damping,
+        # friction, driver
+        buf = sim._energy_terms = wp.zeros(9, dtype=wp.float64, device=dev)
+    buf.zero_()
     L = m.links
     comp = sim.compaction is not None
     if L.count:
         wp.launch(measurement_kernels(m.real).link_energies, L.count,
                   inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws, s.link_state, s.link_shear,
-                          s.link_f_n, s.link_u_max, s.link_slip, int(comp), sim.compaction_law, s.u, out], device=dev)
-    e_links, d_soft, d_slider = (float(x) for x in out.numpy())
-    e_contacts = 0.0
+                          s.link_f_n, s.link_u_max, s.link_slip, int(comp), sim.compaction_law, s.u, buf[0:3]],
+                  device=dev)
     if sim.contacts:
-        tmp = wp.zeros(1, dtype=wp.float64, device=dev)
         mm = m.micro_macro
         wp.launch(measurement_kernels(m.real).contact_energy, m.n_spheres,
                   inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.x0, s.u, m.radius,
                           m.phase, m.n_phases, m.pair_law, m.laws, sim.contact_radius, mm.alpha, mm.beta, mm.gamma,
-                          tmp], device=dev)
-        e_contacts = float(tmp.numpy()[0])
-    e_walls = sum(load.elastic_energy(sim) for load in loads)
-    terms = {"elastic": e_links + e_contacts + e_walls, "kinetic": sim.kinetic_energy(),
-             "softening": d_soft, "slider": d_slider}
+                          buf[3:4]], device=dev)
+    for load in loads:
+        load.elastic_energy(sim, buf[4:5])
+    sim._launch_kinetic_energy(False, buf[5:6])
+    if sim.track_work:
+        for k, a in enumerate((s.damping_work, s.friction_work, s.driver_work)):
+            reduction_launch(sum_float64, a.shape[0], [a, buf[6 + k:7 + k]], dev)
+    e_links, d_soft, d_slider, e_contacts, e_walls, kinetic, damping, friction, driver = (
+        float(x) for x in sim._read(buf)[0])
+    terms = {"elastic": e_links + e_contacts + e_walls, "kinetic": kinetic, "softening": d_soft, "slider": d_slider}
     w_walls = sum(load.external_work() for load in loads)
     if sim.track_work:
-        def total(a):
-            tmp = wp.zeros(1, dtype=wp.float64, device=dev)
-            reduction_launch(sum_float64, a.shape[0], [a, tmp], dev)
-            return float(tmp.numpy()[0])
-        terms.update(damping=total(s.damping_work), friction=total(s.friction_work))
-        external = w_walls + total(s.driver_work)
+        terms.update(damping=damping, friction=friction)
+        external = w_walls + driver
         terms["external_work"] = external
         lost = terms["damping"] + terms["friction"] + d_soft + d_slider
         terms["residual"] = external - terms["elastic"] - terms["kinetic"] - lost

@@ -341,11 +341,15 @@ class Simulator:
         self._launch_kinetic_energy(free_only)
         return float(self._energy.numpy()[0])
 
-    def _launch_kinetic_energy(self, free_only: bool) -> None:
+    def _launch_kinetic_energy(self, free_only: bool, out: wp.array | None = None) -> None:
+        """The kinetic energy summed into ``out[0]`` (float64; default: this simulator's own
+        buffer, zeroed first), not read."""
         m, s = self.model, self.state
-        self._energy.zero_()
+        if out is None:
+            out = self._energy
+            out.zero_()
         reduction_launch(self.D.kinetic_energy, m.n_spheres,
-                         [m.mass, m.inertia, s.v, s.w, m.flags, int(free_only), self._energy], self.device)
+                         [m.mass, m.inertia, s.v, s.w, m.flags, int(free_only), out], self.device)
 
     def mechanical_energy(self) -> float:
         """Kinetic plus recoverable elastic energy of the links, J (float64 sums)."""

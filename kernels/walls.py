@@ -26,6 +26,9 @@ WALL_VELOCITY = wp.constant(1)   # strain-controlled: moves at a given velocity
 WALL_STRESS = wp.constant(2)     # stress-controlled by the servo
 WALL_PRESSURE = wp.constant(3)   # membrane: the target stress is applied as a pressure
 
+WALLS_MAX = 6                    # a box's; a cylinder has 3
+wall_positions = wp.types.vector(length=WALLS_MAX, dtype=wp.float64)   # a kernel argument: no copy
+
 SHAPE_BOX = wp.constant(0)
 SHAPE_CYLINDER = wp.constant(1)
 RADIAL = wp.constant(3)          # axis code of a membrane
@@ -237,7 +240,7 @@ def wall_kernels(real=wp.float32, batched: bool = False):
             W.stiffness[w] = wp.float64(0.0)
 
     @kernel(module=module)
-    def wall_stiffness(W: WallSet, positions: wp.array(dtype=wp.float64), x0: wp.array(dtype=wp.vec3d),
+    def wall_stiffness(W: WallSet, positions: wall_positions, x0: wp.array(dtype=wp.vec3d),
                        u: wp.array(dtype=vec3), radius: wp.array(dtype=wp.float64),
                        mirror: wp.array(dtype=wp.float64), r_max: wp.float64, k_t: wp.array(dtype=vec3)):
         """The critical time step's share of the walls (MODEL.md §5): K_w (``mirror``) added on a
