@@ -35,6 +35,8 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from dem_warp.bench import copy_bandwidth, floor_bytes
+
 
 def protocols(n: int, steps: int, mixed: bool):
     from dem_warp.protocol import Protocol
@@ -62,39 +64,12 @@ def step_kernels(stepper, repeats: int = 5) -> dict:
     return out
 
 
-def step_bytes(stepper) -> int | None:
-    """Bytes the CUDA step (per_link_gather, rotations) moves at least, counting each array once
-    per kernel that reads it in full and once more where it also writes it, and nothing a kernel
-    touches only for some spheres or links (contacts, wall contacts, ruptures): the per-link and
-    per-sphere streams of the link, gather, wall-contact and leapfrog kernels."""
-    if stepper.link_kernel != "per_link_gather" or not stepper.rotations:
-        return None
-    m, s, L = stepper.model, stepper.state, stepper.model.links
-    first, incoming, share_f, share_ta, share_tb = stepper.shares
-    size = lambda *arrays: sum(a.size * wp.types.type_size_in_bytes(a.dtype) for a in arrays)
-    links = (size(L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, s.link_state, s.link_u_max)
-             + 2 * size(s.link_shear) + size(s.link_f_n, share_f, share_ta, share_tb)          # link kernel
-             + size(first, incoming, share_f, share_ta, share_tb))                             # gather
-    spheres = (size(s.u, s.v, s.w, m.radius, m.flags, s.dt)                                    # link kernel
-               + size(L.first, s.force, s.torque)                                              # gather
-               + size(m.x0, s.u, m.radius, m.flags)                                            # wall contacts
-               + size(m.flags, m.inv_mass, m.inv_inertia, s.force, s.torque, s.dt)              # leapfrog
-               + 2 * size(s.u, s.v, s.w, s.clock))
-    return int(links + spheres)
-
-
-def copy_bandwidth(device, mib: int = 2048, repeats: int = 10) -> float:
-    """Bytes/s of a device-to-device copy of ``mib`` MiB (read plus write), the device's own
-    measure of what a memory-bound kernel can reach."""
-    a = wp.zeros(mib << 18, dtype=wp.float32, device=device)
-    b = wp.empty_like(a)
-    wp.copy(b, a)
-    wp.synchronize_device(device)
-    t = time.perf_counter()
-    for _ in range(repeats):
-        wp.copy(b, a)
-    wp.synchronize_device(device)
-    return 2.0 * repeats * a.size * 4 / (time.perf_counter() - t)
+def step_bytes(stepper) -> int:
+    """Bytes a step of the batch moves at least: the project's floor per sphere and per link
+    (dem_warp.bench.floor_bytes, as gpu_scenes.py counts it) times the batch's spheres and links."""
+    m = stepper.model
+    sphere, link = floor_bytes(m.precision, stepper.link_kernel)
+    return int(sphere * m.n_spheres + link * m.links.count)
 
 
 def running_parts(specs: list, steps: int, repeats: int = 5) -> dict:
@@ -159,7 +134,7 @@ def main(argv=None) -> None:
     alone(protocols(1, 200, False)[0])        # compiles the kernels
     kinds = protocols(max(args.sizes), args.steps, args.mixed)
     rows = []
-    bandwidth = copy_bandwidth(device) if args.parts and wp.get_device(device).is_cuda else None
+    bandwidth = copy_bandwidth(device, mib=2048) if args.parts and wp.get_device(device).is_cuda else None
     if bandwidth:
         print(f"device-to-device copy: {bandwidth / 1e12:.3f} TB/s")
     solo = {}

@@ -49,19 +49,20 @@ def array_bytes(*objs) -> int:
     return total
 
 
-def copy_bandwidth(device) -> float:
-    n = 256 * 1024 * 1024 // 4
+def copy_bandwidth(device, mib: int = 256, repeats: int = 20) -> float:
+    """Bytes/s of a device-to-device copy of ``mib`` MiB (read plus write), the device's own
+    measure of what a memory-bound kernel can reach."""
+    n = mib * 1024 * 1024 // 4
     a = wp.zeros(n, dtype=float, device=device)
     b = wp.zeros(n, dtype=float, device=device)
     for _ in range(3):
         wp.copy(b, a)
     wp.synchronize_device(device)
-    reps = 20
     t = time.perf_counter()
-    for _ in range(reps):
+    for _ in range(repeats):
         wp.copy(b, a)
     wp.synchronize_device(device)
-    return 2 * 4 * n * reps / (time.perf_counter() - t)
+    return 2 * 4 * n * repeats / (time.perf_counter() - t)
 
 
 def build(n: int, device: str, seed: int = 0, precision: str = "float32"):
