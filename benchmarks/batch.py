@@ -1,4 +1,4 @@
-"""Many specimens on one device: a batch of B scenes (dem_warp.batch) against one scene alone.
+"""Many specimens on one device: a batch of B scenes (dem_warp.apps.batch) against one scene alone.
 
     python benchmarks/batch.py --specimen SPEC.h5 --sizes 1 4 16 64 --steps 3000 --device cuda --json out.json
 
@@ -35,11 +35,11 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from dem_warp.bench import copy_bandwidth, floor_bytes
+from dem_warp.apps.bench import copy_bandwidth, floor_bytes
 
 
 def protocols(n: int, steps: int, mixed: bool):
-    from dem_warp.protocol import Protocol
+    from dem_warp.scene.protocol import Protocol
     out = []
     for k in range(n):
         if not mixed or k % 4 == 0:
@@ -66,7 +66,7 @@ def step_kernels(stepper, repeats: int = 5) -> dict:
 
 def step_bytes(stepper) -> int:
     """Bytes a step of the batch moves at least: the project's floor per sphere and per link
-    (dem_warp.bench.floor_bytes, as gpu_scenes.py counts it) times the batch's spheres and links."""
+    (dem_warp.apps.bench.floor_bytes, as gpu_scenes.py counts it) times the batch's spheres and links."""
     m = stepper.model
     sphere, link = floor_bytes(m.precision, stepper.link_kernel)
     return int(sphere * m.n_spheres + link * m.links.count)
@@ -76,7 +76,7 @@ def running_parts(specs: list, steps: int, repeats: int = 5) -> dict:
     """On a batch of ``specs`` run to half of ``steps`` (every scene still running): the step's
     kernels timed apart (:func:`step_kernels`) and the ms per step of one chunk's graph replayed
     ``repeats`` times, each replay waited for. The batch is thrown away (its state moved on)."""
-    from dem_warp.batch import Batch
+    from dem_warp.apps.batch import Batch
     probe = Batch(specs)
     stepping = probe.stepping()
     while probe.timing["steps"] < steps // 2:
@@ -99,11 +99,11 @@ def running_parts(specs: list, steps: int, repeats: int = 5) -> dict:
 
 
 def main(argv=None) -> None:
-    from dem_warp.batch import Batch, SceneSpec, copy_model
-    from dem_warp.concrete import concrete_model
-    from dem_warp.job import resolve_device
-    from dem_warp.run import make_run
-    from dem_warp.specimen import Specimen
+    from dem_warp.apps.batch import Batch, SceneSpec, copy_model
+    from dem_warp.specimen.concrete import concrete_model
+    from dem_warp.apps.job import resolve_device
+    from dem_warp.loading.run import make_run
+    from dem_warp.specimen.files import Specimen
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--specimen", type=Path, required=True)
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 4, 16, 64])
@@ -180,7 +180,7 @@ def main(argv=None) -> None:
                "ahead_ms_per_step": 1e3 * tm["ahead_s"] / tm["steps"],
                "read_ahead": read_ahead, **parts, "kernels_ms_per_step": kernels, "copy_bytes_per_s": bandwidth}
         if args.held and n > 1:
-            from dem_warp.protocol import Protocol
+            from dem_warp.scene.protocol import Protocol
             short = [Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0, max_steps=max(args.steps // 10, 1))] * (n - 1)
             held = Batch([SceneSpec(copy_model(base), p, opts) for p in [kinds[0]] + short])
             wp.synchronize_device(device)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_warp.bench import build, measure  # noqa: E402
+from dem_warp.apps.bench import build, measure  # noqa: E402
 
 
 def main(argv=None):

@@ -29,11 +29,11 @@ import numpy as np
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.loading import GluedPlatens  # noqa: E402
-from dem_warp.simulator import LINK_KERNELS  # noqa: E402
-from dem_warp.job import resolve_device  # noqa: E402
-from dem_warp.scene import SceneError  # noqa: E402
-from dem_warp.bench import array_bytes, build, copy_bandwidth, floor_bytes  # noqa: E402
+from dem_warp.loading.devices import GluedPlatens  # noqa: E402
+from dem_warp.core.simulator import LINK_KERNELS  # noqa: E402
+from dem_warp.apps.job import resolve_device  # noqa: E402
+from dem_warp.scene.schema import SceneError  # noqa: E402
+from dem_warp.apps.bench import array_bytes, build, copy_bandwidth, floor_bytes  # noqa: E402
 
 
 def free_memory(device) -> int:
@@ -45,7 +45,7 @@ def tiled(tile: str, n: int, device: str, precision: str = "float32"):
     """k^3 copies of a packed cube (a specimen file, .h5, or .npz with center, radius, lo, hi),
     k the smallest giving >= n spheres: a dense packing of any size without packing it."""
     if str(tile).endswith(".h5"):
-        from dem_warp.specimen import Specimen
+        from dem_warp.specimen.files import Specimen
         spec = Specimen.load(tile)
         c, r, lo, hi = spec.center, spec.radius, spec.domain_min, spec.domain_max
     else:

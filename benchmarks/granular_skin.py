@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.specimen import Specimen
+from dem_warp.specimen.files import Specimen
 
 wp.config.quiet = True
 spec = Specimen.load(sys.argv[1])

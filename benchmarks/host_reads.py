@@ -4,7 +4,7 @@ device-to-host copies (``.numpy()``) and pinned reads (each a wait for the devic
     python benchmarks/host_reads.py --specimen SPEC.h5 [--scenes 4] [--steps 1000] [--device cpu]
 
 B copies of the specimen (mortar, Table 4) in simple compression at 5 /s, damping 0.4, a record
-every 500 steps, run as one batch (dem_warp.batch); the counts are the same on any device, and
+every 500 steps, run as one batch (dem_warp.apps.batch); the counts are the same on any device, and
 where they happen (the top callers of ``.numpy()``) says what to remove.
 """
 from __future__ import annotations
@@ -19,11 +19,11 @@ import warp as wp
 
 
 def main() -> None:
-    from dem_warp.batch import Batch, SceneSpec, copy_model
-    from dem_warp.concrete import concrete_model
-    from dem_warp.protocol import Protocol
-    from dem_warp.simulator import Simulator
-    from dem_warp.specimen import Specimen
+    from dem_warp.apps.batch import Batch, SceneSpec, copy_model
+    from dem_warp.specimen.concrete import concrete_model
+    from dem_warp.scene.protocol import Protocol
+    from dem_warp.core.simulator import Simulator
+    from dem_warp.specimen.files import Specimen
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--specimen", type=Path, required=True)
     ap.add_argument("--scenes", type=int, default=4)

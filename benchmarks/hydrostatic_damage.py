@@ -39,10 +39,10 @@ def ramp(size: str, edge: float, pressure: float, compaction: bool, device: str,
          test: str = "hydrostatic", settings: dict | None = None) -> dict:
     """One hydrostatic ramp to ``pressure``, or one triaxial test at that confinement (its ramp,
     then the deviatoric phase), with thesis.py's protocol and ``settings`` (dotted scene keys)."""
-    from dem_warp.job import Job, resolve_device
-    from dem_warp.scene import scene_from_dict
-    from dem_warp.specimen import Specimen
-    from dem_warp.sweep import apply_overrides
+    from dem_warp.apps.job import Job, resolve_device
+    from dem_warp.scene.schema import scene_from_dict
+    from dem_warp.specimen.files import Specimen
+    from dem_warp.apps.sweep import apply_overrides
     f = specimen_of(size, edge, work)
     raw = apply_overrides(thesis.base_scene("concrete", f), {**thesis.overrides_of(test, pressure),
                                                              "physics.compaction": compaction, **(settings or {})})
@@ -81,7 +81,7 @@ def where_broken(job, spec) -> dict:
     than 4 mm, by its distance to the surface of the nearest pore sphere (the removed ones)."""
     from scipy.spatial import cKDTree
     from dem_warp.kernels.constants import BROKEN
-    from dem_warp.specimen import PORE_PHASE
+    from dem_warp.specimen.files import PORE_PHASE
     m = job.model
     broken = job.sim.state.link_state.numpy() >= int(BROKEN)
     law = m.links.law.numpy()
@@ -115,7 +115,7 @@ def span(lo: float, hi: float) -> str:
 
 
 def main() -> None:
-    from dem_warp.cli import parse_overrides
+    from dem_warp.apps.cli import parse_overrides
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--edge", type=float, default=0.013, help="m; a whole number of the fine voxel (52 um)")
     ap.add_argument("--pressure", type=float, default=500e6, help="Pa: the ramp's end, the triaxial's confinement")

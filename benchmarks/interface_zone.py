@@ -31,8 +31,8 @@ from hydrostatic_damage import specimen_of
 def interface_share(f: Path, zone: float, keep_pores: bool) -> dict:
     """Share of the links with an interface law (crossing a surface, between aggregates, in the
     zone) among all links of the concrete model of ``f``."""
-    from dem_warp.concrete import concrete_model
-    from dem_warp.specimen import Specimen
+    from dem_warp.specimen.concrete import concrete_model
+    from dem_warp.specimen.files import Specimen
     model = concrete_model(Specimen.load(f), interface_zone=zone, keep_pores=keep_pores)
     law = model.links.law.numpy()
     names = [row.name for row in model.law_rows]

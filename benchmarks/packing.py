@@ -14,7 +14,7 @@ import json
 import time
 from pathlib import Path
 
-from dem_warp.build import build_specimen  # noqa: E402
+from dem_warp.specimen.build import build_specimen  # noqa: E402
 
 R_MIN, R_MAX = 0.369e-3, 1.108e-3
 

@@ -39,10 +39,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_warp.bench import run_at_fraction as run  # noqa: E402
+from dem_warp.apps.bench import run_at_fraction as run  # noqa: E402
 
-from dem_warp.build import build_specimen  # noqa: E402
-from dem_warp.protocols import Protocol  # noqa: E402
+from dem_warp.specimen.build import build_specimen  # noqa: E402
+from dem_warp.loading.runner import Protocol  # noqa: E402
 
 R_MIN, R_MAX = 0.369e-3, 1.108e-3       # thesis radii, m
 
@@ -94,7 +94,7 @@ THESIS_TESTS = {
 
 
 def thesis_grid(args) -> None:
-    """The grid on a thesis cube with batches (dem_warp.batch): rates x p in one batch for each
+    """The grid on a thesis cube with batches (dem_warp.apps.batch): rates x p in one batch for each
     damping (float32), the rates at p 0.5, damping 0.4 in float64, and the reference alone (float64,
     the slowest rate / 2, p 0.25, damping 0.02) on the same specimen: the scheme's error alone. p is
     the scenes' ``safety_factor`` (dt = p x the critical estimate, lowered with it at rebuilds).
@@ -103,12 +103,12 @@ def thesis_grid(args) -> None:
     alone on this device for each precision; the batch's own wall time is printed beside."""
     import warp as wp
 
-    from dem_warp.batch import Batch, SceneSpec, copy_model
-    from dem_warp.concrete import concrete_model
-    from dem_warp.job import resolve_device
-    from dem_warp.materials import MORTAR
-    from dem_warp.run import make_run
-    from dem_warp.specimen import Specimen
+    from dem_warp.apps.batch import Batch, SceneSpec, copy_model
+    from dem_warp.specimen.concrete import concrete_model
+    from dem_warp.apps.job import resolve_device
+    from dem_warp.scene.materials import MORTAR
+    from dem_warp.loading.run import make_run
+    from dem_warp.specimen.files import Specimen
     device = resolve_device(args.device)
     test = THESIS_TESTS[args.scene]
     spec = Specimen.load(args.specimen)

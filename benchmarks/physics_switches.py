@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 
 import dem_warp as dw
-from dem_warp.build import build_specimen
-from dem_warp.concrete import concrete_model
-from dem_warp.materials import Compaction
-from dem_warp.protocol import Protocol
+from dem_warp.specimen.build import build_specimen
+from dem_warp.specimen.concrete import concrete_model
+from dem_warp.scene.materials import Compaction
+from dem_warp.scene.protocol import Protocol
 
 SCENES = {
     "tension": (Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=2e-3, peak_drop=0.5),

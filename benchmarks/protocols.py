@@ -24,13 +24,13 @@ import numpy as np
 import warp as wp
 
 import dem_warp as dw  # noqa: E402
-from dem_warp.loading import GluedPlatens, Walls  # noqa: E402
-from dem_warp.materials import Compaction  # noqa: E402
-from dem_warp.packings import random_packing  # noqa: E402
-from dem_warp.protocol import Protocol  # noqa: E402
-from dem_warp.concrete import concrete_model  # noqa: E402
-from dem_warp.job import resolve_device  # noqa: E402
-from dem_warp.scene import SceneError  # noqa: E402
+from dem_warp.loading.devices import GluedPlatens, Walls  # noqa: E402
+from dem_warp.scene.materials import Compaction  # noqa: E402
+from dem_warp.specimen.packings import random_packing  # noqa: E402
+from dem_warp.scene.protocol import Protocol  # noqa: E402
+from dem_warp.specimen.concrete import concrete_model  # noqa: E402
+from dem_warp.apps.job import resolve_device  # noqa: E402
+from dem_warp.scene.schema import SceneError  # noqa: E402
 
 SCENES = {
     "uniaxial compression": (Protocol(strain_rate=20.0, max_strain=0.006, peak_drop=0.7), None),
@@ -51,10 +51,10 @@ def run_scene_on(spec, protocol, compaction, device):
 
 def agreement(device, specimen_file=None) -> list[dict]:
     if specimen_file:
-        from dem_warp.specimen import Specimen
+        from dem_warp.specimen.files import Specimen
         spec = Specimen.load(specimen_file)
     else:
-        from dem_warp.build import small_cube
+        from dem_warp.specimen.build import small_cube
         spec = small_cube()
     rows = []
     for name, (protocol, compaction) in SCENES.items():

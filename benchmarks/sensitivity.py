@@ -14,9 +14,9 @@ import argparse
 import json
 from pathlib import Path
 
-from dem_warp.build import small_cube  # noqa: E402
-from dem_warp.identify import Tester  # noqa: E402
-from dem_warp.materials import MORTAR  # noqa: E402
+from dem_warp.specimen.build import small_cube  # noqa: E402
+from dem_warp.apps.identify import Tester  # noqa: E402
+from dem_warp.scene.materials import MORTAR  # noqa: E402
 
 CHANGES = [("tensile_strength", 0.5), ("tensile_strength", 2.0), ("cohesion", 0.5), ("cohesion", 2.0),
            ("softening", 0.5), ("softening", 2.0), ("internal_friction_angle", 0.5),

@@ -27,13 +27,13 @@ from pathlib import Path
 import numpy as np
 
 import dem_warp as dw  # noqa: E402
-from dem_warp.bench import run_at_fraction as run  # noqa: E402
-from dem_warp.build import small_cube  # noqa: E402
-from dem_warp.loading import GluedPlatens  # noqa: E402
-from dem_warp.materials import MORTAR, Compaction  # noqa: E402
-from dem_warp.measure import Measurement  # noqa: E402
-from dem_warp.protocols import Protocol, Runner  # noqa: E402
-from dem_warp.concrete import concrete_model  # noqa: E402
+from dem_warp.apps.bench import run_at_fraction as run  # noqa: E402
+from dem_warp.specimen.build import small_cube  # noqa: E402
+from dem_warp.loading.devices import GluedPlatens  # noqa: E402
+from dem_warp.scene.materials import MORTAR, Compaction  # noqa: E402
+from dem_warp.loading.measure import Measurement  # noqa: E402
+from dem_warp.loading.runner import Protocol, Runner  # noqa: E402
+from dem_warp.specimen.concrete import concrete_model  # noqa: E402
 
 
 def tension_after_rigid_motion(spec, precision, offset, strain=2e-6, steps=3000):

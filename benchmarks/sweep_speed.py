@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_warp.build import small_cube
-from dem_warp.sweep import run_serial, run_sweep, variants_of
+from dem_warp.specimen.build import small_cube
+from dem_warp.apps.sweep import run_serial, run_sweep, variants_of
 
 GRID = {"protocol.strain_rate": [20.0, 40.0], "materials.mortar.tensile_strength": [6e6, 7e6, 8e6, 9e6],
         "solver.damping": [0.2, 0.4]}

@@ -11,10 +11,10 @@ Specimens: the thesis' 2.5 cm cube. "coarse": radii 0.91 x the thesis' bounds (0
 mm), which gives about the thesis' 9,449 spheres with our packing (its own bounds give 7,117);
 "fine": radii 0.51 x, about 56,500 spheres (thesis: 53,784). Mortar and rock use the packing
 with one phase; concrete the same packing with a synthetic mesostructure (MODEL.md §2).
-Parameters: Tables 3 and 4 (``dem_warp.materials``); the interface rules of MODEL.md §2.
+Parameters: Tables 3 and 4 (``dem_warp.scene.materials``); the interface rules of MODEL.md §2.
 Compaction (MODEL.md §4, our constants) is on for the hydrostatic test and for confinements
 of 300 MPa and more, off below. ``run`` works without dask (one task after the other) on a
-host that lacks it; each material is a sweep (``dem_warp.sweep``) with its own table.
+host that lacks it; each material is a sweep (``dem_warp.apps.sweep``) with its own table.
 """
 from __future__ import annotations
 __import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_warp.materials import PACKING_MICRO_MACRO, ROCK, THESIS_MICRO_MACRO, THESIS_RULE_PORES_REMOVED
-from dem_warp.params import ModelOptions, SpecimenOptions
-from dem_warp.sweep import run_serial, run_sweep
+from dem_warp.scene.materials import PACKING_MICRO_MACRO, ROCK, THESIS_MICRO_MACRO, THESIS_RULE_PORES_REMOVED
+from dem_warp.scene.params import ModelOptions, SpecimenOptions
+from dem_warp.apps.sweep import run_serial, run_sweep
 
 SIZES = {"coarse": 0.91, "fine": 0.51, "large": 0.36, "million": 0.19}
 VOXEL = {"coarse": 1e-4, "fine": 5.2e-5, "large": 5.2e-5, "million": 5.2e-5}    # m: synthetic volume resolution (thesis scan: 52 um)
@@ -105,7 +105,7 @@ def label_of(test: str, stress: float) -> str:
 def concrete_cube(size: str, edge: float = 0.025):
     """(specimen, build report) of the thesis concrete cube of ``edge`` at the sphere size
     ``size``: the thesis' radii x SIZES[size], the synthetic mesostructure at VOXEL[size], seed 0."""
-    from dem_warp.build import build_specimen
+    from dem_warp.specimen.build import build_specimen
     s = SIZES[size]
     return build_specimen("box", edge, r_min=R_MIN * s, r_max=R_MAX * s, mesostructure="synthetic",
                           voxel_size=VOXEL[size], seed=0)
@@ -128,7 +128,7 @@ def build(args) -> None:
 
 def one_phase_of(spec):
     """The same packing with one phase (mortar everywhere): the mortar and rock specimens."""
-    from dem_warp.specimen import Specimen
+    from dem_warp.specimen.files import Specimen
     return Specimen(spec.center, spec.radius, np.zeros_like(spec.phase), np.full_like(spec.aggregate, -1),
                     spec.shape, spec.domain_min, spec.domain_max, dict(spec.attrs, mesostructure=""),
                     spec.sphere_type)
@@ -137,7 +137,7 @@ def one_phase_of(spec):
 def one_phase(args) -> None:
     """Write specimen_SIZE_one_phase.h5 beside each specimen_SIZE_concrete.h5 that lacks it (a
     host without gmsh gets the concrete files only)."""
-    from dem_warp.specimen import Specimen
+    from dem_warp.specimen.files import Specimen
     for size in SIZES:
         files = specimen_files(args.out, size)
         if files["concrete"].exists() and not files["one_phase"].exists():
@@ -146,8 +146,8 @@ def one_phase(args) -> None:
 
 
 def run(args) -> None:
-    from dem_warp.cli import parse_overrides
-    from dem_warp.sweep import apply_overrides
+    from dem_warp.apps.cli import parse_overrides
+    from dem_warp.apps.sweep import apply_overrides
     files = specimen_files(args.out, args.size)
     if args.identified is not None:
         if not args.identified.exists():
@@ -177,7 +177,7 @@ def run(args) -> None:
         print_rows(args.size, material, rows)
     if batched:
         import time
-        from dem_warp.sweep import run_batched_sweeps
+        from dem_warp.apps.sweep import run_batched_sweeps
         t = time.perf_counter()
         timings = []
         tables = run_batched_sweeps([sweep for _, sweep in batched], base_dir=args.out, device=args.device,
@@ -185,7 +185,7 @@ def run(args) -> None:
         for (material, _), rows in zip(batched, tables):
             print_rows(args.size, material, rows)
         print(f"{sum(len(t) for t in tables)} tests in batches: {time.perf_counter() - t:.1f} s", flush=True)
-        for tm in timings:        # where each batch's time went (dem_warp.batch.Batch.timing)
+        for tm in timings:        # where each batch's time went (dem_warp.apps.batch.Batch.timing)
             print(f"  batch of {tm['places']} places for {tm['scenes']} scenes, {tm['spheres']:,} spheres: "
                   f"{tm['steps']:,} steps in {tm['launches']:,} launches, device {tm['device_s']:.1f} s (launching the "
                   f"read ahead {tm['ahead_s']:.1f} s), host {tm['host_s']:.1f} s", flush=True)
@@ -226,10 +226,10 @@ VARIANTS = {"written": dict(WRITTEN), **{name: {**WRITTEN, **o} for name, o in _
 
 
 def identified_overrides(material: str) -> dict:
-    """Scene overrides for the parameters identified with the default law (dem_warp.materials):
+    """Scene overrides for the parameters identified with the default law (dem_warp.scene.materials):
     the mortar's in the mortar slot, the rock's in the rock slot (or in the mortar slot of the
     one-phase rock specimen)."""
-    from dem_warp.materials import MORTAR_IDENTIFIED, ROCK_IDENTIFIED
+    from dem_warp.scene.materials import MORTAR_IDENTIFIED, ROCK_IDENTIFIED
     if material == "rock":
         return {"materials.mortar.tensile_strength": ROCK_IDENTIFIED.tensile_strength,
                 "materials.mortar.cohesion": ROCK_IDENTIFIED.cohesion}
@@ -296,10 +296,10 @@ def run_variant(material: str, test: str, variant: str, spec_file: Path, device:
     peak and at the end (MODEL.md §6; issue 'localisation')."""
     import time
 
-    from dem_warp.job import Job, resolve_device
-    from dem_warp.specimen import Specimen
-    from dem_warp.sweep import apply_overrides
-    from dem_warp.scene import scene_from_dict
+    from dem_warp.apps.job import Job, resolve_device
+    from dem_warp.specimen.files import Specimen
+    from dem_warp.apps.sweep import apply_overrides
+    from dem_warp.scene.schema import scene_from_dict
     from dem_warp.kernels.constants import BROKEN, SOFTENING
     extra = variant_overrides(material, variant)
     kind, _, stress = test.partition(":")          # e.g. 'triaxial:60e6' (confinement, Pa)
@@ -508,10 +508,10 @@ def micro_macro(args) -> None:
     """alpha, beta, gamma identified on this project's packing (MODEL.md §4; thesis §3.2.1)."""
     import time
 
-    from dem_warp.identify import identify_micro_macro
-    from dem_warp.job import resolve_device
-    from dem_warp.materials import MORTAR
-    from dem_warp.specimen import Specimen
+    from dem_warp.apps.identify import identify_micro_macro
+    from dem_warp.apps.job import resolve_device
+    from dem_warp.scene.materials import MORTAR
+    from dem_warp.specimen.files import Specimen
     spec = Specimen.load(specimen_files(args.out, args.size)["one_phase"])
     t = time.perf_counter()
     fit = identify_micro_macro(spec, MORTAR, strain_rate=args.rate, device=resolve_device(args.device or "auto"))
@@ -534,16 +534,16 @@ def identify_concrete(args) -> None:
     coarse cube; the rock keeps Table 3, the interfaces follow the mortar (MODEL.md §2)."""
     import time
 
-    from dem_warp.identify import Targets, identify
-    from dem_warp.job import resolve_device
-    from dem_warp.materials import MORTAR
-    from dem_warp.specimen import Specimen
+    from dem_warp.apps.identify import Targets, identify
+    from dem_warp.apps.job import resolve_device
+    from dem_warp.scene.materials import MORTAR
+    from dem_warp.specimen.files import Specimen
     full = Specimen.load(specimen_files(args.out, args.size)["concrete"])
     small_file = args.out / "specimen_small_concrete.h5"   # kept: a GPU host has no gmsh to build it
     if small_file.exists():
         small = Specimen.load(small_file)
     else:
-        from dem_warp.build import build_specimen
+        from dem_warp.specimen.build import build_specimen
         small, _ = build_specimen("box", 0.01, r_min=0.25e-3, r_max=0.75e-3, mesostructure="synthetic",
                                   voxel_size=VOXEL["coarse"], seed=1)
         small.save(small_file)
@@ -627,7 +627,7 @@ def test_of(res: dict) -> tuple[str, float]:
 
 def collect(root: Path) -> dict:
     """(size, material, label) -> result dict, for every finished task under ``root``."""
-    from dem_warp.results import read_result
+    from dem_warp.output.results import read_result
     found = {}
     for size in SIZES:
         for material in TESTS:
@@ -819,7 +819,7 @@ def main(argv=None) -> None:
     r.add_argument("--device", default=None, help="cpu, cuda (default: each worker's own device)")
     r.add_argument("--workers", type=int, default=None, help="dask workers (1: serial, no dask)")
     r.add_argument("--batch", action="store_true", help="each material's tests as batches on one device "
-                   "(dem_warp.batch)")
+                   "(dem_warp.apps.batch)")
     r.add_argument("--law", default="default", choices=("default", "written"),
                    help="the default reading of the law, or the law as written (the first table of docs/THESIS.md)")
     r.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -865,7 +865,7 @@ def main(argv=None) -> None:
     ic.add_argument("--no-compression-strain", action="store_true",
                     help="leave the compression peak's strain out of the targets (zeta then kept)")
     ic.add_argument("--device", default=None)
-    ic.add_argument("--batch", action="store_true", help="trial runs in batched rounds (dem_warp.identify)")
+    ic.add_argument("--batch", action="store_true", help="trial runs in batched rounds (dem_warp.apps.identify)")
     ic.add_argument("--json", type=Path, default=Path("identified_concrete.json"))
     p = sub.add_parser("report")
     p.add_argument("--out", type=Path, nargs="+", required=True, help="result roots (a later one wins)")

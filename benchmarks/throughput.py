@@ -23,11 +23,11 @@ import numpy as np
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.bench import build, copy_bandwidth, excite, measure
-from dem_warp.job import resolve_device
-from dem_warp.scene import SceneError
-from dem_warp.params import SOFTENING_SHEAR
-from dem_warp.simulator import LINK_KERNELS
+from dem_warp.apps.bench import build, copy_bandwidth, excite, measure
+from dem_warp.apps.job import resolve_device
+from dem_warp.scene.schema import SceneError
+from dem_warp.scene.params import SOFTENING_SHEAR
+from dem_warp.core.simulator import LINK_KERNELS
 
 def profile(n: int, device: str, steps: int = 100, link_kernel: str = "auto") -> list[tuple[str, float]]:
     model, _ = build(n, device)

@@ -29,12 +29,12 @@ class _SourceKernels(importlib.abc.MetaPathFinder):
 if not (Path(__file__).resolve().parent / "kernels").is_dir():
     sys.meta_path.insert(0, _SourceKernels())
 
-from dem_warp.guard import ContactCapacityError, DivergenceError, QuasiStaticWarning  # noqa: E402
-from dem_warp.materials import MORTAR, ROCK, LinkLaw, Material, MicroMacro  # noqa: E402
+from dem_warp.core.guard import ContactCapacityError, DivergenceError, QuasiStaticWarning  # noqa: E402
+from dem_warp.scene.materials import MORTAR, ROCK, LinkLaw, Material, MicroMacro  # noqa: E402
 
 # the classes that need Warp load on first use, so that reading a scene or a file imports no Warp
-_LAZY = {"Model": "dem_warp.model", "Simulator": "dem_warp.simulator", "State": "dem_warp.state",
-         "make_run": "dem_warp.run"}
+_LAZY = {"Model": "dem_warp.core.model", "Simulator": "dem_warp.core.simulator", "State": "dem_warp.core.state",
+         "make_run": "dem_warp.loading.run"}
 
 
 def __getattr__(name):

@@ -29,7 +29,7 @@ wp.config.log_level = wp.LOG_WARNING  # no banner or module-load lines in users'
 def _init_quietly() -> None:
     """Start Warp. On a host without the CUDA driver library its native start-up writes a
     warning to stderr, in the middle of every command's output; dem-warp says itself that no
-    CUDA device is visible where one is asked for (dem_warp.job.resolve_device), so that
+    CUDA device is visible where one is asked for (dem_warp.apps.job.resolve_device), so that
     warning is silenced there. A host with a driver starts as usual, messages included."""
     if ctypes.util.find_library("cuda") is not None or os.environ.get("DEM_WARP_CUDA_WARNINGS"):
         wp.init()

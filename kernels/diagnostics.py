@@ -310,7 +310,7 @@ def diagnostic_kernels(real=wp.float32):
                      flags: wp.array(dtype=wp.int32), u: wp.array(dtype=vec3), u_build: wp.array(dtype=vec3),
                      u_chunk: wp.array(dtype=vec3), energy: wp.array(dtype=wp.float64),
                      motion: wp.array(dtype=wp.float64), stride: int):
-        """The reductions of every scene's host check in a batch (dem_warp.batch) in one launch:
+        """The reductions of every scene's host check in a batch (dem_warp.apps.batch) in one launch:
         scene s (spheres first[s] to last[s]) gets the kinetic energy of its free degrees of
         freedom in energy[s] (kinetic_energy with free_only) and max |u - u_build|, max
         |u - u_chunk| in motion[2s], motion[2s + 1] (max_displacements). Thread t works for

@@ -59,7 +59,7 @@ SHEAR_KEPT = 0              # full K_s and C0 while the link softens (the law as
 SHEAR_COHESION_SCALED = 1   # C0 times the remaining normal capacity
 SHEAR_SCALED = 2            # C0 and K_s times the remaining normal capacity
 SHEAR_COHESION_LOST = 3     # C0 = 0 once the link softens
-# by name, in the order of dem_warp.params.SOFTENING_SHEAR (a test checks they agree)
+# by name, in the order of dem_warp.scene.params.SOFTENING_SHEAR (a test checks they agree)
 SOFTENING_SHEAR = {"kept": SHEAR_KEPT, "cohesion_scaled": SHEAR_COHESION_SCALED, "scaled": SHEAR_SCALED,
                    "cohesion_lost": SHEAR_COHESION_LOST}
 

@@ -111,7 +111,7 @@ def wall_gap(W: WallSet, w: int, x0: Any, u: Any, i: int, r: wp.float64):
 def wall_kernels(real=wp.float32, batched: bool = False):
     """The sphere-wall, membrane and wall-update kernels for a run of precision ``real``, as a
     namespace. ``batched`` (compile-time): the WallSet holds the walls of several specimens
-    (dem_warp.batch), group g's walls are first[g] .. first[g+1]-1, sphere i meets those of
+    (dem_warp.apps.batch), group g's walls are first[g] .. first[g+1]-1, sphere i meets those of
     group[i] only (-1: none) and a held sphere none, and update_walls runs a thread per group,
     over the groups whose ``active`` is 1; otherwise one specimen's walls, and one thread."""
     vec3 = vec3_of(real)
@@ -259,7 +259,7 @@ def wall_kernels(real=wp.float32, batched: bool = False):
 
     @kernel(module=module)
     def gather_walls(W: WallSet, out: wp.array2d(dtype=wp.float64)):
-        """The fields the step writes (dem_warp.loading.DEVICE_FIELDS, in that order), packed for
+        """The fields the step writes (dem_warp.loading.devices.DEVICE_FIELDS, in that order), packed for
         one copy to the host: the host reads walls at every chunk end."""
         w = wp.tid()
         out[0, w] = W.disp[w]

@@ -2,7 +2,7 @@
 import pytest
 import warp as wp
 
-from dem_warp.build import small_cube
+from dem_warp.specimen.build import small_cube
 
 
 def cuda_available() -> bool:

@@ -3,7 +3,7 @@ import numpy as np
 
 import dem_warp as dw
 from dem_warp.kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z
-from dem_warp.run import make_run
+from dem_warp.loading.run import make_run
 
 ALL_DRIVEN = DRIVEN_X | DRIVEN_Y | DRIVEN_Z | DRIVEN_ROT
 R = 1.0e-3

@@ -130,8 +130,8 @@ RESUMED = "compression"
 
 def concrete_specimen():
     """A 1 cm box of 600 spheres with two aggregates and five pores (as test_specimen's)."""
-    from dem_warp.packings import random_packing
-    from dem_warp.specimen import Specimen
+    from dem_warp.specimen.packings import random_packing
+    from dem_warp.specimen.files import Specimen
     c, r = random_packing(600, 0.01, polydispersity=0.3, seed=2)
     phase = np.zeros(len(r), np.int8)
     aggregate = np.full(len(r), -1, np.int32)
@@ -143,7 +143,7 @@ def concrete_specimen():
 
 
 def scene_of(name: str, root: Path) -> tuple[dict, str]:
-    from dem_warp.scene import parse_scene_text, scene_from_dict
+    from dem_warp.scene.schema import parse_scene_text, scene_from_dict
     specimen, rest = SCENES[name]
     text = specimen + rest
     return scene_from_dict(parse_scene_text(text, name), root), text
@@ -161,8 +161,9 @@ def contents(out: Path) -> dict[str, np.ndarray]:
         summary = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f["summary"].attrs.items()
                    if k != "wall_time_s"}
         got["summary"] = np.array(json.dumps({k: str(v) for k, v in sorted(summary.items())}))
-        got["attrs"] = np.array(json.dumps({k: str(f.attrs[k]) for k in sorted(f.attrs)
-                                            if k not in ("wall_time_s", "device_name")}))
+        # a specimen file's path is in the scene, so in its fingerprint: a temporary folder's
+        skip = ("wall_time_s", "device_name") + (("scene_hash",) if "file =" in f["scene"][()].decode() else ())
+        got["attrs"] = np.array(json.dumps({k: str(f.attrs[k]) for k in sorted(f.attrs) if k not in skip}))
     got["curve.csv"] = np.array(hashlib.sha256((out / "curve.csv").read_bytes()).hexdigest())
     return got
 
@@ -170,7 +171,7 @@ def contents(out: Path) -> dict[str, np.ndarray]:
 def run_all(root: Path, names=None) -> dict[str, np.ndarray]:
     """Runs the reference scenes in ``root``: each alone, the batched ones in batches, the resumed one
     killed after three points and resumed. Returns every run's contents, keys 'how/scene/dataset'."""
-    from dem_warp.job import run_scene, run_scenes_batched
+    from dem_warp.apps.job import run_scene, run_scenes_batched
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     concrete_specimen().save(root / "concrete.h5")

@@ -1,13 +1,13 @@
-"""Batches of scenes (dem_warp.batch): each scene of a batch gives the curve it gives alone, bit
+"""Batches of scenes (dem_warp.apps.batch): each scene of a batch gives the curve it gives alone, bit
 for bit on the CPU; a diverging scene is stopped without touching its neighbours."""
 import numpy as np
 import pytest
 
-from dem_warp.batch import Batch, SceneSpec, copy_model
-from dem_warp.build import small_cube
-from dem_warp.concrete import concrete_model
-from dem_warp.protocol import Protocol
-from dem_warp.run import make_run
+from dem_warp.apps.batch import Batch, SceneSpec, copy_model
+from dem_warp.specimen.build import small_cube
+from dem_warp.specimen.concrete import concrete_model
+from dem_warp.scene.protocol import Protocol
+from dem_warp.loading.run import make_run
 
 OPTS = {"record_every": 100, "track_energy": True, "damping": 0.4}
 
@@ -59,7 +59,7 @@ def test_a_diverging_scene_is_reported_and_stopped_without_touching_its_neighbou
                    SceneSpec(copy_model(model), p, OPTS, "right")])
     batch.run()
     left, bad, right = batch.scenes
-    from dem_warp.guard import DivergenceError
+    from dem_warp.core.guard import DivergenceError
     assert isinstance(bad.error, DivergenceError) and bad.summary is None
     assert "time step too large" in str(bad.error)
     assert not bad.active and bad.sim.state.step < good.sim.state.step
@@ -98,7 +98,7 @@ def test_dem_warp_run_batch_writes_each_scenes_folder_as_the_scene_alone(tmp_pat
     """`dem-warp run A.toml B.toml --batch`: every folder holds the files of the scene run alone,
     and the curves are those of the scenes run one after the other, bit for bit."""
     import h5py
-    from dem_warp.cli import main
+    from dem_warp.apps.cli import main
     from helpers import SMALL_SCENE
     tension = SMALL_SCENE.replace("uniaxial_compression", "uniaxial_tension")
     triaxial = SMALL_SCENE.replace('"uniaxial_compression"', '"triaxial_compression"\nconfinement = 10e6\n'
@@ -125,7 +125,7 @@ def test_ended_scenes_make_room_for_queued_ones_which_give_their_curves_alone():
     """Two places, five scenes on one specimen (different protocols and materials): the queued
     ones take the places of ended ones while the others go on, each bit for bit as alone (a
     place's arrays are the next scene's once refilled: a scene's end state is read as it ends)."""
-    from dem_warp.materials import MORTAR
+    from dem_warp.scene.materials import MORTAR
     model = concrete_model(small_cube(0))
     stronger = concrete_model(small_cube(0), mortar=MORTAR.with_(tensile_strength=12e6, cohesion=8e6))
     short = Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=0.001, peak_drop=0.0)
@@ -160,8 +160,8 @@ def test_a_killed_run_resumes_inside_a_batch_bit_for_bit(tmp_path):
     """A run stopped after a checkpoint continues as a scene of a batch (beside a fresh one) and
     ends with the curve of the same run never stopped."""
     import h5py
-    from dem_warp.job import run_scene, run_scenes_batched
-    from dem_warp.scene import parse_scene_text, scene_from_dict
+    from dem_warp.apps.job import run_scene, run_scenes_batched
+    from dem_warp.scene.schema import parse_scene_text, scene_from_dict
     from helpers import SMALL_SCENE
     scene = scene_from_dict(parse_scene_text(SMALL_SCENE, "small"), None)
     other = scene_from_dict(parse_scene_text(SMALL_SCENE.replace("uniaxial_compression", "uniaxial_tension"),
@@ -181,8 +181,8 @@ def test_a_batch_on_a_gpu_takes_as_many_scenes_as_its_free_memory_holds():
     """run_scenes_batched's packing: scenes of a group until 80 % of the free device memory is
     spent (the memory estimate, 25 % more for the search); at least one."""
     from types import SimpleNamespace
-    from dem_warp.job import scenes_that_fit
-    from dem_warp.model import device_bytes_per_sphere
+    from dem_warp.apps.job import scenes_that_fit
+    from dem_warp.core.model import device_bytes_per_sphere
     per = 1.25 * device_bytes_per_sphere(12.0, 8, "float32")
     gpu = SimpleNamespace(is_cuda=True, free_memory=100 * 10_000 * per / 0.8, total_memory=2**40)
     specs = [SceneSpec(SimpleNamespace(device=gpu, links_per_sphere=12.0, precision="float32", n_spheres=10_000),
@@ -197,7 +197,7 @@ def test_a_batch_on_a_gpu_takes_as_many_scenes_as_its_free_memory_holds():
 def test_graph_lengths_sum_to_the_steps_with_few_captured_lengths():
     """A batch's launches end at the nearest chunk end of any scene, so their lengths vary: past
     MAX_GRAPHS captured lengths, a launch is made of powers of two already captured or few."""
-    from dem_warp.simulator import MAX_GRAPHS, graph_lengths
+    from dem_warp.core.simulator import MAX_GRAPHS, graph_lengths
     captured = {}
     for steps in [500, 250, 7] + list(range(1, 1200, 37)):
         parts = graph_lengths(steps, captured)
@@ -213,7 +213,7 @@ def test_batches_of_different_kernels_take_turns_and_give_the_scenes_alone(tmp_p
     """Scenes whose kernels differ (here the damping) cannot share a batch: `run --batch` makes
     one batch per kind and steps them in turns, each scene still bit for bit as alone."""
     import h5py
-    from dem_warp.cli import main
+    from dem_warp.apps.cli import main
     from helpers import SMALL_SCENE
     texts = {"compression": SMALL_SCENE,
              "light": SMALL_SCENE + "\n[solver]\ndamping = 0.1\n",
@@ -223,7 +223,7 @@ def test_batches_of_different_kernels_take_turns_and_give_the_scenes_alone(tmp_p
         files.append(tmp_path / f"{name}.toml")
         files[-1].write_text(text)
     assert main(["run", *map(str, files), "--out", str(tmp_path / "one_by_one"), "--quiet"]) == 0
-    import dem_warp.job as job
+    import dem_warp.apps.job as job
     seen = []
     real = job.run_scenes_batched
 
@@ -248,8 +248,8 @@ def test_batches_of_different_kernels_take_turns_and_give_the_scenes_alone(tmp_p
 def test_every_state_array_of_a_scene_is_a_view_of_the_batch(compaction):
     """A State array added later and forgotten in SceneState would leave a scene stepping an
     array the batch never sees: each one but the scene's own status lies inside the batch's."""
-    from dem_warp.materials import Compaction
-    from dem_warp.state import State
+    from dem_warp.scene.materials import Compaction
+    from dem_warp.core.state import State
     opts = dict(OPTS, compaction=Compaction() if compaction else None, track_work=compaction)
     batch = Batch([SceneSpec(concrete_model(small_cube(seed)), three_protocols()[0], opts) for seed in (0, 1)])
     for scene in batch.scenes:
@@ -270,7 +270,7 @@ def test_scenes_whose_chunks_end_together_wait_once_per_launch_and_give_the_same
     host from the first); off, each does. Both give the same curves bit for bit."""
     import traceback
 
-    from dem_warp.simulator import Simulator
+    from dem_warp.core.simulator import Simulator
     opts = {**OPTS, "track_energy": False}      # the energy terms are read as they are summed
     runs = {}
     for ahead in (True, False):

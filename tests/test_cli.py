@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from dem_warp.cli import build_parser, main, parse_overrides, scene_of_argument
-from dem_warp.scene import SceneError
+from dem_warp.apps.cli import build_parser, main, parse_overrides, scene_of_argument
+from dem_warp.scene.schema import SceneError
 
 
 def test_version(capsys):
@@ -61,7 +61,7 @@ def test_set_overrides_are_validated_like_the_file():
 
 
 def test_progress_in_a_log_is_a_line_every_tenth(capsys):
-    from dem_warp.progress import LogProgress, progress_bar
+    from dem_warp.output.progress import LogProgress, progress_bar
     bar = progress_bar(1000, 0, "compression")
     assert isinstance(bar, LogProgress)          # stderr is captured here: not a terminal
     for _ in range(1000):
@@ -81,13 +81,13 @@ def test_no_cuda_warning_on_a_host_without_a_driver():
     assert out.returncode == 0 and out.stdout.strip() == "0"
     assert "CUDA" not in out.stderr
     with pytest.raises(SceneError, match="no CUDA device is visible"):
-        from dem_warp.job import resolve_device
+        from dem_warp.apps.job import resolve_device
         resolve_device("cuda")
 
 
 @pytest.mark.parametrize("suffix", [".txt", ".data"])
 def test_convert_round_trip(tmp_path, suffix):
-    from dem_warp.specimen import AGGREGATE_PHASE, PORE_PHASE, Specimen
+    from dem_warp.specimen.files import AGGREGATE_PHASE, PORE_PHASE, Specimen
     rng = np.random.default_rng(3)
     n = 50
     center = rng.uniform(0.0, 0.01, (n, 3))
@@ -116,7 +116,7 @@ def test_convert_round_trip(tmp_path, suffix):
 
 
 def test_sweep_folders_are_readable():
-    from dem_warp.sweep import task_name
+    from dem_warp.apps.sweep import task_name
     assert task_name(0, {"materials.mortar.tensile_strength": 6e6}) == "task000_T=6MPa"
     assert task_name(3, {"protocol.confinement": 650e6, "materials.rock.cohesion": 2.1e8,
                          "protocol.kind": "triaxial_compression"}) == \

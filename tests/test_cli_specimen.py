@@ -2,8 +2,8 @@
 import numpy as np
 import pyvista as pv
 
-from dem_warp.cli import main
-from dem_warp.specimen import Specimen
+from dem_warp.apps.cli import main
+from dem_warp.specimen.files import Specimen
 
 
 def test_specimen_command(tmp_path, capsys):

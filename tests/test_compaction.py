@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
-from dem_warp.materials import Compaction
-from dem_warp.protocols import Protocol
+from dem_warp.scene.materials import Compaction
+from dem_warp.loading.runner import Protocol
 from helpers import pair_model, set_kinematics
 from helpers import run_protocol
 
@@ -70,7 +70,7 @@ def test_compaction_off_costs_nothing_and_unused_leaves_the_curve_unchanged(cube
     off bit for bit (same dt), and the kernel without compaction has no slip array to read."""
     p = Protocol(strain_rate=20.0, max_strain=5e-4, peak_drop=0.0)
     dt = 1.5e-8
-    from dem_warp.concrete import concrete_model
+    from dem_warp.specimen.concrete import concrete_model
     off, _, sim_off = run_protocol(concrete_model(cube), p, time_step=dt)
     on, _, sim_on = run_protocol(concrete_model(cube), p, time_step=dt, compaction=Compaction())
     assert np.array_equal(off["axial_stress"], on["axial_stress"])
@@ -80,7 +80,7 @@ def test_compaction_off_costs_nothing_and_unused_leaves_the_curve_unchanged(cube
 
 def test_hydrostatic_compaction_shows_three_stages(cube):
     """Elastic, then a stiffness loss (slider), then stiffening as the pores close."""
-    from dem_warp.concrete import concrete_model
+    from dem_warp.specimen.concrete import concrete_model
     p = Protocol(kind="hydrostatic", pressure=1e9, stress_rate=2e12)
     curve, summary, _ = run_protocol(concrete_model(cube), p, compaction=Compaction())
     mean = (curve["axial_stress"] + curve["lateral_stress_x"] + curve["lateral_stress_y"]) / 3

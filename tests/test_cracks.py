@@ -4,10 +4,11 @@ import h5py
 import numpy as np
 import pytest
 
-from dem_warp.cli import main
-from dem_warp.cracks import crack_table, mean_abs_component
+from dem_warp.apps.cli import main
+from dem_warp.output.cracks import crack_table, mean_abs_component
 from dem_warp.kernels.constants import BROKEN
-from dem_warp.results import read_result
+from dem_warp.output.results import read_result
+from dem_warp.scene.protocol import Protocol
 
 from helpers import SMALL_SCENE
 
@@ -34,7 +35,7 @@ def test_the_crack_table_holds_exactly_the_links_the_state_marks_broken(cube):
     from helpers import run_protocol
     import dem_warp as dw
     model = dw.Model.from_spheres(cube.center, cube.radius, device="cpu")
-    protocol = dw.protocol.Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=0.004, peak_drop=0.3)
+    protocol = Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=0.004, peak_drop=0.3)
     curve, _, sim = run_protocol(model, protocol)
     state = sim.state.link_state.numpy()
     table = crack_table(sim)
@@ -73,7 +74,7 @@ def test_tension_cracks_are_normal_to_the_load_and_compression_ones_along_it(run
 
 
 def test_result_file_holds_cracks_and_the_final_spheres_and_version_1_still_reads(runs, tmp_path):
-    from dem_warp.specimen import Specimen
+    from dem_warp.specimen.files import Specimen
     path = runs["compression"] / "result.h5"
     r = read_result(path)
     assert r["attrs"]["version"] == 2
@@ -129,7 +130,7 @@ def test_view_draws_the_pictures_with_matplotlib(runs, tmp_path, capsys):
 
 
 def test_view_renders_off_screen_with_vtk_and_makes_a_movie(runs, tmp_path, capsys):
-    from dem_warp.view import vtk_backend
+    from dem_warp.output.pictures import vtk_backend
     if vtk_backend() is None:
         pytest.skip("VTK cannot render on this host (no display, EGL or OSMesa): the matplotlib test covers view")
     assert main(["view", str(runs["tension"]), "--out", str(tmp_path), "--movie"]) == 0

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from dem_warp.reference import reference_markdown
-from dem_warp.scene import SCHEMA, scene_from_dict
+from dem_warp.apps.reference import reference_markdown
+from dem_warp.scene.schema import SCHEMA, scene_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -17,7 +17,7 @@ README = (ROOT / "README.md").read_text()
 
 def test_reference_page_is_the_generated_one():
     """docs/REFERENCE.md holds every scene key with the default, unit and meaning declared in the
-    code; regenerate it with ``python -m dem_warp.reference docs/REFERENCE.md``."""
+    code; regenerate it with ``python -m dem_warp.apps.reference docs/REFERENCE.md``."""
     assert (ROOT / "docs" / "REFERENCE.md").read_text() == reference_markdown()
     page = reference_markdown()
     for section, keys in SCHEMA.items():
@@ -51,6 +51,6 @@ def test_readme_python_quick_start_runs(tmp_path):
 
 
 def test_reading_a_scene_imports_no_warp():
-    code = ("import sys, dem_warp.scene as s, dem_warp.protocol; s.scene_from_dict({}); "
+    code = ("import sys, dem_warp.scene.schema as s, dem_warp.scene.protocol; s.scene_from_dict({}); "
             "sys.exit(1 if 'warp' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code], cwd=ROOT).returncode == 0

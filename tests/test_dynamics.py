@@ -5,7 +5,7 @@ import warp as wp
 
 import dem_warp as dw
 from helpers import R
-from dem_warp.packings import fcc_lattice
+from dem_warp.specimen.packings import fcc_lattice
 from dem_warp.kernels.diagnostics import diagnostic_kernels
 
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
-from dem_warp.packings import random_packing
+from dem_warp.specimen.packings import random_packing
 
 
 def run(device, precision="float32", link_kernel="per_sphere", contacts=True, time_step=None):
@@ -90,11 +90,11 @@ def test_auto_link_kernel_gathers_per_link_on_cuda():
 def test_a_batch_on_cuda_gives_the_scenes_alone_within_float32_round_off():
     """Three protocols in one batch on CUDA against each run alone on CUDA (the gather kernel:
     the link forces sum in one order), before the peaks: the curves agree to float32 round-off."""
-    from dem_warp.batch import Batch, SceneSpec, copy_model
-    from dem_warp.build import small_cube
-    from dem_warp.concrete import concrete_model
-    from dem_warp.protocol import Protocol
-    from dem_warp.run import make_run
+    from dem_warp.apps.batch import Batch, SceneSpec, copy_model
+    from dem_warp.specimen.build import small_cube
+    from dem_warp.specimen.concrete import concrete_model
+    from dem_warp.scene.protocol import Protocol
+    from dem_warp.loading.run import make_run
     model = concrete_model(small_cube(0), device="cuda")
     protocols = [Protocol(strain_rate=20.0, max_strain=0.002, peak_drop=0.0),
                  Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=0.0004, peak_drop=0.0),

@@ -1,10 +1,10 @@
 """Identification (MODEL.md §7): targets reached within 3 %, confirmed on another packing."""
 import pytest
 
-from dem_warp.build import small_cube
+from dem_warp.specimen.build import small_cube
 import dem_warp as dw
-from dem_warp.identify import Targets, identify
-from dem_warp.materials import MORTAR, WRITTEN_LAW
+from dem_warp.apps.identify import Targets, identify
+from dem_warp.scene.materials import MORTAR, WRITTEN_LAW
 
 
 @pytest.mark.slow
@@ -25,7 +25,7 @@ def test_identification_reaches_every_target_within_three_percent():
 
 def test_identify_command_on_elastic_targets(tmp_path, capsys):
     import json
-    from dem_warp.cli import main
+    from dem_warp.apps.cli import main
     spec = small_cube()
     spec.save(tmp_path / "cube.h5")
     assert main(["identify", "--specimen", str(tmp_path / "cube.h5"), "--young", "12e9", "--poisson", "0.08",
@@ -46,7 +46,7 @@ def test_identification_recovers_the_parameters_that_made_the_targets():
     targets are held to 0.5 %. (With the default reading, softening links losing their cohesion,
     the targets are met as closely but C0 comes back within 10 % on this 379-sphere cube: the
     compression peak moves less with C0 there.)"""
-    from dem_warp.identify import Tester
+    from dem_warp.apps.identify import Tester
     spec = small_cube(seed=0)
     truth = MORTAR.with_(young=25e9, poisson=0.15, tensile_strength=6e6, cohesion=8e6)
     solver = {"law": WRITTEN_LAW}
@@ -67,7 +67,7 @@ def test_identification_recovers_the_parameters_that_made_the_targets():
 @pytest.mark.slow
 def test_strain_at_the_tension_peak_sets_the_modulus_when_no_modulus_is_given():
     """Concrete-style targets (MODEL.md §8): tension peak and its strain only; E and T come back."""
-    from dem_warp.identify import Tester
+    from dem_warp.apps.identify import Tester
     spec = small_cube(seed=0)
     truth = MORTAR.with_(young=30e9, tensile_strength=5e6, softening=0.1)
     made = Tester(spec, "truth", tension_rate=5.0, record_every=10)
@@ -84,8 +84,8 @@ def test_strain_at_the_tension_peak_sets_the_modulus_when_no_modulus_is_given():
 
 def test_a_poisson_ratio_out_of_the_laws_reach_is_refused_with_the_range(tmp_path, capsys):
     import json
-    from dem_warp.cli import main
-    from dem_warp.identify import UnreachableTarget
+    from dem_warp.apps.cli import main
+    from dem_warp.apps.identify import UnreachableTarget
     spec = small_cube()
     with pytest.raises(UnreachableTarget, match=r"macro nu = 0.3 is out of reach .* from 0.0\d+ to 0.1\d+") as err:
         identify(spec, Targets(young=None, poisson=0.3), MORTAR)
@@ -101,8 +101,8 @@ def test_micro_macro_constants_identified_on_a_packing_give_its_interior_the_mic
     """Hentz's relation with the thesis' alpha, beta, gamma makes the interior of our packings
     about 1.4 times stiffer than the micro E; the constants fitted to the packing's own elastic
     tests (interior gauges) bring it back to E, within a few per cent, and nu near the micro nu."""
-    from dem_warp.identify import elastic_interior, identify_micro_macro
-    from dem_warp.materials import THESIS_MICRO_MACRO
+    from dem_warp.apps.identify import elastic_interior, identify_micro_macro
+    from dem_warp.scene.materials import THESIS_MICRO_MACRO
     spec = small_cube(seed=1)
     fit = identify_micro_macro(spec, MORTAR, strain_rate=2.0)
     thesis = {row["micro_poisson"]: row["young_ratio"] for row in fit.rows}
@@ -115,7 +115,7 @@ def test_micro_macro_constants_identified_on_a_packing_give_its_interior_the_mic
 
 def test_trial_runs_stepped_together_give_the_runs_one_by_one():
     """Tester.run_many (one batch) gives what Tester.run gives for each pair, bit for bit (CPU)."""
-    from dem_warp.identify import Tester
+    from dem_warp.apps.identify import Tester
     spec = small_cube(seed=0)
     pairs = [("tension", MORTAR), ("compression", MORTAR), ("tension", MORTAR.with_(tensile_strength=6e6)),
              ("elastic", MORTAR)]
@@ -131,7 +131,7 @@ def test_batched_identification_recovers_the_parameters_in_a_few_rounds():
     """The strength stage as rounds of batched trial runs (finite-difference Newton): the same
     known parameters come back as with the sequential secants, in at most five rounds of three
     parameter points."""
-    from dem_warp.identify import Tester
+    from dem_warp.apps.identify import Tester
     spec = small_cube(seed=0)
     truth = MORTAR.with_(tensile_strength=6e6, cohesion=8e6)
     made = Tester(spec, "truth")

@@ -6,10 +6,10 @@ import pytest
 from pathlib import Path
 
 import dem_warp as dw
-from dem_warp import params
+from dem_warp.scene import params
 from dem_warp.kernels.constants import BROKEN, CONTACT, SOFTENING
 from dem_warp.kernels.shear_law import SOFTENING_SHEAR
-from dem_warp.materials import THESIS_MICRO_MACRO, WRITTEN_LAW, LinkLaw
+from dem_warp.scene.materials import THESIS_MICRO_MACRO, WRITTEN_LAW, LinkLaw
 from helpers import R, pair_model, set_kinematics
 
 ZETA = 2.0
@@ -85,10 +85,10 @@ def test_the_written_law_gives_the_curves_it_gave_before_the_readings_existed():
     (tests/data/thesis_law_reference.npz, made with that code on this CPU backend), bit for bit.
     That code stopped on the first record at or past the strain limit; the runs now stop on the
     crossing step itself, so each run here is ended on the reference's last step instead."""
-    from dem_warp.build import small_cube
-    from dem_warp.concrete import concrete_model
-    from dem_warp.protocol import Protocol
-    from dem_warp.run import make_run
+    from dem_warp.specimen.build import small_cube
+    from dem_warp.specimen.concrete import concrete_model
+    from dem_warp.scene.protocol import Protocol
+    from dem_warp.loading.run import make_run
     ref = np.load(Path(__file__).parent / "data" / "thesis_law_reference.npz")
     cube = small_cube()
     last = {name: int(ref[f"{name}/step"][-1]) for name in ("compression", "tension")}

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from dem_warp.mesostructure import (LabelVolume, assign_phases, link_repartition, read_volume, sphere_fractions,
+from dem_warp.specimen.mesostructure import (LabelVolume, assign_phases, link_repartition, read_volume, sphere_fractions,
                                     synthetic_volume)
 
 H = 1e-4  # voxel size, m

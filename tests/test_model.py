@@ -4,9 +4,9 @@ import pytest
 
 import dem_warp as dw
 from dem_warp.kernels.precision import numpy_of
-from dem_warp.materials import PACKING_MICRO_MACRO, THESIS_MICRO_MACRO
+from dem_warp.scene.materials import PACKING_MICRO_MACRO, THESIS_MICRO_MACRO
 from helpers import NoCurve, R
-from dem_warp.packings import fcc_lattice, random_packing
+from dem_warp.specimen.packings import fcc_lattice, random_packing
 
 SIDE = 0.025  # the thesis' 2.5 cm cube
 
@@ -91,8 +91,8 @@ def test_contact_rows_widen_when_a_rebuild_needs_more_slots(tmp_path):
     """An unlinked assembly squeezed by 25 %: rows of one slot widen as contacts form, and the
     run is the one with 64 slots from the start, bit for bit (the widened rows kept their shear);
     a checkpoint of it resumes into a fresh run with one slot."""
-    from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
-    from dem_warp.packings import random_packing
+    from dem_warp.output.checkpoint import restore_checkpoint, save_checkpoint
+    from dem_warp.specimen.packings import random_packing
 
     centers, radii = random_packing(500, 0.01, polydispersity=0.5, seed=5)
     model = dw.Model.from_spheres(centers, radii, interaction_radius=0.9, precision="float64")
@@ -215,7 +215,7 @@ def test_the_gathered_critical_time_step_is_the_per_sphere_one(cube, precision, 
     """A thread per link and a gather (no atomics) give each sphere the stiffness the per-sphere
     kernel gives it, to round-off, and so the same critical time step, on a squeezed cube with
     broken links and touching contacts; compaction scales K_n the same way in both."""
-    from dem_warp.materials import Compaction
+    from dem_warp.scene.materials import Compaction
     centers, radii = cube
     model = dw.Model.from_spheres(centers[:600], radii[:600], links_per_sphere=12.0, precision=precision)
     x = model.centers - model.centers.mean(axis=0)
@@ -241,7 +241,7 @@ def test_the_gathered_critical_time_step_is_the_per_sphere_one(cube, precision, 
 
 def test_a_specimen_too_large_for_the_gpu_is_refused_before_allocation():
     from types import SimpleNamespace
-    from dem_warp.model import check_device_memory, device_bytes_per_sphere
+    from dem_warp.core.model import check_device_memory, device_bytes_per_sphere
     # the layout's Model + State + links part is what throughput.py measured on the GPU (822 B,
     # per-sphere kernel, 16 slots), plus the break step of each link added since (int32, 6 links
     # per sphere) and the per-sphere time step, step clock and scene base (4 B each) of batches;
@@ -268,7 +268,7 @@ def test_auto_link_kernel_is_the_per_sphere_one_on_the_cpu(cube):
 
 def test_the_shares_of_a_gathered_link_kernel_are_refused_where_they_cannot_fit():
     from types import SimpleNamespace
-    from dem_warp.model import check_share_memory
+    from dem_warp.core.model import check_share_memory
     gpu = SimpleNamespace(is_cuda=True, free_memory=1 << 30, total_memory=1 << 33, alias="cuda:0")
     # 2 vec3 and an index per link in float32 (28 B), 3 vec3 and an index in float64 (76 B)
     check_share_memory(10**7, 2 * 10**6, "gather", "float32", gpu)            # 0.27 GiB
@@ -283,7 +283,7 @@ def test_the_shares_of_a_gathered_link_kernel_are_refused_where_they_cannot_fit(
 
 def test_rows_widened_past_the_gpu_memory_are_refused_before_allocation():
     from types import SimpleNamespace
-    from dem_warp.model import check_row_memory
+    from dem_warp.core.model import check_row_memory
     gpu = SimpleNamespace(is_cuda=True, free_memory=1 << 30, total_memory=1 << 33, alias="cuda:0")
     check_row_memory(10**6, 8, 32, "float32", gpu)          # 2 sets x 32 slots x 16 B: 0.95 GiB
     with pytest.raises(MemoryError, match=r"need 40 slots per sphere \(rows of 8 now\): 1\.19 GiB on cuda:0"):

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
-from dem_warp.materials import PACKING_MICRO_MACRO, THESIS_MICRO_MACRO
+from dem_warp.scene.materials import PACKING_MICRO_MACRO, THESIS_MICRO_MACRO
 from helpers import R, pair_model, set_kinematics
 from dem_warp.kernels.constants import BROKEN, CONTACT, COHESIVE, SOFTENING
 

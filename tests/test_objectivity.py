@@ -5,7 +5,7 @@ from scipy.spatial.transform import Rotation
 
 import dem_warp as dw
 from helpers import ALL_DRIVEN, R, pair_model, set_kinematics
-from dem_warp.packings import fcc_lattice
+from dem_warp.specimen.packings import fcc_lattice
 
 AXIS = np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)
 

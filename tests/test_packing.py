@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from dem_warp.jerier import jerier_packing, tangent_to_four, tangent_to_three_in_plane
-from dem_warp.mesh import Domain, TetMesh, box_mesh, cylinder_mesh, read_mesh
+from dem_warp.specimen.jerier import jerier_packing, tangent_to_four, tangent_to_three_in_plane
+from dem_warp.specimen.mesh import Domain, TetMesh, box_mesh, cylinder_mesh, read_mesh
 
 R_MIN, R_MAX = 0.369e-3, 1.108e-3   # thesis radius range, m
 

@@ -4,14 +4,14 @@ import pytest
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.loading import GluedPlatens
-from dem_warp.materials import WRITTEN_LAW, LinkLaw
-from dem_warp.measure import Measurement
-from dem_warp.model import device_bytes_per_sphere
-from dem_warp.packings import random_packing
-from dem_warp.protocols import Protocol, Runner
-from dem_warp.scene import SceneError, scene_from_dict
-from dem_warp.concrete import concrete_model
+from dem_warp.loading.devices import GluedPlatens
+from dem_warp.scene.materials import WRITTEN_LAW, LinkLaw
+from dem_warp.loading.measure import Measurement
+from dem_warp.core.model import device_bytes_per_sphere
+from dem_warp.specimen.packings import random_packing
+from dem_warp.loading.runner import Protocol, Runner
+from dem_warp.scene.schema import SceneError, scene_from_dict
+from dem_warp.specimen.concrete import concrete_model
 from helpers import run_protocol
 
 

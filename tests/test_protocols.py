@@ -4,11 +4,12 @@ import pytest
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.build import build_specimen
-from dem_warp.loading import Walls, mirror_stiffness
-from dem_warp.measure import Gauge
-from dem_warp.protocol import Protocol
-from dem_warp.concrete import concrete_model
+from dem_warp.specimen.build import build_specimen
+from dem_warp.loading.devices import Walls, mirror_stiffness
+from dem_warp.loading.measure import Gauge
+from dem_warp.scene.protocol import Protocol
+from dem_warp.loading.runner import Runner, RunnerState
+from dem_warp.specimen.concrete import concrete_model
 from helpers import run_protocol
 
 
@@ -87,7 +88,7 @@ def test_lateral_and_axial_gauges_return_an_imposed_affine_strain(cube):
 
 def test_radial_gauge_of_a_cylinder_returns_the_imposed_strain():
     rng = np.random.default_rng(1)
-    from dem_warp.packings import random_packing
+    from dem_warp.specimen.packings import random_packing
     centers, radii = random_packing(3000, 0.01, polydispersity=0.3, seed=2)
     mid = centers.mean(0)
     keep = np.hypot(centers[:, 0] - mid[0], centers[:, 1] - mid[1]) + radii <= 0.005
@@ -165,7 +166,7 @@ def test_the_walls_share_of_the_time_step_is_k_w_on_the_layer_next_to_each_wall(
     """MODEL.md §5: a sphere closer to a wall than R_max gets K_w on that wall's axis (the
     membrane adds none). The device's sum against the formula in float64 on the host, with the
     spheres and walls moved off their places: equal to the last bit."""
-    from dem_warp.loading import RADIAL
+    from dem_warp.loading.devices import RADIAL
     model = concrete_model(cube if shape == "box" else cylinder, precision=precision)
     sim = dw.Simulator(model)
     walls = Walls(model, shape)
@@ -239,7 +240,7 @@ def test_switching_off_unused_physics_leaves_the_curve_unchanged(cube):
 def test_walls_and_glued_platens_are_loading_devices(cube):
     """One interface for every device: the protocols, the measurement and the checkpoints use
     nothing else, and both devices drive the axis with one sign (compression positive)."""
-    from dem_warp.loading import GluedPlatens, LoadingDevice
+    from dem_warp.loading.devices import GluedPlatens, LoadingDevice
     for make in (lambda m: Walls(m), lambda m: GluedPlatens(m)):
         model = concrete_model(cube)
         device = make(model)
@@ -256,13 +257,13 @@ def test_walls_and_glued_platens_are_loading_devices(cube):
 
 class _PhaseRun:
     """What a loading phase's stop rule reads of its Runner, with the Runner's own peak tracking."""
-    track_peak = dw.protocols.Runner.track_peak
-    phase_start_strain = dw.protocols.Runner.phase_start_strain
-    peak_load = dw.protocols.Runner.peak_load
+    track_peak = Runner.track_peak
+    phase_start_strain = Runner.phase_start_strain
+    peak_load = Runner.peak_load
 
     def __init__(self, protocol, phase_start_strain, can_pull=False):
         self.protocol = protocol
-        self.rs = dw.protocols.RunnerState(phase_start_strain=phase_start_strain)
+        self.rs = RunnerState(phase_start_strain=phase_start_strain)
         self.curve = {"step": [], "axial_strain": []}
         self.frame = type("Frame", (), {"can_pull": can_pull})()
 

@@ -6,8 +6,8 @@ import pytest
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.measure import Gauge
-from dem_warp.packings import random_packing
+from dem_warp.loading.measure import Gauge
+from dem_warp.specimen.packings import random_packing
 from dem_warp.kernels.diagnostics import BLOCK, diagnostic_kernels, reduction_launch
 from dem_warp.kernels.measurement import sum_float64
 

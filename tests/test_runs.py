@@ -11,9 +11,9 @@ import h5py
 import numpy as np
 import pytest
 
-from dem_warp.cli import main
-from dem_warp.results import read_result, write_result
-from dem_warp.scene import SceneError, load_scene, reference_table, scene_from_dict
+from dem_warp.apps.cli import main
+from dem_warp.output.results import read_result, write_result
+from dem_warp.scene.schema import SceneError, load_scene, reference_table, scene_from_dict
 
 from helpers import SMALL_SCENE as SMALL  # noqa: E402
 
@@ -59,7 +59,7 @@ def test_demo_scene_small_runs_end_to_end(tmp_path, capsys):
 
 
 def test_builtin_demo_scene_is_mortar_compression_on_a_thesis_cube():
-    from dem_warp.demo import demo_scene
+    from dem_warp.scene.builtin import demo_scene
     scene, _ = demo_scene()
     assert scene["protocol"]["kind"] == "uniaxial_compression"
     assert scene["specimen"]["size"] == 0.025 and scene["materials"]["mortar"]["young"] == 19e9
@@ -91,7 +91,7 @@ def test_result_file_round_trip(tmp_path):
 def test_resume_after_a_kill_reproduces_the_curve_bit_for_bit(tmp_path):
     scene = write_scene(tmp_path)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[1])] + sys.path))
-    cmd = [sys.executable, "-m", "dem_warp.cli", "run", str(scene), "--quiet", "--out"]
+    cmd = [sys.executable, "-m", "dem_warp.apps.cli", "run", str(scene), "--quiet", "--out"]
     subprocess.run(cmd + [str(tmp_path / "whole")], check=True, env=env, capture_output=True)
     rng = np.random.default_rng()
     killed = tmp_path / "killed"
@@ -116,7 +116,7 @@ def test_resume_after_a_kill_reproduces_the_curve_bit_for_bit(tmp_path):
 
 def test_checkpoint_of_another_scene_is_refused(tmp_path):
     scene = write_scene(tmp_path)
-    from dem_warp.job import run_scene
+    from dem_warp.apps.job import run_scene
     s, text = load_scene(scene)
     assert run_scene(s, tmp_path / "out", progress=False, stop_after_points=3)["stopped_early"]
     other = write_scene(tmp_path, SMALL.replace("strain_rate = 20.0", "strain_rate = 10.0"), "other.toml")
@@ -158,7 +158,7 @@ def test_bad_scenes_fail_before_any_work(tmp_path, edit, message):
     out.mkdir()
     (out / "keep.txt").write_text("earlier work")
     with pytest.raises((SceneError, ValueError, FileNotFoundError), match=message):
-        from dem_warp.job import run_scene
+        from dem_warp.apps.job import run_scene
         run_scene(scene_from_dict(data, tmp_path), out, progress=False, overwrite=True)
     assert (out / "keep.txt").read_text() == "earlier work"
 
@@ -203,31 +203,31 @@ def test_vtk_snapshot_series_and_specimen_from_a_scene(tmp_path):
     mesh = meshio.read(files[-1])
     assert np.allclose(mesh.points, cloud.points) and np.array_equal(mesh.point_data["sphere_id"],
                                                                      cloud.point_data["sphere_id"])
-    from dem_warp.specimen import Specimen
+    from dem_warp.specimen.files import Specimen
     used = Specimen.load(tmp_path / "out" / "specimen.h5")
     ids = cloud.point_data["sphere_id"]
     assert np.allclose(cloud.points - cloud.point_data["displacement"], used.center[ids], atol=1e-12)
     assert np.allclose(cloud.point_data["radius"], used.radius[ids])
     assert not (tmp_path / "out" / "checkpoint.h5").exists() and not (tmp_path / "out" / "stress_strain.png").exists()
     assert main(["specimen", "--scene", str(scene), "--out", str(tmp_path / "spec.h5")]) == 0
-    from dem_warp.specimen import Specimen
+    from dem_warp.specimen.files import Specimen
     a, b = Specimen.load(tmp_path / "spec.h5"), Specimen.load(tmp_path / "out" / "specimen.h5")
     assert np.array_equal(a.center, b.center)
 
 
 def test_packaged_scenes_parse():
     from importlib import resources
-    names = [p.name for p in resources.files("dem_warp").joinpath("scenes").iterdir() if p.name.endswith(".toml")]
+    names = [p.name for p in resources.files("dem_warp.scene").joinpath("builtin").iterdir() if p.name.endswith(".toml")]
     assert {"demo.toml", "triaxial.toml", "hydrostatic.toml"} <= set(names)
     for name in names:
-        with resources.as_file(resources.files("dem_warp").joinpath("scenes", name)) as path:
+        with resources.as_file(resources.files("dem_warp.scene").joinpath("builtin", name)) as path:
             scene, _ = load_scene(path)
         assert scene["protocol"]["kind"]
 
 
 def test_a_device_this_host_lacks_is_refused_with_what_it_has(monkeypatch):
     import warp as wp
-    from dem_warp.job import resolve_device
+    from dem_warp.apps.job import resolve_device
     assert resolve_device("cpu") == "cpu"
     with pytest.raises(SceneError, match="device 'gpu' must be 'cpu', 'cuda', 'cuda:N' or 'auto'"):
         resolve_device("gpu")
@@ -275,7 +275,7 @@ def test_the_thesis_readings_name_the_concrete_they_ran_with(monkeypatch):
     """The law as written (thesis.py's first table) keeps the concrete of that table, the thesis'
     interface rule with the pores removed; ``_z0_k0`` selects it under the default law; a row
     that does not record its reading ran before the zone became the default (MODEL.md §2)."""
-    from dem_warp.materials import THESIS_RULE_PORES_REMOVED
+    from dem_warp.scene.materials import THESIS_RULE_PORES_REMOVED
     thesis = thesis_script(monkeypatch)
     assert THESIS_RULE_PORES_REMOVED == {"model.interface_factor": 3.0, "model.interface_zone": 0.0,
                                          "specimen.keep_pores": False}
@@ -295,7 +295,7 @@ def test_the_thesis_readings_name_the_concrete_they_ran_with(monkeypatch):
 def test_run_scene_calls_back_after_every_point(tmp_path):
     """A notebook draws the curve as it grows: run_scene hands each point and the curve so far."""
     import tomllib
-    from dem_warp.job import run_scene
+    from dem_warp.apps.job import run_scene
     seen = []
     summary = run_scene(scene_from_dict(tomllib.loads(SMALL)), tmp_path / "out", progress=False,
                         on_record=lambda point, curve: seen.append((point["step"], len(curve["step"]))))

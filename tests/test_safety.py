@@ -12,8 +12,8 @@ import h5py
 import numpy as np
 import pytest
 
-from dem_warp.cli import main
-from dem_warp.results import read_result
+from dem_warp.apps.cli import main
+from dem_warp.output.results import read_result
 
 from helpers import SMALL_SCENE
 
@@ -21,7 +21,7 @@ QUICK = SMALL_SCENE.replace("checkpoint_every = 2", "checkpoint_every = 0\nplots
 SLOW = SMALL_SCENE.replace("strain_rate = 20.0", "strain_rate = 2.0").replace("max_strain = 0.004", "max_strain = 0.002")
 ROOT = Path(__file__).parents[1]
 ENV = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT)] + sys.path))
-CLI = [sys.executable, "-m", "dem_warp.cli"]
+CLI = [sys.executable, "-m", "dem_warp.apps.cli"]
 
 
 def scene_file(tmp_path, text=QUICK, name="scene.toml"):
@@ -53,8 +53,8 @@ def test_overwrite_keeps_a_foreign_file_and_never_the_scene_beside_it(tmp_path):
 
 
 def test_the_previous_result_stays_until_the_overwriting_run_is_complete(tmp_path):
-    from dem_warp.job import run_scene
-    from dem_warp.scene import load_scene
+    from dem_warp.apps.job import run_scene
+    from dem_warp.scene.schema import load_scene
     scene = scene_file(tmp_path)
     out = tmp_path / "out"
     assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
@@ -168,7 +168,7 @@ def _files(tmp_path):
     with h5py.File(tmp_path / "other.h5", "w") as f:
         f["x"] = [1, 2, 3]
     out["foreign"] = tmp_path / "other.h5"
-    from dem_warp.build import small_cube
+    from dem_warp.specimen.build import small_cube
     small_cube().save(tmp_path / "good.h5")
     data = (tmp_path / "good.h5").read_bytes()
     (tmp_path / "truncated.h5").write_bytes(data[: len(data) // 2])
@@ -203,8 +203,8 @@ def test_damaged_files_give_a_message_not_a_traceback(tmp_path, command):
 
 def test_resume_from_a_damaged_checkpoint_says_so(tmp_path):
     scene = scene_file(tmp_path, SMALL_SCENE)
-    from dem_warp.job import run_scene
-    from dem_warp.scene import load_scene
+    from dem_warp.apps.job import run_scene
+    from dem_warp.scene.schema import load_scene
     assert run_scene(load_scene(scene)[0], tmp_path / "out", progress=False, stop_after_points=3)["stopped_early"]
     ck = tmp_path / "out" / "checkpoint.h5"
     ck.write_bytes(ck.read_bytes()[:2000])
@@ -263,8 +263,8 @@ def test_a_service_that_is_not_a_scheduler_is_refused(tmp_path):
         time.sleep(2)
         conn.close()
     threading.Thread(target=junk, daemon=True).start()
-    from dem_warp.scene import SceneError
-    from dem_warp.sweep import probe_scheduler
+    from dem_warp.scene.schema import SceneError
+    from dem_warp.apps.sweep import probe_scheduler
     with pytest.raises(SceneError, match="not as a dask scheduler"):
         probe_scheduler(f"tcp://127.0.0.1:{server.getsockname()[1]}", 5.0)
     server.close()
@@ -279,9 +279,9 @@ def test_a_divergence_is_a_message_and_debug_shows_the_traceback(tmp_path):
 
 
 def test_overlapping_and_misplaced_spheres_in_a_specimen_file_are_refused(tmp_path):
-    from dem_warp.build import small_cube
-    from dem_warp.job import specimen_of
-    from dem_warp.scene import scene_from_dict
+    from dem_warp.specimen.build import small_cube
+    from dem_warp.apps.job import specimen_of
+    from dem_warp.scene.schema import scene_from_dict
     import tomllib
     cube = small_cube()
     twice = type(cube)(np.vstack([cube.center, cube.center[:5] + 1e-6]), np.concatenate([cube.radius, cube.radius[:5]]),
@@ -328,7 +328,7 @@ def test_a_failed_write_is_reported_and_leaves_no_temporary_file(tmp_path):
     script = ("import resource, signal, sys\n"
               "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
               "resource.setrlimit(resource.RLIMIT_FSIZE, (30000, 30000))\n"
-              "from dem_warp.cli import main\n"
+              "from dem_warp.apps.cli import main\n"
               f"sys.exit(main(['run', {str(scene)!r}, '--out', {str(tmp_path / 'out')!r}, '--quiet']))\n")
     p = subprocess.run([sys.executable, "-c", script], env=ENV, capture_output=True, text=True, timeout=600)
     assert p.returncode == 1, p.stderr[-2000:]
@@ -340,8 +340,8 @@ def test_a_failed_write_is_reported_and_leaves_no_temporary_file(tmp_path):
 def test_a_kill_during_a_write_leaves_a_resumable_folder_and_the_next_run_removes_its_temporaries(tmp_path):
     """A SIGKILL inside any write leaves its temporary (``.NAME.tmp-PID``) and the last good
     files; the next run on the folder resumes and removes the temporaries of dead processes."""
-    from dem_warp.job import run_scene
-    from dem_warp.scene import load_scene
+    from dem_warp.apps.job import run_scene
+    from dem_warp.scene.schema import load_scene
     scene = scene_file(tmp_path, SMALL_SCENE)
     out = tmp_path / "out"
     assert run_scene(load_scene(scene)[0], out, progress=False, stop_after_points=3)["stopped_early"]
@@ -358,8 +358,8 @@ def test_a_scheduler_address_that_never_completes_the_handshake_times_out(tmp_pa
     import http.server
     import threading
     pytest.importorskip("distributed")
-    from dem_warp.scene import SceneError
-    from dem_warp.sweep import run_sweep
+    from dem_warp.scene.schema import SceneError
+    from dem_warp.apps.sweep import run_sweep
     import tomllib
     class Quiet(http.server.BaseHTTPRequestHandler):
         def log_message(self, *args):

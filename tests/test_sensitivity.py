@@ -5,11 +5,11 @@ import functools
 
 import pytest
 
-from dem_warp.build import small_cube
-from dem_warp.concrete import concrete_model
-from dem_warp.materials import MORTAR, WRITTEN_LAW, LinkLaw
-from dem_warp.protocol import Protocol
-from dem_warp.run import make_run
+from dem_warp.specimen.build import small_cube
+from dem_warp.specimen.concrete import concrete_model
+from dem_warp.scene.materials import MORTAR, WRITTEN_LAW, LinkLaw
+from dem_warp.scene.protocol import Protocol
+from dem_warp.loading.run import make_run
 
 
 @functools.cache

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
-from dem_warp.packings import random_packing
-from dem_warp.concrete import concrete_model
-from dem_warp.specimen import Specimen
+from dem_warp.specimen.packings import random_packing
+from dem_warp.specimen.concrete import concrete_model
+from dem_warp.specimen.files import Specimen
 
 
 def small_specimen():
@@ -97,7 +97,7 @@ def test_concrete_link_rules():
 def test_interface_zone_gives_the_mortar_links_near_an_aggregate_the_interface_law():
     """MODEL.md §2, interface thickness: the mortar-mortar links whose midpoint lies within h of
     an aggregate's spheres take the interface row; h = 0 leaves every row as before."""
-    from dem_warp.model import near_aggregate
+    from dem_warp.core.model import near_aggregate
     s = small_specimen()
     base = concrete_model(s, interface_zone=0.0)
     h = 1.5 * float(s.radius.mean())
@@ -130,7 +130,7 @@ def test_interface_zone_gives_the_mortar_links_near_an_aggregate_the_interface_l
 def test_model_spheres_know_their_row_in_the_specimen_file():
     """Pores removed and spheres sorted along a Morton curve: specimen_rows maps each device
     sphere back to its row of the file (the snapshots' sphere_id)."""
-    from dem_warp.specimen import PORE_PHASE
+    from dem_warp.specimen.files import PORE_PHASE
     rng = np.random.default_rng(5)
     idx = np.stack(np.meshgrid(*[np.arange(6)] * 3, indexing="ij"), -1).reshape(-1, 3)
     center = idx * 2e-3 + rng.uniform(-1e-5, 1e-5, idx.shape)
@@ -147,11 +147,11 @@ def test_the_interface_zone_with_pores_kept_is_the_scene_default_and_the_earlier
     """MODEL.md §2: INTERFACE_ZONE (0.5 mm, the thesis' factor) and the pore spheres kept as mortar
     are what a scene and concrete_model get without keys; the scene keys of INTERFACE_CALIBRATED
     and of THESIS_RULE_PORES_REMOVED reach the model as the direct arguments do."""
-    from dem_warp.job import Job
-    from dem_warp.materials import INTERFACE_CALIBRATED, INTERFACE_ZONE, THESIS_INTERFACE, THESIS_RULE_PORES_REMOVED
-    from dem_warp.params import ModelOptions, SpecimenOptions
-    from dem_warp.scene import scene_from_dict
-    from dem_warp.sweep import apply_overrides
+    from dem_warp.apps.job import Job
+    from dem_warp.scene.materials import INTERFACE_CALIBRATED, INTERFACE_ZONE, THESIS_INTERFACE, THESIS_RULE_PORES_REMOVED
+    from dem_warp.scene.params import ModelOptions, SpecimenOptions
+    from dem_warp.scene.schema import scene_from_dict
+    from dem_warp.apps.sweep import apply_overrides
     assert (ModelOptions().interface_factor, ModelOptions().interface_zone) == (INTERFACE_ZONE.factor, 5e-4)
     assert (THESIS_INTERFACE.factor, THESIS_INTERFACE.zone) == (3.0, 0.0) and SpecimenOptions().keep_pores
     s = small_specimen()
@@ -183,8 +183,8 @@ def test_the_earlier_reading_gives_the_curves_it_gave_before_the_zone_became_the
     code whose default it was (tests/data/thesis_interface_reference.npz, made with that code at
     commit 7ff3521 on this CPU backend), bit for bit; the default (zone, pores kept) does not."""
     from pathlib import Path
-    from dem_warp.protocol import Protocol
-    from dem_warp.run import make_run
+    from dem_warp.scene.protocol import Protocol
+    from dem_warp.loading.run import make_run
     ref = np.load(Path(__file__).parent / "data" / "thesis_interface_reference.npz")
     s = small_specimen()
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from helpers import SMALL_SCENE
-from dem_warp.cli import main
-from dem_warp.scene import SceneError
-from dem_warp.sweep import apply_overrides, load_sweep, run_sweep, variants_of
+from dem_warp.apps.cli import main
+from dem_warp.scene.schema import SceneError
+from dem_warp.apps.sweep import apply_overrides, load_sweep, run_sweep, variants_of
 
 BASE = (SMALL_SCENE.replace("max_strain = 0.004", "max_strain = 0.002\npeak_drop = 0.0")
         .replace("checkpoint_every = 2", "checkpoint_every = 0\nplots = false"))
@@ -69,7 +69,7 @@ def test_sweep_on_two_workers_reports_failures_and_skips_finished_tasks(tmp_path
 def crash_first_attempt(base, overrides, out_dir, base_dir, device):
     """A task that kills its own worker process the first time it runs (a lost worker)."""
     from pathlib import Path
-    from dem_warp.sweep import run_task
+    from dem_warp.apps.sweep import run_task
     out = Path(out_dir)
     starts = out.parent / "starts.log"
     with open(starts, "a") as f:
@@ -127,7 +127,7 @@ def test_a_batched_sweep_gives_the_serial_sweeps_table_and_reports_failures(tmp_
                  "--device", "cpu"]) == 0
     assert "4 tasks, 1 failed" in capsys.readouterr().out
     base, tasks, base_dir = load_sweep(tmp_path / "s.toml")
-    from dem_warp.sweep import run_serial
+    from dem_warp.apps.sweep import run_serial
     serial = run_serial(base, tasks, tmp_path / "serial", base_dir=base_dir, device="cpu")
     rows = list(csv.DictReader(open(tmp_path / "batched" / "sweep.csv")))
     assert [r["status"] for r in rows] == ["done", "done", "done", "failed"]
@@ -142,13 +142,13 @@ def test_ctrl_c_or_sigterm_stops_a_serial_sweep_instead_of_failing_one_task(tmp_
     task when run again) rather than recording a failure and going on to the next task."""
     import signal
     import tomllib
-    import dem_warp.job
-    from dem_warp.errors import Interrupted
-    from dem_warp.sweep import run_serial
+    import dem_warp.apps.job
+    from dem_warp.apps.errors import Interrupted
+    from dem_warp.apps.sweep import run_serial
 
     def stopped(scene, out_dir, **kw):
         raise Interrupted(signal.SIGTERM, out_dir, 100)
-    monkeypatch.setattr(dem_warp.job, "run_scene", stopped)
+    monkeypatch.setattr(dem_warp.apps.job, "run_scene", stopped)
     with pytest.raises(Interrupted, match="SIGTERM"):
         run_serial(tomllib.loads(BASE), variants_of({"protocol.strain_rate": [20.0, 40.0]}), tmp_path / "out",
                    device="cpu")

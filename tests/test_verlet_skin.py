@@ -1,4 +1,4 @@
-"""The Verlet skin test that decides when the contact rows are rebuilt (dem_warp.simulator).
+"""The Verlet skin test that decides when the contact rows are rebuilt (dem_warp.core.simulator).
 
 A fast load moves spheres far, but mostly as an affine field, which closes the gap between near
 spheres by little (|A| times their distance); the test bounds the motion that the fitted affine
@@ -12,8 +12,8 @@ import pytest
 
 import dem_warp as dw
 from helpers import NoCurve
-from dem_warp.checkpoint import restore_checkpoint, save_checkpoint
-from dem_warp.packings import random_packing
+from dem_warp.output.checkpoint import restore_checkpoint, save_checkpoint
+from dem_warp.specimen.packings import random_packing
 
 SIDE = 0.01
 SKIN = 0.2     # x R_min: the motions below are sized against it

@@ -1,0 +1,370 @@
+"""Result files: the HDF5 curve file, its CSV twin, PNG plots and VTK snapshot series.
+
+Schema (docs/REFERENCE.md, "Result file"): group ``curve`` of equal-length datasets (SI,
+compression positive), the run's attributes at the root, ``summary`` attributes, the scene
+text, and (version 2) the broken links in ``cracks`` and the final per-sphere state in
+``spheres``. Version 1 files still read (without those two groups).
+Files are written to a temporary name and renamed, so a crash never leaves a half file.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import tomllib
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from dem_warp.fileio import atomic_file, atomic_h5, reading
+
+FORMAT = "dem-warp-result"
+VERSION = 2
+READS = (1, 2)
+CURVE_REQUIRED = ("step", "time", "axial_strain", "axial_stress", "lateral_strain", "lateral_stress",
+                  "volumetric_strain", "broken_link_fraction")
+ATTRS_REQUIRED = ("protocol", "n_spheres", "n_links", "links_per_sphere", "dt", "device", "precision", "wall_time_s")
+
+
+def unit_of(column: str) -> str:
+    """SI unit of a curve column ('1' where dimensionless): stresses Pa, energies J, time s."""
+    if column == "time":
+        return "s"
+    if "stress" in column:
+        return "Pa"
+    if column.startswith("energy_"):
+        return "J"
+    return "1"
+
+
+def csv_header(column: str) -> str:
+    """The CSV name of a column: its unit after an underscore where it has one (``axial_stress_Pa``,
+    ``time_s``); dimensionless columns keep their name. pandas and spreadsheets read it as is."""
+    unit = unit_of(column)
+    return column if unit == "1" else f"{column}_{unit}"
+
+
+def write_result(path, curve: dict, attrs: dict, summary: dict | None = None, scene_text: str = "",
+                 phase_names: list[str] | None = None, cracks: dict | None = None,
+                 link_types: list[str] | None = None, spheres: dict | None = None) -> None:
+    """``phase_names``: the protocol's phases, the legend of ``curve/phase``; ``cracks``: the
+    broken links (dem_warp.output.cracks.crack_table) with ``link_types`` their legend; ``spheres``:
+    the final per-sphere state (``SPHERE_COLUMNS``)."""
+    path = Path(path)
+    missing = [k for k in CURVE_REQUIRED if k not in curve]
+    if missing:
+        raise ValueError(f"the curve lacks {missing}.")
+    lengths = {len(v) for v in curve.values()}
+    if len(lengths) != 1:
+        raise ValueError("every curve column must have the same length.")
+    missing = [k for k in ATTRS_REQUIRED if k not in attrs]
+    if missing:
+        raise ValueError(f"result attributes lack {missing}.")
+    with atomic_h5(path) as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["version"] = VERSION
+        for k, v in attrs.items():
+            f.attrs[k] = v
+        g = f.create_group("curve")
+        for k, v in curve.items():
+            d = g.create_dataset(k, data=np.asarray(v))
+            d.attrs["units"] = unit_of(k)
+        if phase_names and "phase" in g:
+            g["phase"].attrs["legend"] = json.dumps(dict(enumerate(phase_names)))
+        s = f.create_group("summary")
+        for k, v in (summary or {}).items():
+            s.attrs[k] = json.dumps(v) if isinstance(v, (list, dict)) else v
+        f.create_dataset("scene", data=scene_text)
+        if cracks is not None:
+            from dem_warp.output.cracks import COLUMNS, MODES
+            g = write_table(f, "cracks", COLUMNS, cracks)
+            g.attrs["legend"] = json.dumps(dict(enumerate(link_types or [])))
+            g.attrs["modes"] = json.dumps(dict(enumerate(MODES)))
+        if spheres is not None:
+            write_table(f, "spheres", SPHERE_COLUMNS, spheres)
+
+
+def write_table(f, name: str, columns: dict, table: dict):
+    """A group of equal-length datasets, one per column of ``columns`` (name -> (unit, meaning)),
+    each with its ``units`` attribute."""
+    g = f.create_group(name)
+    for k, (unit, _) in columns.items():
+        g.create_dataset(k, data=np.asarray(table[k])).attrs["units"] = unit
+    return g
+
+
+# the final per-sphere state in result.h5 (group ``spheres``), in the order of the specimen's rows
+SPHERE_COLUMNS = {
+    "sphere_id": ("1", "row of the specimen file"),
+    "position": ("m", "centre at the end of the run (specimen frame)"),
+    "displacement": ("m", "from the reference position"),
+    "velocity": ("m/s", ""),
+    "radius": ("m", ""),
+    "phase": ("1", "phase index (specimen legend)"),
+    "damage": ("1", "broken links over initial links of the sphere"),
+}
+
+
+def sphere_table(model, state, damage: np.ndarray) -> dict[str, np.ndarray]:
+    """The per-sphere state (``SPHERE_COLUMNS``), sorted by specimen row."""
+    rows = np.asarray(getattr(model, "specimen_rows", model.order), dtype=np.int64)
+    order = np.argsort(rows, kind="stable")
+    u = state.u.numpy().astype(np.float64)
+    cols = {"sphere_id": rows, "position": model.centers + u, "displacement": u,
+            "velocity": state.v.numpy().astype(np.float64), "radius": model.radii,
+            "phase": model.phase_host.astype(np.int32), "damage": np.asarray(damage, dtype=np.float64)}
+    return {k: v[order] for k, v in cols.items()}
+
+
+def read_result(path) -> dict:
+    """{'attrs', 'curve', 'summary', 'scene'}; refuses files of another format or version."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"result file {path} does not exist.")
+    with reading(path, "result"), h5py.File(path, "r") as f:
+        if f.attrs.get("format") != FORMAT:
+            raise ValueError(f"{path} is not a dem-warp result (format = {f.attrs.get('format')!r}).")
+        if int(f.attrs.get("version", -1)) not in READS:
+            raise ValueError(f"{path} has result version {f.attrs.get('version')}; this dem-warp reads "
+                             f"versions {', '.join(map(str, READS))}.")
+        attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
+        curve = {k: f["curve"][k][()] for k in f["curve"]}
+        summary = {}
+        for k, v in f["summary"].attrs.items():
+            v = v.item() if hasattr(v, "item") else v
+            if isinstance(v, str) and v[:1] in "[{":
+                v = json.loads(v)
+            summary[k] = v
+        scene = f["scene"][()].decode() if "scene" in f else ""
+        out = {"attrs": attrs, "curve": curve, "summary": summary, "scene": scene}
+        for group in ("cracks", "spheres"):      # version 2
+            if group in f:
+                out[group] = {k: f[group][k][()] for k in f[group]}
+                if "legend" in f[group].attrs:
+                    out[f"{group}_legend"] = {int(k): v for k, v in json.loads(f[group].attrs["legend"]).items()}
+    return out
+
+
+def write_csv(path, curve: dict) -> None:
+    path = Path(path)
+    keys = list(curve)
+    with atomic_file(path) as tmp, open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([csv_header(k) for k in keys])
+        w.writerows(zip(*(curve[k] for k in keys)))
+
+
+def derived_quantities(result: dict) -> dict:
+    """Peak, strain at peak, secant E and nu between 10 % and 40 % of the peak of the loading."""
+    c, s, a = result["curve"], result["summary"], result["attrs"]
+    out = {k: s.get(k, np.nan) for k in ("peak_axial_stress", "peak_axial_strain", "peak_deviator")}
+    phase = np.asarray(c["phase"])
+    load = phase == phase.max()
+    q = np.abs(np.asarray(c["axial_stress"]) - np.asarray(c["lateral_stress"]))[load]
+    ea = np.asarray(c["axial_strain"])[load]
+    el = np.asarray(c["lateral_strain"])[load]
+    peak_i = int(np.argmax(q)) if len(q) else 0
+    window = (q[:peak_i + 1] >= 0.1 * q.max()) & (q[:peak_i + 1] <= 0.4 * q.max()) if len(q) else []
+    if np.count_nonzero(window) >= 2:
+        x = ea[:peak_i + 1][window]
+        out["young_modulus"] = float(abs(np.polyfit(x, q[:peak_i + 1][window], 1)[0]))
+        out["poisson_ratio"] = float(-np.polyfit(x, el[:peak_i + 1][window], 1)[0])
+    else:
+        out["young_modulus"] = out["poisson_ratio"] = np.nan
+    out["final_broken_link_fraction"] = float(c["broken_link_fraction"][-1])
+    out["steps"] = int(a.get("steps", -1))
+    out["wall_time_s"] = float(a["wall_time_s"])
+    return out
+
+
+def no_peak_reached(summary: dict) -> bool:
+    """The loading phase ended on its strain limit (protocol.Loading's stop), not after a peak."""
+    return "strain limit" in (summary.get("stops") or [""])[-1]
+
+
+def describe(result: dict) -> str:
+    """A title: the test, its confinement or pressure, the material and the specimen."""
+    a, c = result["attrs"], result["curve"]
+    protocol = str(a.get("protocol", "")).replace("_", " ")
+    scene = {}
+    text = result.get("scene") or ""
+    for parse in (tomllib.loads, json.loads):
+        try:
+            scene = parse(text)
+            break
+        except ValueError:
+            continue
+    p = scene.get("protocol", {}) if isinstance(scene, dict) else {}
+    extra = ""
+    if "confinement" in p and a.get("protocol", "").startswith("triaxial"):
+        extra = f" at {float(p['confinement']) / 1e6:g} MPa confinement"
+    elif "pressure" in p and a.get("protocol") == "hydrostatic":
+        extra = f" to {float(p['pressure']) / 1e6:g} MPa"
+    material = "concrete (mortar, rock, interfaces)" if any(k.startswith("broken_rock") for k in c) else "one phase"
+    return f"{protocol}{extra}: {material}, {int(a.get('n_spheres', 0)):,} spheres"
+
+
+def plot_result(result: dict, out_dir, formats: tuple = ("png",)) -> list[Path]:
+    """The plots people expect, like the thesis' figures: stress against axial and lateral strain
+    (compression positive, so lateral extension lies on the left, as in figs. 25-35) with the peak
+    marked and the secant E and nu in the legend ("no peak reached" where the run stopped on its
+    strain limit), volumetric strain, and the broken-link fraction against strain, overall and
+    per link type. ``formats``: any of png, svg, pdf."""
+    from matplotlib.figure import Figure    # no pyplot: a notebook's own backend stays as it is
+    out_dir = Path(out_dir)
+    c, summary = result["curve"], result["summary"]
+    protocol = result["attrs"].get("protocol", "")
+    title = describe(result)
+    mpa = 1e-6
+    hydro = protocol == "hydrostatic"
+    stress = (np.asarray(c["axial_stress"]) + 2 * np.asarray(c["lateral_stress"])) / 3 if hydro else \
+        np.asarray(c["axial_stress"]) - np.asarray(c["lateral_stress"])
+    label = "mean stress p (MPa)" if hydro else ("axial stress (MPa)" if protocol.startswith("uniaxial")
+                                                else "deviatoric stress q = sigma_a - sigma_l (MPa)")
+    no_peak = no_peak_reached(summary)
+    derived = derived_quantities(result) if "phase" in c else {}
+    paths = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        for fmt in formats:
+            path = out_dir / f"{name}.{fmt}"
+            fig.savefig(path, dpi=120)
+            paths.append(path)
+
+    fig = Figure(figsize=(6.4, 4.6))
+    ax = fig.subplots()
+    moduli = ""
+    if np.isfinite(derived.get("young_modulus", np.nan)):
+        moduli = f" (secant E {derived['young_modulus'] / 1e9:.1f} GPa, nu {derived['poisson_ratio']:.3f})"
+    ax.plot(100 * np.asarray(c["axial_strain"]), stress * mpa, label="axial strain" + moduli)
+    ax.plot(100 * np.asarray(c["lateral_strain"]), stress * mpa, label="lateral (radial) strain")
+    if not hydro and len(stress):
+        i = int(np.argmax(np.abs(stress)))
+        if no_peak:
+            ax.text(0.02, 0.95, "no peak reached (stopped at the strain limit)", transform=ax.transAxes,
+                    va="top", fontsize=9, color="tab:red")
+        else:
+            ax.plot(100 * c["axial_strain"][i], stress[i] * mpa, "k*", ms=10,
+                    label=f"peak {abs(stress[i]) * mpa:.2f} MPa at {100 * abs(c['axial_strain'][i]):.3g} %")
+    ax.axvline(0.0, color="0.7", lw=0.8)
+    ax.set_xlabel("strain (%), compression positive")
+    ax.set_ylabel(label)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    save(fig, "stress_strain")
+    fig = Figure(figsize=(6.4, 4.6))
+    ax = fig.subplots()
+    ax.plot(100 * np.asarray(c["volumetric_strain"]), stress * mpa)
+    ax.set_xlabel("volumetric strain (%), compression positive")
+    ax.set_ylabel(label)
+    ax.set_title(f"{title}: volumetric strain", fontsize=10)
+    ax.grid(alpha=0.3)
+    save(fig, "volumetric")
+    fig = Figure(figsize=(6.4, 4.6))
+    ax = fig.subplots()
+    strain = 100 * np.asarray(c["axial_strain"])
+    ax.plot(strain, 100 * np.asarray(c["broken_link_fraction"]), "k", lw=2, label="all links")
+    for key in sorted(k for k in c if k.startswith("broken_") and k != "broken_link_fraction"):
+        ax.plot(strain, 100 * np.asarray(c[key]), label=key[len("broken_"):].replace("_", " ") + " links")
+    ax.set_xlabel("axial strain (%), compression positive")
+    ax.set_ylabel("broken links (% of the initial links)")
+    ax.set_title(f"{title}: damage", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    save(fig, "damage")
+    return paths
+
+
+class VtkSeries:
+    """Snapshots as VTK unstructured grids of points (``.vtu``: ParaView, pyvista and meshio read
+    them) with per-sphere ``sphere_id`` (the row of the specimen file), ``radius``, ``phase``,
+    ``aggregate``, ``damage``, ``displacement`` and ``velocity``, and a ``.pvd`` collection that
+    orders them in time."""
+
+    def __init__(self, out_dir, name: str = "snapshot"):
+        self.dir = Path(out_dir)
+        self.name = name
+        self.entries: list[tuple[float, str]] = []
+
+    def write(self, model, state, damage: np.ndarray, time: float, step: int) -> Path:
+        import meshio      # numpy only: a run writes its files where VTK is not installed (a GPU host)
+        u = state.u.numpy().astype(np.float64)
+        agg = model.aggregate if model.aggregate is not None else np.full(model.n_spheres, -1)
+        data = {"sphere_id": np.asarray(getattr(model, "specimen_rows", model.order), dtype=np.int64),
+                "radius": np.asarray(model.radii, dtype=np.float64), "phase": model.phase_host.astype(np.int32),
+                "aggregate": np.asarray(agg, dtype=np.int32), "damage": np.asarray(damage, dtype=np.float64),
+                "displacement": u, "velocity": state.v.numpy().astype(np.float64)}
+        cloud = meshio.Mesh(model.centers + u, [("vertex", np.arange(model.n_spheres, dtype=np.int64)[:, None])],
+                            point_data=data)
+        name = f"{self.name}_{step:09d}.vtu"
+        with atomic_file(self.dir / name, ".vtu") as tmp:
+            meshio.write(tmp, cloud, file_format="vtu")
+        self.add(time, name)
+        return self.dir / name
+
+    def write_cracks(self, table: dict, time: float, step: int) -> Path:
+        """The crack discs so far (dem_warp.output.cracks) as one entry of the series."""
+        from dem_warp.output.cracks import write_discs
+        name = f"{self.name}_{step:09d}.vtu"
+        write_discs(table, self.dir / name)
+        self.add(time, name)
+        return self.dir / name
+
+    def add(self, time: float, name: str) -> None:
+        """Adds a written file to the series (the .pvd is rewritten)."""
+        self.entries.append((time, name))
+        self._write_pvd()
+
+    def _write_pvd(self) -> None:
+        root = ET.Element("VTKFile", type="Collection", version="0.1")
+        col = ET.SubElement(root, "Collection")
+        for t, name in self.entries:
+            ET.SubElement(col, "DataSet", timestep=repr(t), part="0", file=name)
+        path = self.dir / f"{self.name}.pvd"
+        with atomic_file(path) as tmp:
+            ET.ElementTree(root).write(tmp)
+
+
+# the file format as docs/REFERENCE.md shows it (dem_warp.apps.reference)
+FILE_TABLE = """\
+| path | meaning |
+|---|---|
+| attribute `format`, `version` | `dem-warp-result`, 2 (version 1 files, without `cracks` and `spheres`, still read) |
+| attributes `protocol`, `n_spheres`, `n_links`, `links_per_sphere`, `dt` (s), `device`, `device_name` (e.g. the GPU model), `precision`, `wall_time_s` | the run |
+| attributes `steps`, `interaction_radius`, `shape`, `scene_hash`, `specimen_spheres` | more about the run |
+| `curve/step`, `curve/time` (s) | when each point was taken |
+| `curve/axial_strain`, `curve/axial_stress` (Pa) | from the platens |
+| `curve/gauge_axial_strain` | axial strain of the gauge spheres inside (middle half of the height) |
+| `curve/lateral_strain`, `curve/lateral_stress` (Pa) | gauge strain (mean of x and y, or radial), mean lateral wall stress |
+| `curve/volumetric_strain`, `curve/broken_link_fraction` | |
+| `curve/lateral_strain_x`, `_y`, `wall_strain_x`, `_y`, `lateral_stress_x`, `_y` | per axis (boxes) |
+| `curve/broken_<law>` | broken fraction per link type (`mortar`, `rock`, `mortar_rock`, `between_aggregates`) |
+| `curve/energy_<term>`, `curve/kinetic_ratio`, `curve/phase` | energies (J), quasi-static indicator, protocol phase (index) |
+| attribute `units` of every `curve/*` dataset | its SI unit: `Pa`, `s`, `J`, or `1` (dimensionless) |
+| attribute `legend` of `curve/phase` | JSON: phase index -> the protocol phase's name (e.g. `{"0": "seating", "1": "compression"}`) |
+| `summary` (attributes) | stop reasons, peak stress and strains |
+| `scene` | the scene text |
+| `cracks/link`, `sphere_a`, `sphere_b` | every broken link, in the order they broke: its index, and the specimen rows of its spheres |
+| `cracks/step`, `cracks/time` (s) | when it broke (the step itself, not the curve point after it) |
+| `cracks/mode` | 0 tension (its softening ran out), 1 shear (`physics.shear_rupture`); attribute `modes` |
+| `cracks/link_type` | row of the link types (attribute `legend`: JSON, e.g. `{"0": "mortar", "2": "mortar-rock"}`) |
+| `cracks/position` (m), `cracks/normal`, `cracks/radius` (m) | contact point at the end of the run, unit vector from a to b, crack-disc radius sqrt(S_int / pi) |
+| `spheres/sphere_id`, `position` (m), `displacement` (m), `velocity` (m/s), `radius` (m), `phase`, `damage` | the final state of every sphere, by specimen row (damage: broken / initial links) |
+
+All curve datasets have the same length; SI units, compression positive. `curve.csv` has
+the same columns, in the same order; a column with a unit carries it after an underscore
+(`axial_stress_Pa`, `lateral_stress_Pa`, `time_s`, `energy_kinetic_J`), dimensionless ones keep
+their names (`axial_strain`, `phase`): `pandas.read_csv` and spreadsheets read the header as is.
+Files written before the `units` and `legend` attributes existed read the same.
+
+Beside `result.h5`: `cracks.vtu` (once a link broke), the broken links as 12-sided discs with
+cell data `step`, `time`, `mode`, `link_type`, `sphere_a`, `sphere_b`, `normal`; with
+`output.snapshot_every`, `snapshot_*.vtu` (spheres as points: `sphere_id`, `radius`, `phase`,
+`aggregate`, `damage`, `displacement`, `velocity`) and `cracks_*.vtu` (the discs so far), each
+series ordered in time by `snapshot.pvd` and `cracks.pvd`. All are VTK XML unstructured grids:
+ParaView, pyvista and meshio read them (meshio reads no empty file, so the crack series starts
+at the first crack).
+"""

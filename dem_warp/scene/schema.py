@@ -1,0 +1,220 @@
+"""Scenes: a TOML file (or a dict) that says which specimen, which physics, which protocol.
+
+Every key, its unit and its default is in :data:`SCHEMA`; the README's "Scene keys" table is
+made from it (:func:`reference_table`). :func:`load_scene` refuses unknown keys (suggesting
+the nearest valid name), wrong types and values out of range before any work starts.
+"""
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import math
+import tomllib
+from pathlib import Path
+
+from dem_warp.scene.materials import MORTAR, ROCK, Compaction, LinkLaw, Material, MicroMacro
+from dem_warp.scene.params import ModelOptions, Output, Physics, Solver, SpecimenOptions, admissible, declared
+from dem_warp.scene.protocol import Protocol
+
+# section -> the typed class that declares its keys, and the instance that gives their defaults
+SECTIONS = {"specimen": SpecimenOptions(), "materials.mortar": MORTAR, "materials.rock": ROCK,
+            "model": ModelOptions(), "physics": Physics(), "compaction": Compaction(), "solver": Solver(),
+            "protocol": Protocol(servo_rate=0.0), "output": Output()}
+# section -> key -> (default, unit, description), made from the declarations (dem_warp.scene.params)
+SCHEMA: dict[str, dict[str, tuple]] = {
+    section: {f.name: (getattr(obj, f.name), f.metadata["unit"], f.metadata["doc"]) for f in declared(type(obj))}
+    for section, obj in SECTIONS.items()}
+FIELDS = {section: {f.name: f for f in declared(type(obj))} for section, obj in SECTIONS.items()}
+# keys added after checkpoints were first written, with the value the code had before them: left
+# out of the fingerprint at that value, so those checkpoints still resume (only) with that law
+LATER_KEYS = {("model", "alpha"): 3.7, ("model", "beta"): 2.198, ("model", "gamma"): 3.79,
+              ("physics", "softening_shear"): "kept", ("physics", "shear_rupture"): False}
+
+
+class SceneError(ValueError):
+    """A scene that cannot run; the message says which key and what is expected."""
+
+
+def _suggest(name: str, options) -> str:
+    close = difflib.get_close_matches(name, list(options), n=1, cutoff=0.5)
+    return f" (did you mean '{close[0]}'?)" if close else f" (valid: {', '.join(sorted(options))})"
+
+
+def _flatten(data: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in data.items():
+        key = f"{prefix}.{k}" if prefix else k
+        if isinstance(v, dict):
+            out.update(_flatten(v, key))
+        else:
+            out[key] = v
+    return out
+
+
+def _check_value(section: str, key: str, value, default):
+    where = f"[{section}] {key}"
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise SceneError(f"{where} = {value!r} must be true or false.")
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SceneError(f"{where} = {value!r} must be an integer.")
+    elif isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise SceneError(f"{where} = {value!r} must be a finite number (SI units).")
+        value = float(value)
+    elif isinstance(default, str) and not isinstance(value, str):
+        raise SceneError(f"{where} = {value!r} must be a string.")
+    why = admissible(FIELDS[section][key], value)
+    if why is not None:
+        raise SceneError(f"{where} = {value!r} {why} ({FIELDS[section][key].metadata['doc']}).")
+    return value
+
+
+def _check_ranges(s: dict) -> None:
+    sp = s["specimen"]
+    if sp["file"] == "":
+        if not (1e-4 <= sp["size"] <= 10.0):
+            raise SceneError(f"[specimen] size = {sp['size']} m is outside [1e-4, 10] m: lengths are in metres "
+                             "(the thesis cube is 0.025).")
+        if not (0.0 < sp["r_min"] < sp["r_max"] < sp["size"]):
+            raise SceneError(f"[specimen] needs 0 < r_min < r_max < size (m); got r_min = {sp['r_min']}, "
+                             f"r_max = {sp['r_max']}, size = {sp['size']}.")
+    for name in ("mortar", "rock"):
+        mat = s["materials"][name]
+        if 0 < mat["young"] < 1e6:
+            raise SceneError(f"[materials.{name}] young = {mat['young']} Pa is below 1 MPa: stresses and moduli are "
+                             "in Pa (19 GPa is 19e9).")
+        for key in ("cohesion", "tensile_strength"):
+            if 0 < mat[key] < 1e3:
+                raise SceneError(f"[materials.{name}] {key} = {mat[key]} Pa is below 1 kPa: give Pa (9 MPa is 9e6).")
+    pr = s["protocol"]
+    for key in ("confinement", "pressure", "seating_stress"):
+        if 0 < pr[key] < 1e3:
+            raise SceneError(f"[protocol] {key} = {pr[key]} Pa is below 1 kPa: stresses are in Pa (50 MPa is 50e6).")
+
+
+
+def scene_from_dict(data: dict, base_dir: Path | None = None) -> dict:
+    """Validated scene: every section with every key (defaults filled in)."""
+    flat = _flatten(data)
+    sections = set(SCHEMA)
+    scene = {sec: {k: v[0] for k, v in keys.items()} for sec, keys in SCHEMA.items()}
+    for full, value in flat.items():
+        section, _, key = full.rpartition(".")
+        if section == "" and full in sections:
+            raise SceneError(f"'{full}' is a section: write it as a [{full}] table of keys, not "
+                             f"'{full} = {value!r}'.")
+        if section not in sections:
+            top = full.split(".")[0] if "." in full else full
+            if section == "" or top not in {s.split(".")[0] for s in sections}:
+                raise SceneError(f"unknown scene section or key '{full}'"
+                                 f"{_suggest(section or full, sections)}.")
+            raise SceneError(f"unknown scene section '[{section}]'{_suggest(section, sections)}.")
+        if key not in SCHEMA[section]:
+            raise SceneError(f"unknown key '{key}' in [{section}]{_suggest(key, SCHEMA[section])}.")
+        scene[section][key] = _check_value(section, key, value, SCHEMA[section][key][0])
+    nested = {k: v for k, v in scene.items() if "." not in k}
+    nested["materials"] = {"mortar": scene["materials.mortar"], "rock": scene["materials.rock"]}
+    nested["physics"]["compaction_law"] = nested.pop("compaction")
+    _check_ranges(nested)
+    if nested["specimen"]["file"] and base_dir is not None:
+        path = Path(nested["specimen"]["file"])
+        nested["specimen"]["file"] = str(path if path.is_absolute() else (base_dir / path))
+    return nested
+
+
+def read_scene_file(path) -> tuple[dict, str]:
+    """(TOML data, text) of a scene file, with a message naming the file for each way it can be
+    wrong (missing, a directory, not UTF-8, not TOML)."""
+    path = Path(path)
+    if not path.exists():
+        raise SceneError(f"scene file {path} does not exist.")
+    if path.is_dir():
+        raise SceneError(f"{path} is a directory, not a scene file (.toml).")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise SceneError(f"scene file {path} is not UTF-8 text (TOML files are UTF-8; byte {err.start} cannot be "
+                         "read): save it as UTF-8.") from None
+    return parse_scene_text(text, path), text
+
+
+def parse_scene_text(text: str, where) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{where}: not valid TOML: {err}") from None
+
+
+def load_scene(path) -> tuple[dict, str]:
+    """(validated scene, its text) from a TOML file."""
+    data, text = read_scene_file(path)
+    return scene_from_dict(data, Path(path).parent), text
+
+
+def scene_hash(scene: dict) -> str:
+    """Fingerprint of everything that changes a run's curve (the output section aside)."""
+    core = {k: dict(v) if isinstance(v, dict) else v for k, v in scene.items() if k != "output"}
+    for (section, key), before in LATER_KEYS.items():
+        if core[section].get(key) == before:
+            del core[section][key]
+    # the device and the link kernel change only the order of sums, and the rows widen to what the
+    # contacts need: a run resumes with any of them
+    core["solver"] = {k: v for k, v in core["solver"].items()
+                      if k not in ("device", "link_kernel", "contact_capacity")}
+    return hashlib.sha256(json.dumps(core, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def materials_of(scene: dict) -> tuple[Material, Material]:
+    m = scene["materials"]
+    return MORTAR.with_(**m["mortar"]), ROCK.with_(**m["rock"])
+
+
+def protocol_of(scene: dict) -> Protocol:
+    p = dict(scene["protocol"])
+    p["servo_rate"] = p["servo_rate"] or None
+    return Protocol(**p)
+
+
+def link_law_of(scene: dict) -> LinkLaw:
+    ph = scene["physics"]
+    return LinkLaw(ph["softening_shear"], ph["shear_rupture"])
+
+
+def micro_macro_of(scene: dict) -> MicroMacro:
+    mo = scene["model"]
+    return MicroMacro(mo["alpha"], mo["beta"], mo["gamma"])
+
+
+# scene keys whose Simulator argument has another name; [solver] device and precision go to the
+# model, [physics] softening_shear and shear_rupture to its law
+SIMULATOR_NAMES = {"track_energy": "track_work"}
+NOT_SIMULATOR = {"device", "precision", "compaction", "softening_shear", "shear_rupture"}
+
+
+def simulator_options(scene: dict) -> dict:
+    """The Simulator's keyword arguments of a scene, by the names its [solver] and [physics] keys
+    declare (dem_warp.scene.params): one mapping, made from the declarations."""
+    out = {SIMULATOR_NAMES.get(k, k): scene[section][k]
+           for section in ("solver", "physics") for k in SCHEMA[section] if k not in NOT_SIMULATOR}
+    out["time_step"] = out["time_step"] or None          # 0: the p rule
+    out.update(compaction=compaction_of(scene), law=link_law_of(scene))
+    return out
+
+
+def compaction_of(scene: dict) -> Compaction | None:
+    if not scene["physics"]["compaction"]:
+        return None
+    return Compaction(**scene["physics"]["compaction_law"])
+
+
+def reference_table() -> str:
+    """The README table of every scene key."""
+    lines = ["| section | key | default | unit | meaning |", "|---|---|---|---|---|"]
+    for section, keys in SCHEMA.items():
+        for key, (default, unit, doc) in keys.items():
+            shown = json.dumps(default) if isinstance(default, (str, bool)) else f"{default:g}"
+            lines.append(f"| `[{section}]` | `{key}` | {shown} | {unit} | {doc} |")
+    return "\n".join(lines)

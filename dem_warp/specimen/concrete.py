@@ -1,0 +1,35 @@
+"""Models of concrete from a specimen: the link laws by phase pair of MODEL.md §2."""
+from __future__ import annotations
+
+import numpy as np
+
+from dem_warp.scene.materials import INTERFACE_ZONE, MORTAR, ROCK
+from dem_warp.core.model import Model
+from dem_warp.scene.params import SpecimenOptions
+from dem_warp.specimen.files import AGGREGATE_PHASE, PORE_PHASE, Specimen
+
+
+def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor: float = INTERFACE_ZONE.factor,
+                   keep_pores: bool = SpecimenOptions.keep_pores, device: str = "cpu",
+                   interface_zone: float = INTERFACE_ZONE.zone, **kw):
+    """Model of a specimen with the link rules of MODEL.md §2.
+
+    mortar-mortar: mortar; same aggregate: rock; mortar-aggregate: mean E and nu, mortar C0 and
+    T / interface_factor; different aggregates: mortar E and nu, mortar C0 and T /
+    interface_factor; with ``interface_zone`` > 0 (m) also the mortar-mortar links whose midpoint
+    lies within that distance of an aggregate: mortar E and nu, C0 and T / interface_factor. Pore
+    spheres are mortar (``keep_pores``, as Sdec kept them) or, with ``keep_pores=False``, voids,
+    removed. The defaults are the scene's (dem_warp.scene.params): the interface zone of 0.5 mm, the
+    pores kept. ``interface_zone=0.0, keep_pores=False`` is the reading before it (the scene keys
+    of dem_warp.scene.materials.THESIS_RULE_PORES_REMOVED).
+    """
+    mortar = mortar or MORTAR
+    rock = rock or ROCK
+    keep = np.ones(len(specimen.radius), dtype=bool) if keep_pores else specimen.phase != PORE_PHASE
+    phase = np.where(specimen.phase[keep] == AGGREGATE_PHASE, 1, 0)
+    aggregate = np.where(phase == 1, specimen.aggregate[keep], -1)
+    model = Model.from_spheres(specimen.center[keep], specimen.radius[keep], [mortar, rock], phase,
+                               aggregate=aggregate, strength_factor=interface_factor, device=device,
+                               interface_zone=interface_zone, **kw)
+    model.specimen_rows = np.flatnonzero(keep)[model.order]    # device sphere -> row of the specimen file
+    return model
