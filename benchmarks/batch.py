@@ -58,7 +58,7 @@ def step_kernels(stepper, repeats: int = 5) -> dict:
     out = {}
     wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMSET)
     for _ in range(repeats):
-        stepper._step_kernels()
+        stepper.step()
     for r in wp.timing_end():
         out[r.name] = out.get(r.name, 0.0) + r.elapsed / repeats
     return out
@@ -121,7 +121,7 @@ def main(argv=None) -> None:
     device = resolve_device(args.device)
     spec = Specimen.load(args.specimen)
     base = concrete_model(spec, device=device)
-    opts = {"record_every": args.record_every, "track_energy": False, "damping": 0.4}
+    opts = {"record_every": args.record_every, "record_energy": False, "damping": 0.4}
 
     def alone(protocol):
         run = make_run(copy_model(base), protocol, **opts)
@@ -149,7 +149,7 @@ def main(argv=None) -> None:
         t = time.perf_counter()
         batch = Batch(specs, read_ahead=read_ahead)
         pack = time.perf_counter() - t
-        launches = len(batch.stepper._step_commands())       # every scene running
+        launches = len(batch.stepper.step_commands())       # every scene running
         wp.synchronize_device(device)
         t = time.perf_counter()
         batch.run()

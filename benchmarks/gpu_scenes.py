@@ -29,8 +29,8 @@ import numpy as np
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.loading.devices import GluedPlatens  # noqa: E402
-from dem_warp.core.simulator import LINK_KERNELS  # noqa: E402
+from dem_warp.loading.platens import GluedPlatens  # noqa: E402
+from dem_warp.scene.params import LINK_KERNELS  # noqa: E402
 from dem_warp.apps.job import resolve_device  # noqa: E402
 from dem_warp.scene.schema import SceneError  # noqa: E402
 from dem_warp.apps.bench import array_bytes, build, copy_bandwidth, floor_bytes  # noqa: E402
@@ -89,13 +89,13 @@ def scene(model, device, kind, steps, skin=1.0, link_kernel="auto"):
     sim = dw.Simulator(model, damping=0.2, skin=skin, link_kernel=link_kernel)
     link_kernel = sim.link_kernel       # 'auto' resolved
     glued = GluedPlatens(model)
-    sim.add_load(glued)
+    sim.add_loading(glued)
     if kind == "tension":
-        glued.drive_axial(sim, -2.0)          # pulled apart at 2 /s
+        glued.drive_axial(-2.0)          # pulled apart at 2 /s
         sim.run(2 * sim.chunk)
     else:
         rate = 0.01 / (2000 * sim.dt)
-        glued.drive_axial(sim, rate)
+        glued.drive_axial(rate)
         sim.run(2000)
     wp.synchronize_device(device)
     used = free0 - free_memory(device)

@@ -22,7 +22,7 @@ def main() -> None:
     from dem_warp.apps.batch import Batch, SceneSpec, copy_model
     from dem_warp.specimen.concrete import concrete_model
     from dem_warp.scene.protocol import Protocol
-    from dem_warp.core.simulator import Simulator
+    from dem_warp.core.readback import ReadBack
     from dem_warp.specimen.files import Specimen
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--specimen", type=Path, required=True)
@@ -33,13 +33,13 @@ def main() -> None:
                     help="the scenes' host checks queued before the batch's one wait (on) or each waiting (off)")
     args = ap.parse_args()
     base = concrete_model(Specimen.load(args.specimen), device=args.device)
-    opts = {"record_every": 500, "track_energy": False, "damping": 0.4}
+    opts = {"record_every": 500, "record_energy": False, "damping": 0.4}
     batch = Batch([SceneSpec(copy_model(base), Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0,
                                                         max_steps=args.steps), opts, f"s{k}")
                    for k in range(args.scenes)], read_ahead=args.read_ahead == "on")
     launches, copies, where, reads, queued = Counter(), [0], Counter(), [0], [0]
     stepping, inside_read = [False], [False]
-    launch, numpy, read, queue, steps = (wp.launch, wp.array.numpy, Simulator._read, Simulator._queue,
+    launch, numpy, read, queue, steps = (wp.launch, wp.array.numpy, ReadBack.read, ReadBack.queue,
                                          batch.stepper.launch_steps)
 
     def counted_launch(kernel, *a, **k):
@@ -79,13 +79,13 @@ def main() -> None:
             steps(n)
         finally:
             stepping[0] = False
-    wp.launch, wp.array.numpy, Simulator._read, Simulator._queue = counted_launch, counted_numpy, counted_read, \
+    wp.launch, wp.array.numpy, ReadBack.read, ReadBack.queue = counted_launch, counted_numpy, counted_read, \
         counted_queue
     batch.stepper.launch_steps = counted_steps
     try:
         batch.run()
     finally:
-        wp.launch, wp.array.numpy, Simulator._read, Simulator._queue = launch, numpy, read, queue
+        wp.launch, wp.array.numpy, ReadBack.read, ReadBack.queue = launch, numpy, read, queue
     t = batch.timing
     print(f"{args.scenes} scenes x {base.n_spheres} spheres, {t['steps']} steps in {t['launches']} launches: "
           f"{sum(launches.values())} kernel launches outside the step, {copies[0]} .numpy() copies (each a "

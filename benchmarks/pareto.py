@@ -125,7 +125,7 @@ def thesis_grid(args) -> None:
     def specs(grid, precision):
         return [SceneSpec(model(precision),
                           test["protocol"](rate), {"record_every": test["record"](rate), "damping": d,
-                                                   "safety_factor": p, "track_energy": False},
+                                                   "safety_factor": p, "record_energy": False},
                           f"{rate:g}/s p{p:g} d{d:g} {precision}") for rate, p, d in grid]
 
     def run_batch(grid, precision):
@@ -148,7 +148,7 @@ def thesis_grid(args) -> None:
         return out
 
     def ms_per_step(precision, steps=2000):
-        run = make_run(model(precision), test["protocol"](5.0), record_every=500, damping=0.4, track_energy=False)
+        run = make_run(model(precision), test["protocol"](5.0), record_every=500, damping=0.4, record_energy=False)
         run.sim.run(200)
         wp.synchronize_device(device)
         t = time.perf_counter()

@@ -33,7 +33,7 @@ SCENES = {
 VARIANTS = {
     "as needed": {},
     "+ compaction": {"compaction": Compaction()},
-    "+ energy tracking": {"track_work": True},
+    "+ energy tracking": {"track_energy": True},
     "- contacts": {"contacts": False},
     "- rotations": {"rotations": False},
     "float64": {"precision": "float64"},
@@ -43,7 +43,7 @@ VARIANTS = {
 def run(spec, protocol, switches, dt):
     switches = dict(switches)
     model = concrete_model(spec, precision=switches.pop("precision", "float32"))
-    run = dw.make_run(model, protocol, record_every=200, track_energy=False, damping=0.4, time_step=dt, **switches)
+    run = dw.make_run(model, protocol, record_every=200, record_energy=False, damping=0.4, time_step=dt, **switches)
     sim, runner = run.sim, run.runner
     t = time.perf_counter()
     runner.run()

@@ -24,7 +24,8 @@ import numpy as np
 import warp as wp
 
 import dem_warp as dw  # noqa: E402
-from dem_warp.loading.devices import GluedPlatens, Walls  # noqa: E402
+from dem_warp.loading.platens import GluedPlatens  # noqa: E402
+from dem_warp.loading.walls import Walls  # noqa: E402
 from dem_warp.scene.materials import Compaction  # noqa: E402
 from dem_warp.specimen.packings import random_packing  # noqa: E402
 from dem_warp.scene.protocol import Protocol  # noqa: E402
@@ -78,10 +79,10 @@ def throughput(device, n, steps) -> list[dict]:
         sim = dw.Simulator(model, damping=0.4)
         if load == "glued platens":      # the same compression with no wall kernels: the baseline
             glued = GluedPlatens(model)
-            glued.drive_axial(sim, 1.0)
+            glued.drive_axial(1.0)
         else:
             frame = Walls(model)
-            sim.add_load(frame)
+            sim.add_loading(frame)
             half = 0.5 * frame.span(2)[1]
             frame.control("z", "strain", speed=1.0 * half)
             if load.startswith("six"):

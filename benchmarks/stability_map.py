@@ -29,7 +29,7 @@ import numpy as np
 import dem_warp as dw  # noqa: E402
 from dem_warp.apps.bench import run_at_fraction as run  # noqa: E402
 from dem_warp.specimen.build import small_cube  # noqa: E402
-from dem_warp.loading.devices import GluedPlatens  # noqa: E402
+from dem_warp.loading.platens import GluedPlatens  # noqa: E402
 from dem_warp.scene.materials import MORTAR, Compaction  # noqa: E402
 from dem_warp.loading.measure import Measurement  # noqa: E402
 from dem_warp.loading.runner import Protocol, Runner  # noqa: E402
@@ -42,7 +42,7 @@ def tension_after_rigid_motion(spec, precision, offset, strain=2e-6, steps=3000)
     model = concrete_model(spec, precision=precision)
     sim = dw.Simulator(model, damping=0.4)
     frame = GluedPlatens(model)
-    sim.add_load(frame)
+    sim.add_loading(frame)
     sim.state.u.assign(np.full((model.n_spheres, 3), offset / np.sqrt(3.0)))
     p = Protocol(kind="uniaxial_tension", strain_rate=strain / (steps * sim.dt), max_strain=strain, peak_drop=0.0,
                  max_steps=int(1.2 * steps))

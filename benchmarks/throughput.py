@@ -27,7 +27,7 @@ from dem_warp.apps.bench import build, copy_bandwidth, excite, measure
 from dem_warp.apps.job import resolve_device
 from dem_warp.scene.schema import SceneError
 from dem_warp.scene.params import SOFTENING_SHEAR
-from dem_warp.core.simulator import LINK_KERNELS
+from dem_warp.scene.params import LINK_KERNELS
 
 def profile(n: int, device: str, steps: int = 100, link_kernel: str = "auto") -> list[tuple[str, float]]:
     model, _ = build(n, device)

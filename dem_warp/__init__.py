@@ -30,11 +30,16 @@ if not (Path(__file__).resolve().parent / "kernels").is_dir():
     sys.meta_path.insert(0, _SourceKernels())
 
 from dem_warp.core.guard import ContactCapacityError, DivergenceError, QuasiStaticWarning  # noqa: E402
-from dem_warp.scene.materials import MORTAR, ROCK, LinkLaw, Material, MicroMacro  # noqa: E402
+from dem_warp.scene.materials import MORTAR, ROCK, Compaction, LinkLaw, Material, MicroMacro  # noqa: E402
+from dem_warp.scene.params import ModelOptions, Output, Physics, Solver, SpecimenOptions  # noqa: E402
+from dem_warp.scene.protocol import Protocol  # noqa: E402
 
-# the classes that need Warp load on first use, so that reading a scene or a file imports no Warp
+# what needs Warp loads on first use, so that reading a scene or a file imports no Warp
 _LAZY = {"Model": "dem_warp.core.model", "Simulator": "dem_warp.core.simulator", "State": "dem_warp.core.state",
-         "make_run": "dem_warp.loading.run"}
+         "make_run": "dem_warp.loading.run", "Walls": "dem_warp.loading.walls",
+         "GluedPlatens": "dem_warp.loading.platens", "build_specimen": "dem_warp.specimen.build",
+         "concrete_model": "dem_warp.specimen.concrete", "Specimen": "dem_warp.specimen.files",
+         "run_scene": "dem_warp.apps.job", "load_scene": "dem_warp.scene.schema"}
 
 
 def __getattr__(name):
@@ -43,6 +48,8 @@ def __getattr__(name):
     raise AttributeError(f"module 'dem_warp' has no attribute {name!r}")
 
 
-__all__ = ["Model", "State", "Simulator", "make_run", "Material", "MicroMacro", "LinkLaw", "MORTAR", "ROCK",
+__all__ = ["Model", "State", "Simulator", "make_run", "Walls", "GluedPlatens", "build_specimen", "concrete_model",
+           "Specimen", "run_scene", "load_scene", "Material", "MicroMacro", "LinkLaw", "Compaction", "MORTAR", "ROCK",
+           "Protocol", "SpecimenOptions", "ModelOptions", "Physics", "Solver", "Output",
            "DivergenceError", "ContactCapacityError", "QuasiStaticWarning"]
 __version__ = "0.1.0"

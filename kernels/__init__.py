@@ -3,17 +3,26 @@
 One file per law, so that each reads next to its equation:
 
 - :mod:`kernels.geometry`     branch vectors and the cancellation-free stretch (MODEL.md §1)
-- :mod:`kernels.stiffness`    Hentz micro-macro relation (MODEL.md §4)
+- :mod:`kernels.stiffness`    Hentz micro-macro relation (MODEL.md §4), and the kernel that applies it
 - :mod:`kernels.normal_law`   tension, softening, secant unloading, rupture (MODEL.md §4)
 - :mod:`kernels.shear_law`    incremental shear force and Mohr-Coulomb caps (MODEL.md §4)
-- :mod:`kernels.links`        cohesive-link kernels: pair search and link forces
+- :mod:`kernels.compaction`   the compaction slider and spring (MODEL.md §4)
+- :mod:`kernels.laws`         the law table's row (one per link type)
+- :mod:`kernels.links`        cohesive links: pair search at t = 0 and the link force kernels
 - :mod:`kernels.contacts`     Verlet contact rows and contact forces (MODEL.md §3)
 - :mod:`kernels.integrate`    leapfrog 6-DOF motion with Cundall damping (MODEL.md §5)
-- :mod:`kernels.diagnostics`  energies, critical time step, reductions
+- :mod:`kernels.walls`        walls, platens, membrane and their servo (MODEL.md §6)
+- :mod:`kernels.time_step`    each sphere's equivalent stiffness, the critical time step (MODEL.md §5)
+- :mod:`kernels.skin`         the Verlet skin test and a batch's host checks
+- :mod:`kernels.energy`       kinetic, stored and dissipated energies
+- :mod:`kernels.measurement`  strain gauges, damage counts, reactions, link strains (MODEL.md §6)
+- :mod:`kernels.reductions`   block reductions onto a few addresses
 - :mod:`kernels.precision`    float32 / float64: the type every kernel is made for (MODEL.md §1)
 
+Where a kernel takes many arrays, they travel as a struct made beside it (``links.link_inputs``,
+``contacts.contact_rows``, ``contacts.pair_law``), not as positional lists at each call site.
 The laws are generic ``@wp.func``s; kernels are made per precision (and per physics switch)
-by cached factories, e.g. ``link_kernels(compaction, track_work, real, softening_shear, shear_rupture)``.
+by cached factories, e.g. ``link_kernels(compaction, track_energy, real, softening_shear, shear_rupture)``.
 Installed, this folder is the package ``dem_warp.kernels``.
 """
 import ctypes.util

@@ -38,6 +38,16 @@ def compaction_law(real=wp.float32):
     return CompactionLaw
 
 
+def compaction_inputs(real, constants=None):
+    """The CompactionLaw struct of ``constants`` (a dem_warp Compaction; None: zeros, the law off)."""
+    law = compaction_law(real)()
+    if constants is not None:
+        law.eps_max, law.eps_jeu, law.a, law.b, law.c = (constants.eps_max, constants.eps_jeu, constants.a,
+                                                         constants.b, constants.c)
+        law.shear_cap = constants.shear_cap
+    return law
+
+
 @wp.func
 def compaction_slider(u_n: wp.Float, slip: wp.Float, d_eq: wp.Float, law: Any):
     """Stretch of the series spring and the new slip: u_n + s, held at >= -eps_max D_eq."""

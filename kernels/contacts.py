@@ -5,6 +5,7 @@ are rebuilt with a hash grid only when some sphere has moved more than the Verle
 A rebuild carries the shear force of every pair that stays in the row.
 """
 import functools
+from types import SimpleNamespace
 
 import warp as wp
 
@@ -24,6 +25,64 @@ def is_linked(adj_offsets: wp.array(dtype=wp.int32), adj_other: wp.array(dtype=w
         if adj_other[k] == b:
             return 1
     return 0
+
+
+@functools.cache
+def contact_types(real=wp.float32):
+    """The inputs every contact kernel shares, as two structs of precision ``real`` (one launch
+    argument each, built once per launch by :func:`contact_rows` and :func:`pair_law`), and the
+    law of a pair (``law_of(pairs, a, b)``: the row of the phases' pair).
+
+    ContactRows: ``capacity`` slots per sphere, each row's partners ``other`` (relative to the
+    scene's first sphere), ``count`` and shear force ``shear``. PairLaw: what the law of a contact
+    needs (MODEL.md §3-§4): radii, phases, the phase-pair table into the law rows, lambda_c and the
+    micro-macro constants."""
+    vec3 = vec3_of(real)
+    InteractionLaw = interaction_law(real)
+
+    @wp.struct
+    class ContactRows:
+        capacity: int
+        other: wp.array(dtype=wp.int32)
+        count: wp.array(dtype=wp.int32)
+        shear: wp.array(dtype=vec3)
+
+    @wp.struct
+    class PairLaw:
+        radius: wp.array(dtype=real)
+        phase: wp.array(dtype=wp.int32)
+        n_phases: int
+        pair_law: wp.array(dtype=wp.int32)
+        laws: wp.array(dtype=InteractionLaw)
+        contact_radius: real
+        alpha: real
+        beta: real
+        gamma: real
+
+    @wp.func
+    def law_of(pairs: PairLaw, a: int, b: int):
+        return pairs.laws[pairs.pair_law[pairs.phase[a] * pairs.n_phases + pairs.phase[b]]]
+
+    return SimpleNamespace(ContactRows=ContactRows, PairLaw=PairLaw, law_of=law_of)
+
+
+def contact_rows(state, real):
+    """The ContactRows struct of a State's rows, precision ``real`` (make it again after the rows
+    are widened: they are new arrays)."""
+    rows = contact_types(real).ContactRows()
+    rows.capacity = state.contact_capacity
+    rows.other, rows.count, rows.shear = state.contact_other, state.contact_count, state.contact_shear
+    return rows
+
+
+def pair_law(model, contact_radius: float):
+    """The PairLaw struct of a Model, with lambda_c = ``contact_radius``."""
+    pairs = contact_types(model.real).PairLaw()
+    mm = model.micro_macro
+    pairs.radius, pairs.phase, pairs.n_phases = model.radius, model.phase, model.n_phases
+    pairs.pair_law, pairs.laws = model.pair_law, model.laws
+    pairs.contact_radius, pairs.alpha, pairs.beta, pairs.gamma = contact_radius, mm.alpha, mm.beta, mm.gamma
+    return pairs
 
 
 @functools.cache
@@ -76,34 +135,30 @@ def search_kernels(real=wp.float32):
 
 
 @functools.cache
-def contact_kernel(track_work: bool = False, real=wp.float32):
-    """The contact force kernel in precision ``real``; ``track_work`` (compile-time) adds the
+def contact_kernel(track_energy: bool = False, real=wp.float32):
+    """The contact force kernel in precision ``real``; ``track_energy`` (compile-time) adds the
     friction dissipation of each sphere a's row to ``friction_work[a]``."""
     vec3 = vec3_of(real)
-    InteractionLaw = interaction_law(real)
+    types = contact_types(real)
+    ContactRows, PairLaw, law_of = types.ContactRows, types.PairLaw, types.law_of
 
     @kernel(module="unique")
-    def contact_forces(
-        capacity: int, contact_other: wp.array(dtype=wp.int32), contact_count: wp.array(dtype=wp.int32),
-        contact_shear: wp.array(dtype=vec3), base: wp.array(dtype=wp.int32), flags: wp.array(dtype=wp.int32),
-        x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
-        radius: wp.array(dtype=real), phase: wp.array(dtype=wp.int32), n_phases: int,
-        pair_law: wp.array(dtype=wp.int32), laws: wp.array(dtype=InteractionLaw),
-        contact_radius: real, alpha: real, beta: real, gamma: real,
-        dt_value: wp.array(dtype=real), rotations: int,
-        force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3), friction_work: wp.array(dtype=wp.float64),
-    ):
+    def contact_forces(rows: ContactRows, pairs: PairLaw, base: wp.array(dtype=wp.int32), flags: wp.array(dtype=wp.int32),
+                       x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3),
+                       w: wp.array(dtype=vec3), dt_value: wp.array(dtype=real), rotations: int,
+                       force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3),
+                       friction_work: wp.array(dtype=wp.float64)):
         """Frictional contacts: f_n = K_n (D - lambda_c (R_a + R_b)) <= 0, |F_s| <= -tan(phi_c) f_n.
 
         K_n, K_s follow the micro-macro relation with D_eq = lambda_c (R_a + R_b) and the E, nu of
         the pair's law (MODEL.md §4).
         """
         a = wp.tid()
-        count = contact_count[a]
+        count = rows.count[a]
         if count == 0 or (flags[a] & HELD) != 0:
             return
         dt = dt_value[a]
-        ra = radius[a]
+        ra = pairs.radius[a]
         xa = x0[a]
         ua = u[a]
         va = v[a]
@@ -114,17 +169,18 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
         ta_total = vec3()
         dissipated = real(0.0)
         for k in range(count):
-            s = a * capacity + k
-            b = base[a] + contact_other[s]      # rows hold partners within the sphere's scene
-            rb = radius[b]
+            s = a * rows.capacity + k
+            b = base[a] + rows.other[s]      # rows hold partners within the sphere's scene
+            rb = pairs.radius[b]
             d = (x0[b] - xa) + (u[b] - ua)
-            d_c = contact_radius * (ra + rb)
+            d_c = pairs.contact_radius * (ra + rb)
             dist = wp.length(d)
             if dist >= d_c:
-                contact_shear[s] = vec3()
+                rows.shear[s] = vec3()
                 continue
-            law = laws[pair_law[phase[a] * n_phases + phase[b]]]
-            k_n = normal_stiffness(law.young, law.poisson, interaction_area(ra, rb), d_c, alpha, beta, gamma)
+            law = law_of(pairs, a, b)
+            k_n = normal_stiffness(law.young, law.poisson, interaction_area(ra, rb), d_c, pairs.alpha, pairs.beta,
+                                   pairs.gamma)
             f_n = contact_normal_force(dist - d_c, k_n)
             n, arm_a, arm_b = arms_at(d, dist, ra, rb)
             vb = v[b]
@@ -132,17 +188,17 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
             if rotations != 0:
                 wb = w[b]
             n_old, mid_a, mid_b = step_geometry(d, vb - va, dt, ra, rb)
-            shear = rotate_shear(contact_shear[s], n_old, n, wa, wb, dt)
+            shear = rotate_shear(rows.shear[s], n_old, n, wa, wb, dt)
             old_shear = real(0.0)
-            if wp.static(track_work):
+            if wp.static(track_energy):
                 old_shear = wp.length(shear)
-            shear = shear_increment(shear, shear_stiffness(k_n, law.poisson, alpha), dt,
+            shear = shear_increment(shear, shear_stiffness(k_n, law.poisson, pairs.alpha), dt,
                                     relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
             limit = contact_shear_limit(law.tan_contact_friction, f_n)
-            if wp.static(track_work):
-                dissipated += slip_work(shear, limit, shear_stiffness(k_n, law.poisson, alpha), old_shear)
+            if wp.static(track_energy):
+                dissipated += slip_work(shear, limit, shear_stiffness(k_n, law.poisson, pairs.alpha), old_shear)
             shear = cap_shear(shear, limit)
-            contact_shear[s] = shear
+            rows.shear[s] = shear
             f = f_n * n - shear
             fa_total += f
             wp.atomic_sub(force, b, f)
@@ -152,7 +208,7 @@ def contact_kernel(track_work: bool = False, real=wp.float32):
         wp.atomic_add(force, a, fa_total)
         if rotations != 0:
             wp.atomic_add(torque, a, ta_total)
-        if wp.static(track_work):
+        if wp.static(track_energy):
             friction_work[a] = friction_work[a] + wp.float64(dissipated)
 
     return contact_forces

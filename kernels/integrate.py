@@ -39,8 +39,8 @@ def damped_kick(v: Any, f: Any, inv_m: wp.Float, damping: wp.Float, dt: wp.Float
 
 
 @functools.cache
-def leapfrog_kernel(track_work: bool = False, real=wp.float32):
-    """The leapfrog update in precision ``real``; ``track_work`` (compile-time) also sums per
+def leapfrog_kernel(track_energy: bool = False, real=wp.float32):
+    """The leapfrog update in precision ``real``; ``track_energy`` (compile-time) also sums per
     sphere the energy the local damping removes and the work the protocol does on driven
     degrees of freedom."""
     vec3 = vec3_of(real)
@@ -80,7 +80,7 @@ def leapfrog_kernel(track_work: bool = False, real=wp.float32):
         lost = real(0.0)
         driven = real(0.0)
         vi = v[i]
-        if wp.static(track_work):
+        if wp.static(track_energy):
             vi, lost, driven = damped_kick_work(v[i], force[i], inv_mass[i], damping, dt, mask)
         else:
             vi = damped_kick(v[i], force[i], inv_mass[i], damping, dt, mask)
@@ -91,7 +91,7 @@ def leapfrog_kernel(track_work: bool = False, real=wp.float32):
         if rotations != 0:
             if (mask & DRIVEN_ROT) == 0:
                 wi = w[i]
-                if wp.static(track_work):
+                if wp.static(track_energy):
                     wi, lost_r, unused = damped_kick_work(w[i], torque[i], inv_inertia[i], damping, dt, 0)
                     lost += lost_r
                 else:
@@ -99,9 +99,9 @@ def leapfrog_kernel(track_work: bool = False, real=wp.float32):
                 w[i] = wi
                 ok = ok and wp.isfinite(wi)
             else:
-                if wp.static(track_work):
+                if wp.static(track_energy):
                     driven -= wp.dot(torque[i], w[i]) * dt
-        if wp.static(track_work):
+        if wp.static(track_energy):
             damping_work[i] = damping_work[i] + wp.float64(lost)
             driver_work[i] = driver_work[i] + wp.float64(driven)
         if not ok:

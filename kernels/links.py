@@ -1,6 +1,9 @@
-"""Cohesive links: pair search at t = 0 and the link force kernel (MODEL.md §3-§4)."""
+"""Cohesive links: pair search at t = 0 and the link force kernels (MODEL.md §3-§4), with the
+struct of their inputs and the share buffers of the gathered kernels beside them."""
 import functools
+from dataclasses import dataclass
 
+import numpy as np
 import warp as wp
 
 from . import kernel
@@ -85,8 +88,54 @@ def link_arrays(real=wp.float32):
     return LinkArrays
 
 
+def link_inputs(model, state):
+    """The LinkArrays struct of a Model's links and a State's link history (make it again when
+    either gets new arrays)."""
+    s, L = state, model.links
+    arrays = link_arrays(model.real)()
+    arrays.a, arrays.b, arrays.first, arrays.d0, arrays.d_eq = L.a, L.b, L.first, L.d0, L.d_eq
+    arrays.k_n, arrays.k_s, arrays.s_int, arrays.law = L.k_n, L.k_s, L.s_int, L.law
+    arrays.state, arrays.shear, arrays.u_max, arrays.f_n = s.link_state, s.link_shear, s.link_u_max, s.link_f_n
+    arrays.slip = s.link_slip
+    arrays.broken_step, arrays.clock, arrays.flags = s.link_broken_step, s.clock, model.flags
+    return arrays
+
+
+GATHERED = ("gather", "per_link_gather")
+
+
+@dataclass
+class LinkShares:
+    """What the gathered link kernels add to the step (``GATHERED``): the links of each sphere as
+    the b end (``incoming_first``, ``incoming``: a CSR in link order) and per-link buffers of the
+    shares the atomics would add (force, torque at a, torque at b; 24-36 B per link in float32).
+    One-element placeholders for the other kernels."""
+    incoming_first: wp.array
+    incoming: wp.array
+    force: wp.array
+    torque_a: wp.array
+    torque_b: wp.array
+
+
+def link_shares(model, link_kernel: str) -> LinkShares:
+    """The share buffers of ``link_kernel`` for ``model`` (see :class:`LinkShares`)."""
+    L, dev = model.links, model.device
+    gather = link_kernel in GATHERED
+    n = max(L.count, 1) if gather else 1
+    if gather:
+        b = L.b.numpy()
+        order = np.argsort(b, kind="stable").astype(np.int32)
+        first = np.searchsorted(b[order], np.arange(model.n_spheres + 1)).astype(np.int32)
+    else:
+        order = first = np.zeros(1, np.int32)
+    at_a = n if link_kernel == "per_link_gather" else 1
+    return LinkShares(wp.array(first, dtype=wp.int32, device=dev), wp.array(order, dtype=wp.int32, device=dev),
+                      wp.zeros(n, dtype=model.vec3, device=dev), wp.zeros(at_a, dtype=model.vec3, device=dev),
+                      wp.zeros(n, dtype=model.vec3, device=dev))
+
+
 @functools.cache
-def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.float32,
+def link_kernels(compaction: bool = False, track_energy: bool = False, real=wp.float32,
                  softening_shear: int = SHEAR_KEPT, shear_rupture: bool = False):
     """The link kernels for one set of physics switches, in precision ``real``
     (kernels.precision), by the Simulator's ``link_kernel`` name: a thread per sphere or per link,
@@ -150,7 +199,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                                                law.softening)
         shear = rotate_shear(L.shear[l], n_old, n, wa, wb, dt)
         old_shear = real(0.0)
-        if wp.static(track_work):
+        if wp.static(track_energy):
             old_shear = wp.length(shear)
         shear = shear_increment(shear, k_s, dt, relative_velocity(va, wa, mid_a, vb, wb, mid_b), n)
         f_n = real(0.0)
@@ -193,7 +242,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                 limit = wp.min(limit, s_int * compaction_law.shear_cap)
         work = real(0.0)
         if state != BROKEN:
-            if wp.static(track_work):
+            if wp.static(track_energy):
                 work = slip_work(shear, limit, k_s, old_shear)
             shear = cap_shear(shear, limit)
         if state != old_state:
@@ -230,7 +279,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                 if rotations != 0:
                     wp.atomic_add(torque, ia, ta)
                     wp.atomic_add(torque, ib, tb)
-            if wp.static(track_work):
+            if wp.static(track_energy):
                 wp.atomic_add(friction_work, ia, wp.float64(work))
 
         return link_forces
@@ -283,7 +332,7 @@ def link_kernels(compaction: bool = False, track_work: bool = False, real=wp.flo
                 wp.atomic_add(force, ia, f_sum)
                 if rotations != 0:
                     wp.atomic_add(torque, ia, t_sum)
-            if wp.static(track_work):
+            if wp.static(track_energy):
                 friction_work[ia] = friction_work[ia] + wp.float64(dissipated)
 
         return link_forces_by_sphere

@@ -153,7 +153,7 @@ def wall_kernels(real=wp.float32, batched: bool = False):
     @kernel(module=module)
     def membrane_forces(W: WallSet, membrane: int, ids: wp.array(dtype=wp.int32), weight: wp.array(dtype=real),
                         x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3),
-                        dt_value: wp.array(dtype=real), track_work: int, force: wp.array(dtype=vec3),
+                        dt_value: wp.array(dtype=real), track_energy: int, force: wp.array(dtype=vec3),
                         driver_work: wp.array(dtype=wp.float64)):
         """Pressure of the membrane on its spheres, radially inwards, total = p x lateral area."""
         k = wp.tid()
@@ -166,7 +166,7 @@ def wall_kernels(real=wp.float32, batched: bool = False):
         total = real(W.target_now[membrane] * W.area[membrane])
         f = -(total * weight[k] / rr) * h
         force[i] = force[i] + f
-        if track_work != 0:
+        if track_energy != 0:
             driver_work[i] = driver_work[i] + wp.float64(wp.dot(f, v[i]) * dt_value[i])
 
     @kernel(module=module)

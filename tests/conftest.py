@@ -22,3 +22,8 @@ def pytest_collection_modifyitems(config, items):
 def cube():
     """Jerier packing of a 6 mm cube (379 spheres), faces tangent to the walls."""
     return small_cube()
+
+
+# the Python API's device 'auto' is Warp's default device: the CPU tests run on the CPU wherever
+# they run (the GPU tests name their device)
+wp.set_device("cpu")

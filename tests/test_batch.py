@@ -9,7 +9,7 @@ from dem_warp.specimen.concrete import concrete_model
 from dem_warp.scene.protocol import Protocol
 from dem_warp.loading.run import make_run
 
-OPTS = {"record_every": 100, "track_energy": True, "damping": 0.4}
+OPTS = {"record_every": 100, "record_energy": True, "damping": 0.4}
 
 
 def three_protocols():
@@ -182,7 +182,7 @@ def test_a_batch_on_a_gpu_takes_as_many_scenes_as_its_free_memory_holds():
     spent (the memory estimate, 25 % more for the search); at least one."""
     from types import SimpleNamespace
     from dem_warp.apps.job import scenes_that_fit
-    from dem_warp.core.model import device_bytes_per_sphere
+    from dem_warp.core.memory import device_bytes_per_sphere
     per = 1.25 * device_bytes_per_sphere(12.0, 8, "float32")
     gpu = SimpleNamespace(is_cuda=True, free_memory=100 * 10_000 * per / 0.8, total_memory=2**40)
     specs = [SceneSpec(SimpleNamespace(device=gpu, links_per_sphere=12.0, precision="float32", n_spheres=10_000),
@@ -197,7 +197,7 @@ def test_a_batch_on_a_gpu_takes_as_many_scenes_as_its_free_memory_holds():
 def test_graph_lengths_sum_to_the_steps_with_few_captured_lengths():
     """A batch's launches end at the nearest chunk end of any scene, so their lengths vary: past
     MAX_GRAPHS captured lengths, a launch is made of powers of two already captured or few."""
-    from dem_warp.core.simulator import MAX_GRAPHS, graph_lengths
+    from dem_warp.core.stepper import MAX_GRAPHS, graph_lengths
     captured = {}
     for steps in [500, 250, 7] + list(range(1, 1200, 37)):
         parts = graph_lengths(steps, captured)
@@ -250,7 +250,7 @@ def test_every_state_array_of_a_scene_is_a_view_of_the_batch(compaction):
     array the batch never sees: each one but the scene's own status lies inside the batch's."""
     from dem_warp.scene.materials import Compaction
     from dem_warp.core.state import State
-    opts = dict(OPTS, compaction=Compaction() if compaction else None, track_work=compaction)
+    opts = dict(OPTS, compaction=Compaction() if compaction else None, track_energy=compaction)
     batch = Batch([SceneSpec(concrete_model(small_cube(seed)), three_protocols()[0], opts) for seed in (0, 1)])
     for scene in batch.scenes:
         mine = scene.sim.state
@@ -270,29 +270,29 @@ def test_scenes_whose_chunks_end_together_wait_once_per_launch_and_give_the_same
     host from the first); off, each does. Both give the same curves bit for bit."""
     import traceback
 
-    from dem_warp.core.simulator import Simulator
-    opts = {**OPTS, "track_energy": False}      # the energy terms are read as they are summed
+    from dem_warp.core.readback import ReadBack
+    opts = {**OPTS, "record_energy": False}      # the energy terms are read as they are summed
     runs = {}
     for ahead in (True, False):
         batch = Batch([SceneSpec(concrete_model(small_cube(seed)), p, opts, f"seed {seed}")
                        for seed, p in enumerate(three_protocols())], read_ahead=ahead)
         own_reads, fit_reads, launched = [0], [0], [0]
-        read, launch = Simulator._read, batch.stepper.launch_steps
+        read, launch = ReadBack.read, batch.stepper.launch_steps
 
-        def counted_read(sim, *arrays):
-            if launched[0] and sim is not batch.stepper:
+        def counted_read(readback, *arrays):
+            if launched[0] and readback is not batch.readback:
                 fit = any(f.name == "affine_skin_measure" for f in traceback.extract_stack(limit=4))
                 (fit_reads if fit else own_reads)[0] += 1
-            return read(sim, *arrays)
+            return read(readback, *arrays)
 
         def counted_launch(n):
             launched[0] += 1
             launch(n)
-        Simulator._read, batch.stepper.launch_steps = counted_read, counted_launch
+        ReadBack.read, batch.stepper.launch_steps = counted_read, counted_launch
         try:
             batch.run()
         finally:
-            Simulator._read = read
+            ReadBack.read = read
         assert all(s.error is None for s in batch.scenes)
         runs[ahead] = (batch, own_reads[0], launched[0], fit_reads[0])
     (on, reads_on, launches, fit_on), (off, reads_off, _, fit_off) = runs[True], runs[False]
@@ -303,7 +303,7 @@ def test_scenes_whose_chunks_end_together_wait_once_per_launch_and_give_the_same
 
 
 def test_the_batch_check_launch_gives_each_scene_its_own_check_values_bit_for_bit():
-    """One launch for every scene (Batch._launch_checks) against each scene's own reductions of
+    """One launch for every scene (Batch.launch_checks) against each scene's own reductions of
     its host check: the same kinetic energy and skin-test motion, bit for bit on the CPU, for
     three specimens of different sizes mid-run."""
     protocols = three_protocols()
@@ -312,11 +312,11 @@ def test_the_batch_check_launch_gives_each_scene_its_own_check_values_bit_for_bi
     for k, _ in enumerate(batch.stepping()):
         if k == 30:
             break
-    shared = [b.copy() for b in batch._launch_checks()]
+    shared = [b.copy() for b in batch.launch_checks()]
     assert len({s.spheres[1] - s.spheres[0] for s in batch.scenes}) == 3
     for k, scene in enumerate(batch.scenes):
         sim = scene.sim
-        own = sim._read(*sim._check_arrays()[1:3])
+        own = sim.readback.read(*sim.check_arrays()[1:3])
         assert own[0][0] > 0.0 and own[1][0] > 0.0
         assert np.array_equal(own[0], shared[0][k:k + 1])
         assert np.array_equal(own[1], shared[1][2 * k:2 * k + 2])

@@ -21,12 +21,12 @@ def test_version(capsys):
 
 def test_every_argument_has_help():
     parser = build_parser()
-    subparsers = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
-    assert set(subparsers.choices) >= {"run", "scenes", "specimen", "convert", "plot", "info", "sweep", "identify"}
-    missing = [f"{name} {a.dest}" for name, sub in subparsers.choices.items() for a in sub._actions
+    commands = {name: sub for name, (sub, _) in parser.commands.items()}
+    assert set(commands) >= {"run", "scenes", "specimen", "convert", "plot", "info", "sweep", "identify"}
+    missing = [f"{name} {a.dest}" for name, sub in commands.items() for a in sub.arguments
                if a.dest != "help" and not a.help]
     assert missing == []
-    assert all(a.help for a in subparsers._choices_actions)
+    assert all(help for _, help in parser.commands.values())
 
 
 def test_builtin_scenes_are_listed_copied_and_run_by_name(tmp_path, capsys):

@@ -6,7 +6,7 @@ import warp as wp
 import dem_warp as dw
 from helpers import R
 from dem_warp.specimen.packings import fcc_lattice
-from dem_warp.kernels.diagnostics import diagnostic_kernels
+from dem_warp.kernels.energy import energy_kernels
 
 
 def lattice_sim(cells=(3, 3, 3), seed=0, **kw):
@@ -25,13 +25,13 @@ def lattice_sim(cells=(3, 3, 3), seed=0, **kw):
 def momenta(sim):
     m, s = sim.model, sim.state
     out = wp.zeros((2, 3), dtype=wp.float64, device=sim.device)
-    wp.launch(diagnostic_kernels(m.real).momentum, m.n_spheres, inputs=[m.mass, m.inertia, m.x0, s.u, s.v, s.w, out], device=sim.device)
+    wp.launch(energy_kernels(m.real).momentum, m.n_spheres, inputs=[m.mass, m.inertia, m.x0, s.u, s.v, s.w, out], device=sim.device)
     return out.numpy()
 
 
 def test_undamped_lattice_conserves_energy_and_momentum():
     sim = lattice_sim()
-    assert sim.safety_factor == 0.5  # the default p
+    assert sim.solver.safety_factor == 0.5  # the default p
     p0 = momenta(sim)
     energies = []
     sim.run(10_000, on_chunk=lambda s: energies.append(s.mechanical_energy()))

@@ -100,7 +100,7 @@ def test_a_batch_on_cuda_gives_the_scenes_alone_within_float32_round_off():
                  Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=0.0004, peak_drop=0.0),
                  Protocol(kind="triaxial_compression", confinement=20e6, stress_rate=1e12, strain_rate=20.0,
                           max_strain=0.002, peak_drop=0.0)]
-    opts = {"record_every": 100, "track_energy": False, "damping": 0.4}
+    opts = {"record_every": 100, "record_energy": False, "damping": 0.4}
     alone = []
     for p in protocols:
         run = make_run(copy_model(model), p, **opts)

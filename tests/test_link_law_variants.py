@@ -96,7 +96,7 @@ def test_the_written_law_gives_the_curves_it_gave_before_the_readings_existed():
                                              max_steps=last["compression"])),
                     ("tension", Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=1.0, peak_drop=0.0,
                                          max_steps=last["tension"]))):
-        run = make_run(concrete_model(cube, micro_macro=THESIS_MICRO_MACRO), p, record_every=100, track_energy=False,
+        run = make_run(concrete_model(cube, micro_macro=THESIS_MICRO_MACRO), p, record_every=100, record_energy=False,
                        damping=0.4, law=WRITTEN_LAW)
         run.runner.run()
         for k in ("step", "axial_strain", "axial_stress", "lateral_strain", "broken_link_fraction"):

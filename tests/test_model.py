@@ -230,8 +230,8 @@ def test_the_gathered_critical_time_step_is_the_per_sphere_one(cube, precision, 
                 for kernel in ("per_sphere", "per_link_gather")]
         dts = [one.critical_time_step() for one in sims]
         assert dts[1] == pytest.approx(dts[0], rel=tol, abs=0)
-        (kt, kr), (kt_g, kr_g) = ([a.numpy().astype(np.float64) for a in (one.time_step_estimator.k_t,
-                                                                           one.time_step_estimator.k_r)]
+        (kt, kr), (kt_g, kr_g) = ([a.numpy().astype(np.float64) for a in (one.estimate.k_t,
+                                                                           one.estimate.k_r)]
                                   for one in sims)
         np.testing.assert_allclose(kt_g, kt, rtol=tol, atol=tol * np.abs(kt).max())
         np.testing.assert_allclose(kr_g, kr, rtol=tol, atol=tol * np.abs(kr).max())
@@ -241,7 +241,7 @@ def test_the_gathered_critical_time_step_is_the_per_sphere_one(cube, precision, 
 
 def test_a_specimen_too_large_for_the_gpu_is_refused_before_allocation():
     from types import SimpleNamespace
-    from dem_warp.core.model import check_device_memory, device_bytes_per_sphere
+    from dem_warp.core.memory import check_device_memory, device_bytes_per_sphere
     # the layout's Model + State + links part is what throughput.py measured on the GPU (822 B,
     # per-sphere kernel, 16 slots), plus the break step of each link added since (int32, 6 links
     # per sphere) and the per-sphere time step, step clock and scene base (4 B each) of batches;
@@ -268,7 +268,7 @@ def test_auto_link_kernel_is_the_per_sphere_one_on_the_cpu(cube):
 
 def test_the_shares_of_a_gathered_link_kernel_are_refused_where_they_cannot_fit():
     from types import SimpleNamespace
-    from dem_warp.core.model import check_share_memory
+    from dem_warp.core.memory import check_share_memory
     gpu = SimpleNamespace(is_cuda=True, free_memory=1 << 30, total_memory=1 << 33, alias="cuda:0")
     # 2 vec3 and an index per link in float32 (28 B), 3 vec3 and an index in float64 (76 B)
     check_share_memory(10**7, 2 * 10**6, "gather", "float32", gpu)            # 0.27 GiB
@@ -283,7 +283,7 @@ def test_the_shares_of_a_gathered_link_kernel_are_refused_where_they_cannot_fit(
 
 def test_rows_widened_past_the_gpu_memory_are_refused_before_allocation():
     from types import SimpleNamespace
-    from dem_warp.core.model import check_row_memory
+    from dem_warp.core.memory import check_row_memory
     gpu = SimpleNamespace(is_cuda=True, free_memory=1 << 30, total_memory=1 << 33, alias="cuda:0")
     check_row_memory(10**6, 8, 32, "float32", gpu)          # 2 sets x 32 slots x 16 B: 0.95 GiB
     with pytest.raises(MemoryError, match=r"need 40 slots per sphere \(rows of 8 now\): 1\.19 GiB on cuda:0"):

@@ -4,10 +4,10 @@ import pytest
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.loading.devices import GluedPlatens
+from dem_warp.loading.platens import GluedPlatens
 from dem_warp.scene.materials import WRITTEN_LAW, LinkLaw
 from dem_warp.loading.measure import Measurement
-from dem_warp.core.model import device_bytes_per_sphere
+from dem_warp.core.memory import device_bytes_per_sphere
 from dem_warp.specimen.packings import random_packing
 from dem_warp.loading.runner import Protocol, Runner
 from dem_warp.scene.schema import SceneError, scene_from_dict
@@ -106,7 +106,7 @@ def tension_after_a_rigid_motion(spec, precision, offset, strain=2e-6, steps=300
     model = concrete_model(spec, precision=precision)
     sim = dw.Simulator(model, damping=0.0)
     frame = GluedPlatens(model)
-    sim.add_load(frame)
+    sim.add_loading(frame)
     sim.state.u.assign(np.tile(np.asarray(offset, dtype=np.float64), (model.n_spheres, 1)))
     # every run ends on its step limit, 1.1 steps (float32 may never reach the strain): at the
     # same step whatever the precision (a strain limit stops on the step it is crossed)

@@ -5,10 +5,10 @@ import warp as wp
 
 import dem_warp as dw
 from dem_warp.specimen.build import build_specimen
-from dem_warp.loading.devices import Walls, mirror_stiffness
+from dem_warp.loading.walls import Walls, mirror_stiffness
 from dem_warp.loading.measure import Gauge
 from dem_warp.scene.protocol import Protocol
-from dem_warp.loading.runner import Runner, RunnerState
+from dem_warp.loading.runner import RunnerState, loading_stop
 from dem_warp.specimen.concrete import concrete_model
 from helpers import run_protocol
 
@@ -128,7 +128,7 @@ def test_energy_balance_closes_in_compression(cube, link_kernel):
     """W_ext = E_el + E_kin + damping + friction + softening within 1 % of W_ext, past the peak;
     also with the link shares gathered (friction work summed per sphere, no memset of forces)."""
     p = Protocol(strain_rate=20.0, max_strain=0.008, peak_drop=0.8)
-    curve, summary, _ = run_protocol(concrete_model(cube), p, track_work=True, link_kernel=link_kernel)
+    curve, summary, _ = run_protocol(concrete_model(cube), p, track_energy=True, link_kernel=link_kernel)
     w = curve["energy_external_work"][-1]
     assert w > 0 and curve["energy_softening"][-1] > 0
     assert abs(curve["energy_residual"][-1]) < 0.01 * w
@@ -144,7 +144,7 @@ def test_membrane_pressure_totals_p_times_the_lateral_area(cylinder):
     model = concrete_model(cylinder)
     sim = dw.Simulator(model, damping=0.4)
     frame = Walls(model, "cylinder")
-    sim.add_load(frame)
+    sim.add_loading(frame)
     frame.control("radial", "pressure", stress=10e6)
     sim.run(1)                                  # one update: current areas on the device
     force = wp.zeros(model.n_spheres, dtype=wp.vec3, device="cpu")
@@ -166,25 +166,25 @@ def test_the_walls_share_of_the_time_step_is_k_w_on_the_layer_next_to_each_wall(
     """MODEL.md §5: a sphere closer to a wall than R_max gets K_w on that wall's axis (the
     membrane adds none). The device's sum against the formula in float64 on the host, with the
     spheres and walls moved off their places: equal to the last bit."""
-    from dem_warp.loading.devices import RADIAL
+    from dem_warp.kernels.walls import RADIAL
     model = concrete_model(cube if shape == "box" else cylinder, precision=precision)
     sim = dw.Simulator(model)
     walls = Walls(model, shape)
-    sim.add_load(walls)
+    sim.add_loading(walls)
     rng = np.random.default_rng(3)
     u = (rng.normal(size=(model.n_spheres, 3)) * 0.3 * model.r_max).astype(sim.state.u.numpy().dtype)
     sim.state.u.assign(u)
-    walls.host["disp"][:] = rng.normal(size=walls.n) * 0.2 * model.r_max
+    walls.values["disp"][:] = rng.normal(size=walls.n) * 0.2 * model.r_max
     k0 = (rng.random((model.n_spheres, 3)) * 1e7).astype(u.dtype)
     k_t = wp.array(k0, dtype=model.vec3, device="cpu")
-    walls.add_stiffness(sim, k_t)
+    walls.add_stiffness(k_t)
     x = model.centers - model.origin + u
     expected, k_w, p = k0.copy(), mirror_stiffness(model), walls.positions()
     for w in range(walls.n):
-        axis = walls.host["axis"][w]
+        axis = walls.values["axis"][w]
         if axis == int(RADIAL):
             continue
-        near = walls.host["side"][w] * (x[:, axis] - p[w]) - model.radii < model.r_max
+        near = walls.values["side"][w] * (x[:, axis] - p[w]) - model.radii < model.r_max
         assert near.any()
         expected[near, axis] += k_w[near]
     assert np.array_equal(k_t.numpy(), expected)
@@ -230,7 +230,7 @@ def test_switching_off_unused_physics_leaves_the_curve_unchanged(cube):
     peak, so the curve without them equals the full one bit for bit (same dt)."""
     p = Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=1e-3, peak_drop=0.0)
     dt = 1.5e-8
-    full, _, _ = run_protocol(concrete_model(cube), p, record_every=100, time_step=dt, track_work=True)
+    full, _, _ = run_protocol(concrete_model(cube), p, record_every=100, time_step=dt, track_energy=True)
     lean, _, sim = run_protocol(concrete_model(cube), p, record_every=100, time_step=dt, contacts=False)
     assert np.array_equal(full["axial_stress"], lean["axial_stress"])
     assert np.array_equal(full["broken_link_fraction"], lean["broken_link_fraction"])
@@ -240,37 +240,41 @@ def test_switching_off_unused_physics_leaves_the_curve_unchanged(cube):
 def test_walls_and_glued_platens_are_loading_devices(cube):
     """One interface for every device: the protocols, the measurement and the checkpoints use
     nothing else, and both devices drive the axis with one sign (compression positive)."""
-    from dem_warp.loading.devices import GluedPlatens, LoadingDevice
+    from dem_warp.loading.device import LoadingDevice
+    from dem_warp.loading.platens import GluedPlatens
     for make in (lambda m: Walls(m), lambda m: GluedPlatens(m)):
         model = concrete_model(cube)
         device = make(model)
-        assert isinstance(device, LoadingDevice)
+        assert LoadingDevice in type(device).__mro__
         sim = dw.Simulator(model, damping=0.4)
-        sim.add_load(device)
-        device.drive_axial(sim, 10.0)          # compression: the top moves down, the bottom up
+        sim.add_loading(device)
+        device.drive_axial(10.0)          # compression: the top moves down, the bottom up
         sim.run(200)
-        assert device.measure(sim, {0: 0.0, 1: 0.0, 2: 0.0}, 1e-4)["axial_strain"] > 0
+        assert device.measure({0: 0.0, 1: 0.0, 2: 0.0}, 1e-4)["axial_strain"] > 0
         state = device.state_dict()
         device.load_state_dict(state)
         assert all(np.array_equal(np.asarray(v), np.asarray(device.state_dict()[k])) for k, v in state.items())
 
 
 class _PhaseRun:
-    """What a loading phase's stop rule reads of its Runner, with the Runner's own peak tracking."""
-    track_peak = Runner.track_peak
-    phase_start_strain = Runner.phase_start_strain
-    peak_load = Runner.peak_load
+    """What a loading phase's stop rule reads (loading.runner.loading_stop): the protocol, the
+    runner's state with its peak tracking, the curve so far and whether the device can pull."""
 
     def __init__(self, protocol, phase_start_strain, can_pull=False):
         self.protocol = protocol
         self.rs = RunnerState(phase_start_strain=phase_start_strain)
         self.curve = {"step": [], "axial_strain": []}
-        self.frame = type("Frame", (), {"can_pull": can_pull})()
+        self.can_pull = can_pull
+
+    @property
+    def peak_load(self):
+        return self.rs.peak_load
 
     def stop(self, phase, strain, axial, lateral=0.0):
         self.curve["step"].append(len(self.curve["step"]))
         self.curve["axial_strain"].append(strain)
-        return phase.stop(self, {"axial_strain": strain, "axial_stress": axial, "lateral_stress": lateral})
+        point = {"axial_strain": strain, "axial_stress": axial, "lateral_stress": lateral}
+        return loading_stop(self.protocol, phase, point, self.rs, self.curve, self.can_pull)
 
 
 def test_a_deviator_of_the_wrong_sign_after_the_confinement_is_not_a_peak():

@@ -1,4 +1,4 @@
-"""The block reductions of the guard, the skin test and the measurements (kernels.diagnostics)
+"""The block reductions of the guard, the skin test and the measurements (kernels.reductions, kernels.skin, kernels.energy, kernels.time_step)
 against float64 sums in numpy, on the CPU and, where one is visible, on CUDA; sizes that are
 not whole blocks, one block, and empty."""
 import numpy as np
@@ -8,8 +8,12 @@ import warp as wp
 import dem_warp as dw
 from dem_warp.loading.measure import Gauge
 from dem_warp.specimen.packings import random_packing
-from dem_warp.kernels.diagnostics import BLOCK, diagnostic_kernels, reduction_launch
-from dem_warp.kernels.measurement import sum_float64
+from types import SimpleNamespace
+
+from dem_warp.kernels.energy import energy_kernels
+from dem_warp.kernels.reductions import BLOCK, reduction_kernels, reduction_launch, sum_float64
+from dem_warp.kernels.skin import skin_kernels
+from dem_warp.kernels.time_step import time_step_kernels
 
 DEVICES = ["cpu", pytest.param("cuda", marks=pytest.mark.gpu)]
 
@@ -21,7 +25,8 @@ def vectors(n, seed, scale=1.0):
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("n", [0, 1, 255, BLOCK, 3 * BLOCK + 17, 20011])
 def test_sums_maxima_and_minimum_match_numpy(device, n):
-    D = diagnostic_kernels(wp.float64)
+    D = SimpleNamespace(**vars(skin_kernels(wp.float64)), **vars(reduction_kernels(wp.float64)),
+                        **vars(energy_kernels(wp.float64)), **vars(time_step_kernels(wp.float64)))
     u, u_build, u_chunk = vectors(n, 1), vectors(n, 2), vectors(n, 3)
     arr = {k: wp.array(v, dtype=wp.vec3d, device=device) for k, v in
            (("u", u), ("u_build", u_build), ("u_chunk", u_chunk))}

@@ -18,7 +18,7 @@ def peak(test: str, law: LinkLaw = LinkLaw(), **changes) -> float:
     p = (Protocol(kind="uniaxial_tension", strain_rate=5.0, max_strain=0.005, peak_drop=0.7) if test == "tension"
          else Protocol(strain_rate=5.0, max_strain=0.02, peak_drop=0.8))
     run = make_run(concrete_model(small_cube(), mortar=MORTAR.with_(**changes)), p, record_every=50,
-                   track_energy=False, damping=0.4, law=law)
+                   record_energy=False, damping=0.4, law=law)
     return abs(run.runner.run()["peak_axial_stress"])
 
 

@@ -190,7 +190,7 @@ def test_the_earlier_reading_gives_the_curves_it_gave_before_the_zone_became_the
 
     def run(kind, **reading):
         r = make_run(concrete_model(s, **reading), Protocol(kind=kind, strain_rate=20.0, max_strain=1.0, peak_drop=0.0,
-                                                            max_steps=3000), record_every=100, track_energy=False,
+                                                            max_steps=3000), record_every=100, record_energy=False,
                      damping=0.4)
         r.runner.run()
         return r

@@ -37,7 +37,7 @@ def touching_outside_rows(sim):
     m = sim.model
     x = m.centers + sim.state.u.numpy()
     r = m.radii
-    d = np.linalg.norm(x[:, None] - x[None], axis=-1) - sim.contact_radius * (r[:, None] + r[None])
+    d = np.linalg.norm(x[:, None] - x[None], axis=-1) - sim.options.physics.contact_interaction_radius * (r[:, None] + r[None])
     a, b = np.nonzero(np.triu(d < 0.0, 1))
     return set(zip(a.tolist(), b.tolist())) - rows(sim)
 

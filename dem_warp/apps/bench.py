@@ -12,7 +12,7 @@ import warp as wp
 import dem_warp as dw
 from dem_warp.specimen.concrete import concrete_model
 from dem_warp.scene.materials import MORTAR
-from dem_warp.core.model import share_bytes_per_link
+from dem_warp.core.memory import share_bytes_per_link
 from dem_warp.specimen.packings import random_packing
 from dem_warp.loading.run import make_run
 
@@ -119,8 +119,7 @@ def run_at_fraction(spec, protocol, p=0.5, damping=0.4, mortar=MORTAR, compactio
     model = concrete_model(spec, mortar=mortar, precision=precision)
     run = make_run(model, protocol, record_every=record_every, damping=damping, compaction=compaction)
     sim, runner = run.sim, run.runner
-    sim.time_step = p * sim.dt_critical
-    sim.set_time_step(sim.time_step)
+    sim.fix_time_step(p * sim.dt_critical)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:

@@ -20,13 +20,35 @@ def version_text() -> str:
 FORMATS = ("dem-warp", "yade", "liggghts")
 
 
-def build_parser() -> argparse.ArgumentParser:
+class Parser(argparse.ArgumentParser):
+    """An argument parser that keeps what it was given: ``arguments`` (the actions of its
+    options), ``commands`` (subcommand name -> (its parser, its help)), for the command's own
+    documentation and tests."""
+
+    def __init__(self, *args, **kw):
+        self.arguments: list = []      # before argparse's own: it adds --help
+        self.commands: dict = {}
+        super().__init__(*args, **kw)
+
+    def add_argument(self, *args, **kw):
+        action = super().add_argument(*args, **kw)
+        self.arguments.append(action)
+        return action
+
+    def add_command(self, sub, name: str, help: str):
+        """A subcommand of ``sub`` (what add_subparsers returned), recorded in ``commands``."""
+        parser = sub.add_parser(name, help=help)
+        self.commands[name] = (parser, help)
+        return parser
+
+
+def build_parser() -> Parser:
     """The ``dem-warp`` command's parser: every subcommand and option, each with its help."""
-    ap = argparse.ArgumentParser(prog="dem-warp", description="Mesoscale DEM of concrete on NVIDIA Warp.")
+    ap = Parser(prog="dem-warp", description="Mesoscale DEM of concrete on NVIDIA Warp.")
     ap.add_argument("--version", action="version", version=version_text(), help="print the version and exit")
     ap.add_argument("--debug", action="store_true", help="show the traceback of a failure instead of its message")
-    sub = ap.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run a scene (TOML); with no scene, the built-in demo: mortar (thesis "
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=Parser)
+    run = ap.add_command(sub, "run", help="run a scene (TOML); with no scene, the built-in demo: mortar (thesis "
                                      "Table 4) in simple compression on a thesis-like cube")
     run.add_argument("scene", nargs="*", help="scene file (.toml), or the name of a built-in scene "
                                               "('dem-warp scenes' lists them; default: demo); several: each in "
@@ -42,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--overwrite", action="store_true", help="replace the run in an existing result directory")
     run.add_argument("--resume", action="store_true", help="continue the run of the result directory from its checkpoint")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
-    spec = sub.add_parser("specimen", help="build a specimen: gmsh mesh, Jerier packing; writes HDF5")
+    spec = ap.add_command(sub, "specimen", help="build a specimen: gmsh mesh, Jerier packing; writes HDF5")
     spec.add_argument("--scene", type=Path, help="take the [specimen] section of this scene (other options ignored)")
     spec.add_argument("--shape", choices=["box", "cylinder"], default="box", help="specimen shape, axis z (box)")
     spec.add_argument("--size", type=float, default=0.025, help="box side or cylinder diameter, m (0.025)")
@@ -63,24 +85,24 @@ def build_parser() -> argparse.ArgumentParser:
     spec.add_argument("--out", type=Path, required=True, help="specimen file, .h5")
     spec.add_argument("--overwrite", action="store_true", help="replace an existing specimen file (never another "
                       "kind of file)")
-    plot = sub.add_parser("plot", help="PNG plots of a result file")
+    plot = ap.add_command(sub, "plot", help="PNG plots of a result file")
     plot.add_argument("result", type=Path, help="result file (result.h5 of 'dem-warp run')")
     plot.add_argument("--out", type=Path, help="folder of the plots (default: beside the result)")
     plot.add_argument("--format", nargs="+", default=["png"], choices=["png", "svg", "pdf"],
                       help="file formats of the plots (png; svg or pdf for papers)")
-    view = sub.add_parser("view", help="pictures of a run's end state (damage cut, crack discs, phases), drawn "
+    view = ap.add_command(sub, "view", help="pictures of a run's end state (damage cut, crack discs, phases), drawn "
                           "off-screen")
     view.add_argument("result_dir", type=Path, help="a run folder (the --out of 'dem-warp run')")
     view.add_argument("--out", type=Path, help="folder of the pictures (default: the run folder)")
     view.add_argument("--movie", action="store_true", help="also a GIF of the damage cut over the snapshots")
     view.add_argument("--matplotlib", action="store_true", help="draw with matplotlib even where VTK can render")
-    info = sub.add_parser("info", help="summarise a specimen or result file")
+    info = ap.add_command(sub, "info", help="summarise a specimen or result file")
     info.add_argument("file", type=Path, help="a dem-warp specimen or result file (.h5)")
     info.add_argument("--json", action="store_true", help="print the summary as JSON (SI units), for machines")
-    scenes = sub.add_parser("scenes", help="list the built-in scenes, or copy one out to edit")
+    scenes = ap.add_command(sub, "scenes", help="list the built-in scenes, or copy one out to edit")
     scenes.add_argument("--copy", nargs="+", metavar=("NAME", "DIR"), help="write scene NAME to DIR (default: here) "
                                                                        "as NAME.toml")
-    conv = sub.add_parser("convert", help="convert a specimen between dem-warp (.h5) and the sphere text formats of "
+    conv = ap.add_command(sub, "convert", help="convert a specimen between dem-warp (.h5) and the sphere text formats of "
                                           "YADE (x y z r) and LIGGGHTS (read_data)")
     conv.add_argument("input", type=Path, help="specimen to read (.h5, .txt / .dat / .yade, .data / .lmp)")
     conv.add_argument("output", type=Path, help="file to write; its format from --to or its suffix")
@@ -89,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     conv.add_argument("--density", type=float, default=2187.0, help="density written to LIGGGHTS atoms, kg/m3 "
                                                                     "(default: the thesis' mortar, 2187)")
     conv.add_argument("--overwrite", action="store_true", help="replace an existing output file")
-    sw = sub.add_parser("sweep", help="run the variants of a scene as tasks on dask.distributed")
+    sw = ap.add_command(sub, "sweep", help="run the variants of a scene as tasks on dask.distributed")
     sw.add_argument("sweep", type=Path, help="sweep file, .toml ([sweep] scene, [sweep.grid], [[sweep.variants]])")
     sw.add_argument("--out", type=Path, help="sweep directory (default ./dem-warp-sweep-<name>)")
     sw.add_argument("--scheduler", help="address of an existing dask scheduler (default: a LocalCluster)")
@@ -99,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "many as its memory holds, refilled as tasks end) instead of one task per worker")
     sw.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="override a key of the base scene (repeatable), validated like the file")
-    idf = sub.add_parser("identify", help="identify E, nu, T, C0 from macroscopic targets (MODEL.md §7)")
+    idf = ap.add_command(sub, "identify", help="identify E, nu, T, C0 from macroscopic targets (MODEL.md §7)")
     idf.add_argument("--specimen", type=Path, required=True, help="specimen file the parameters are for (.h5)")
     idf.add_argument("--small", type=Path, help="a smaller specimen to identify on first (.h5)")
     idf.add_argument("--young", type=float, help="macro Young's modulus, Pa (omitted: micro E kept, or found "

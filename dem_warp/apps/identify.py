@@ -138,7 +138,7 @@ class Tester:
         return [self.run(test, material) for test, material in pairs]
 
     def _options(self) -> dict:
-        return {"record_every": self.record_every, "track_energy": False, "damping": self.damping, **self.solver}
+        return {"record_every": self.record_every, "record_energy": False, "damping": self.damping, **self.solver}
 
     def _setup(self, test: str, material: Material):
         """(model, material as run, protocol) of one test."""
@@ -466,7 +466,7 @@ def elastic_interior(specimen, material: Material, micro_macro: MicroMacro = Mic
     mat = material.with_(tensile_strength=1e3 * material.tensile_strength, cohesion=1e3 * material.cohesion)
     model = concrete_model(specimen, mortar=mat, device=device, micro_macro=micro_macro)
     protocol = Protocol(strain_rate=strain_rate, max_strain=max_strain, peak_drop=0.0)
-    run = make_run(model, protocol, record_every=record_every, track_energy=False, damping=damping)
+    run = make_run(model, protocol, record_every=record_every, record_energy=False, damping=damping)
     run.runner.run()
     c = {k: np.asarray(v) for k, v in run.runner.curve.items()}
     gauge, stress, lateral = c["gauge_axial_strain"], c["axial_stress"], c["lateral_strain"]

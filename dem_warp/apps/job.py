@@ -23,7 +23,8 @@ from dem_warp.apps.errors import Interrupted
 from dem_warp.output.result_folder import OutputDir
 from dem_warp.output.cracks import crack_table, write_discs
 from dem_warp.output.results import VtkSeries, plot_result, sphere_table, write_csv, write_result
-from dem_warp.scene.schema import SceneError, materials_of, micro_macro_of, protocol_of, scene_hash, simulator_options
+from dem_warp.scene.params import ModelOptions, Solver
+from dem_warp.scene.schema import SceneError, materials_of, protocol_of, scene_hash, simulator_options
 from dem_warp.loading.run import make_run
 from dem_warp.specimen.concrete import concrete_model
 from dem_warp.specimen.files import Specimen, check_packing
@@ -56,7 +57,7 @@ def check_specimen_fits(scene: dict, device: str) -> None:
     """Before meshing: the sphere count the [specimen] section asks for (dem_warp.specimen.build's
     estimate) must fit the run's device memory (the host's is checked by the build itself)."""
     from dem_warp.specimen.build import estimated_spheres, specimen_volume
-    from dem_warp.core.model import check_device_memory
+    from dem_warp.core.memory import check_device_memory
     sp = scene["specimen"]
     n = estimated_spheres(specimen_volume(sp["shape"], sp["size"], sp["height"] or None), sp["r_min"], sp["r_max"])
     if n < 2**40:
@@ -94,13 +95,9 @@ class Job:
         self.specimen = specimen
         self.device = device
         mortar, rock = materials_of(scene)
-        mo = scene["model"]
-        kw = {"links_per_sphere": mo["links_per_sphere"], "precision": scene["solver"]["precision"],
-              "micro_macro": micro_macro_of(scene)}
-        if mo["interaction_radius"] > 0:
-            kw["interaction_radius"] = mo["interaction_radius"]
-        self.model = concrete_model(specimen, mortar, rock, mo["interface_factor"], scene["specimen"]["keep_pores"],
-                                    device=device, interface_zone=mo["interface_zone"], **kw)
+        self.model = concrete_model(specimen, mortar, rock, model=ModelOptions(**scene["model"]),
+                                    keep_pores=scene["specimen"]["keep_pores"], device=device,
+                                    precision=scene["solver"]["precision"])
         self.protocol = protocol_of(scene)
         self.shape = specimen.shape if specimen.shape in ("box", "cylinder") else "box"
         if make:
@@ -112,7 +109,7 @@ class Job:
                 **simulator_options(self.scene)}
 
     def attach(self, run) -> None:
-        self.sim, self.frame, self.measurement, self.runner = run.sim, run.frame, run.measurement, run.runner
+        self.sim, self.loading, self.measurement, self.runner = run.sim, run.loading, run.measurement, run.runner
 
 
 def prepare_scene(scene: dict, out_dir, *, device: str | None = None, overwrite: bool = False,
@@ -239,12 +236,13 @@ def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwr
 
 def scenes_that_fit(specs: list, members: list[int]) -> int:
     """How many of a group's scenes (the largest first) fit in the device's free memory at once."""
-    from dem_warp.core.model import device_bytes_per_sphere, free_bytes
+    from dem_warp.core.memory import device_bytes_per_sphere, free_bytes
     model = specs[members[0]].model
     if not model.device.is_cuda:
         return len(members)
     opts = specs[members[0]].options
-    per = device_bytes_per_sphere(float(model.links_per_sphere), int(opts.get("contact_capacity", 8)), model.precision)
+    per = device_bytes_per_sphere(float(model.links_per_sphere), int(opts.get("contact_capacity", Solver.contact_capacity)),
+                                  model.precision)
     room = 0.8 * free_bytes(model.device)
     sizes = sorted((specs[k].model.n_spheres for k in members), reverse=True)
     total, count = 0.0, 0

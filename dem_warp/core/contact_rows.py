@@ -9,9 +9,10 @@ import warp as wp
 from dem_warp.core.guard import ContactCapacityError
 from dem_warp.kernels.constants import STATUS_CONTACT_OVERFLOW
 from dem_warp.kernels.contacts import search_kernels
-from dem_warp.kernels.diagnostics import diagnostic_kernels, reduction_launch
+from dem_warp.kernels.reductions import reduction_launch
+from dem_warp.kernels.skin import skin_kernels
 from dem_warp.core.linking import grid_dims
-from dem_warp.core.model import check_row_memory
+from dem_warp.core.memory import check_row_memory
 
 
 class ContactRows:
@@ -30,7 +31,7 @@ class ContactRows:
         self.skin = skin                      # m
         self.max_capacity = int(max_capacity)
         self.on_widen = on_widen
-        self.D = diagnostic_kernels(model.real)
+        self.kernels = skin_kernels(model.real)
         n = model.n_spheres
         dims = grid_dims(n)
         self.grid = wp.HashGrid(dims, dims, dims, device=self.device)
@@ -39,14 +40,16 @@ class ContactRows:
         self.rebuilds = 0
         self.need_rebuild = True
         # second set of rows for rebuilds, allocated once
-        self._new_rows = self._spare_rows()
-        self._motion = wp.zeros(2, dtype=wp.float64, device=self.device)
+        self.spare = self.spare_rows()
+        # max |u - u_build|, max |u - u_chunk|: the skin test's read-back (a batch's shared checks fill it)
+        self.motion = wp.zeros(2, dtype=wp.float64, device=self.device)
         self._moments = wp.zeros(24, dtype=wp.float64, device=self.device)
         self._nonaffine = wp.zeros(1, dtype=wp.float64, device=self.device)
         self._last_fit = (0, 0.0)    # (step, value) of the last affine skin measure
         self._fit_used = False         # the last check fitted: sum the moments with its first read-back
 
-    def _spare_rows(self) -> tuple:
+    def spare_rows(self) -> tuple:
+        """A second set of rows, for the rebuilds (made again when the state's rows are widened)."""
         s = self.state
         return wp.zeros_like(s.contact_other), wp.zeros_like(s.contact_shear), wp.zeros_like(s.contact_count)
 
@@ -61,9 +64,9 @@ class ContactRows:
         reach = self.contact_radius * 2.0 * m.r_max + self.skin
         self.grid.build(self.x, reach)
         cap = s.contact_capacity
-        if self._new_rows[0].shape != s.contact_other.shape:     # the rows were widened by a restore
+        if self.spare[0].shape != s.contact_other.shape:     # the rows were widened by a restore or a batch
             self.widen(cap)
-        new_other, new_shear, new_count = self._new_rows
+        new_other, new_shear, new_count = self.spare
         wp.launch(build_contact_rows, n,
                   inputs=[self.grid.id, self.x, m.radius, m.r_max, self.contact_radius, self.skin, m.adj_offsets,
                           m.adj_other, cap, s.contact_other, s.contact_shear, s.contact_count, new_other, new_shear,
@@ -96,7 +99,7 @@ class ContactRows:
         if capacity > s.contact_capacity:
             check_row_memory(self.model.n_spheres, s.contact_capacity, capacity, self.model.precision, self.device)
         s.grow_contact_rows(capacity)     # nothing to do when a restore has widened them already
-        self._new_rows = self._spare_rows()
+        self.spare = self.spare_rows()
         self.on_widen()
 
     def restored(self) -> None:
@@ -109,16 +112,16 @@ class ContactRows:
     # the skin test -----------------------------------------------------------------------------
     def reductions(self, motion: bool = True) -> list:
         """Launches the reductions of the skin test; the arrays to read back after the chunk.
-        ``motion=False``: the motion's (``_motion``) is a batch's, for all its scenes at once."""
+        ``motion=False``: the motion's (``motion``) is a batch's, for all its scenes at once."""
         s = self.state
         if motion:
-            self._motion.zero_()
-            reduction_launch(self.D.max_displacements, self.model.n_spheres,
-                             [s.u, s.u_build, s.u_chunk, self._motion], self.device)
+            self.motion.zero_()
+            reduction_launch(self.kernels.max_displacements, self.model.n_spheres,
+                             [s.u, s.u_build, s.u_chunk, self.motion], self.device)
         if self._fit_used:
             self._launch_moments()
-            return [self._motion, self._moments]
-        return [self._motion]
+            return [self.motion, self._moments]
+        return [self.motion]
 
     def check(self, host: list, steps: int, read) -> float:
         """The skin test on the read-back of :meth:`reductions` (``read`` reads more device
@@ -166,7 +169,7 @@ class ContactRows:
         A = np.linalg.solve(spread, v[15:24].reshape(3, 3) / n - np.outer(mean_y, mean_d)).T
         shift = mean_d - A @ mean_y
         self._nonaffine.zero_()
-        reduction_launch(self.D.nonaffine_motion, n,
+        reduction_launch(self.kernels.nonaffine_motion, n,
                          [self.x, s.u, s.u_build, wp.mat33d(*A.ravel()), wp.vec3d(*shift), self._nonaffine],
                          self.device)
         residual = float(read(self._nonaffine)[0][0])
@@ -175,7 +178,7 @@ class ContactRows:
     def _launch_moments(self) -> None:
         s = self.state
         self._moments.zero_()
-        reduction_launch(self.D.motion_moments, self.model.n_spheres, [self.x, s.u, s.u_build, self._moments],
+        reduction_launch(self.kernels.motion_moments, self.model.n_spheres, [self.x, s.u, s.u_build, self._moments],
                          self.device)
 
     # checkpoints -------------------------------------------------------------------------------

@@ -1,5 +1,9 @@
-"""Checks before a run and the divergence guard during it (MODEL.md §5)."""
+"""The divergence guard during a run and the errors and warnings of a run that goes wrong (MODEL.md §5).
+
+Plain Python (dem_warp imports it without Warp)."""
 from __future__ import annotations
+
+import numpy as np
 
 
 class DivergenceError(RuntimeError):
@@ -31,21 +35,50 @@ def diagnose(what: str, step: int, dt: float, dt_critical: float, damping: float
     return DivergenceError(what, cause, remedy, step)
 
 
-def check_run_parameters(safety_factor: float, damping: float, time_step: float | None, chunk: int,
-                         skin: float, contact_radius: float) -> None:
-    if not (0.0 < safety_factor <= 1.0):
-        raise ValueError(f"safety factor p = {safety_factor} must be in (0, 1]: dt = p sqrt(m/K_eq), "
-                         "and p > 1 passes the stability limit of the explicit scheme.")
-    if not (0.0 <= damping < 1.0):
-        raise ValueError(f"local damping = {damping} must be in [0, 1).")
-    if time_step is not None and not (time_step > 0.0):
-        raise ValueError(f"time_step = {time_step} must be > 0 s.")
-    if not (isinstance(chunk, int) and chunk >= 1):
-        raise ValueError(f"chunk = {chunk} must be an integer >= 1.")
-    if not (skin > 0.0):
-        raise ValueError(f"skin = {skin} must be > 0 (fraction of R_min).")
-    if not (contact_radius >= 1.0):
-        raise ValueError(f"contact interaction radius lambda_c = {contact_radius} must be >= 1.")
+class Guard:
+    """The divergence guard after each chunk: a non-finite position or velocity, or the kinetic
+    energy of the free degrees of freedom growing by more than ``energy_growth`` in one chunk (in
+    two chunks in a row when loads drive the specimen and dt is within the estimate: a fast platen
+    hitting the specimen makes one jump, which the protocol's quasi-static check reports), stops
+    the run with a :class:`DivergenceError` naming the likely cause and the remedy. Energies below
+    ``floor`` (that stored at a link strain of 1e-5) mean nothing and are not judged."""
+
+    def __init__(self, energy_growth: float, floor: float):
+        self.energy_growth, self.floor = float(energy_growth), float(floor)
+        self.last_energy: float | None = None
+        self.strikes = 0
+
+    @staticmethod
+    def floor_of(k_n, d_eq) -> float:
+        """The energy stored at a link strain of 1e-5 in links of stiffness ``k_n`` and length
+        ``d_eq`` (host arrays)."""
+        if not len(k_n):
+            return 0.0
+        k_n, d_eq = np.asarray(k_n, dtype=np.float64), np.asarray(d_eq, dtype=np.float64)
+        return float(0.5 * np.sum(k_n * (1e-5 * d_eq) ** 2))
+
+    def check(self, nonfinite: bool, energy: float, *, step: int, dt: float, dt_critical: float, damping: float,
+              driven: bool) -> None:
+        """Judges the chunk that ended at ``step``: ``nonfinite``, what the status says, and
+        ``energy``, the free kinetic energy now; ``driven``: loading devices drive the specimen."""
+        if nonfinite:
+            raise diagnose("a position or velocity became non-finite", step, dt, dt_critical, damping)
+        floor = self.floor
+        if energy > floor and energy > self.energy_growth * max(self.last_energy, floor):
+            self.strikes += 1
+            if self.strikes >= (2 if driven and dt <= dt_critical else 1):
+                raise diagnose(f"kinetic energy grew more than {self.energy_growth:g}x in a chunk, to "
+                               f"{energy:.3e} J", step, dt, dt_critical, damping)
+        else:
+            self.strikes = 0
+        self.last_energy = energy
+
+    def state_dict(self) -> dict:
+        return {"last_energy": self.last_energy, "growth_strikes": self.strikes}
+
+    def load_state_dict(self, sc: dict) -> None:
+        self.strikes = int(sc["growth_strikes"])
+        self.last_energy = None if sc["last_energy"] is None else float(sc["last_energy"])
 
 
 RELATIVE_RESOLUTION = {"float32": 6e-8, "float64": 1.1e-16}   # half an ulp, relative

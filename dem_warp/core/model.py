@@ -16,10 +16,12 @@ import warp as wp
 from scipy.spatial import cKDTree
 
 from dem_warp.core.linking import find_links
+from dem_warp.core.memory import check_device_memory
 from dem_warp.scene.materials import MORTAR, Material, MicroMacro, interface_law, law_table, validate_material
-from dem_warp.kernels.diagnostics import diagnostic_kernels
+from dem_warp.scene.params import ModelOptions, Solver, options
 from dem_warp.kernels.laws import interaction_law
 from dem_warp.kernels.precision import numpy_of, real_of, vec3_of
+from dem_warp.kernels.stiffness import micro_macro_kernel
 
 
 def morton_order(centers: np.ndarray, bits: int = 10) -> np.ndarray:
@@ -60,75 +62,8 @@ def _check_inputs(centers: np.ndarray, radii: np.ndarray, phase: np.ndarray, n_m
                          f"got range [{phase.min()}, {phase.max()}].")
 
 
-def share_bytes_per_link(link_kernel: str, precision: str = "float32") -> int:
-    """Device memory per link of a gathered link kernel's shares: force and torque at b, the
-    torque at a for 'per_link_gather', and the link's place in the CSR of b ends; 0 otherwise."""
-    vectors = {"gather": 2, "per_link_gather": 3}.get(link_kernel, 0)
-    return vectors * 3 * (8 if precision == "float64" else 4) + 4 if vectors else 0
-
-
-def device_bytes_per_sphere(links_per_sphere: float = 12.0, contact_capacity: int = 8,
-                            precision: str = "float32", link_kernel: str = "per_link_gather") -> float:
-    """Device memory of one sphere in a run, B: Model, State, contact rows (two sets), the
-    hash grid and the links (links_per_sphere / 2 per sphere, both ends in the adjacency), with
-    the shares of a gathered link kernel (by default the one CUDA runs).
-    A float64 run doubles every float array (the hash grid keeps float32 positions)."""
-    f = 2 if precision == "float64" else 1
-    shares = share_bytes_per_link(link_kernel, precision)
-    sphere = 24 * f + 20 + 4 + 4                    # x0, radius, masses, inertias; phase, flags, offsets; scene base
-    state = (60 + 24 + 4) * f + 4 + 4 + (4 + 12 * f) * contact_capacity     # u v w force torque, u_build u_chunk,
-    #                                                                  dt; count, clock; rows
-    search = 12 + 8 + 4 + (4 + 12 * f) * contact_capacity            # positions, grid, rebuild rows
-    link = (28 + 24) * f + 12 + 4 + 8 + shares       # static, history (floats; ids, state, break step), adjacency
-    return sphere + state + search + link * links_per_sphere / 2.0
-
-
-def check_device_memory(n: int, device, links_per_sphere: float = 12.0, contact_capacity: int = 8,
-                        precision: str = "float32") -> None:
-    """Refuses, before any allocation, a specimen that cannot fit in the GPU's free memory."""
-    dev = device if hasattr(device, "is_cuda") else wp.get_device(device)
-    if not dev.is_cuda:
-        return
-    per_sphere = device_bytes_per_sphere(links_per_sphere, contact_capacity, precision)
-    need = 1.25 * n * per_sphere   # + link search buffers
-    free = free_bytes(dev)
-    if need > free:
-        raise MemoryError(
-            f"{n:,} spheres need about {need / 2**30:.1f} GiB on {dev.alias} ({per_sphere:.0f} B per sphere in "
-            f"{precision} with {links_per_sphere:g} links per sphere and {contact_capacity} contact slots, plus 25 % "
-            f"for the link search); {free / 2**30:.1f} GiB are free of {dev.total_memory / 2**30:.1f} GiB. Use fewer spheres, "
-            f"a smaller contact_capacity, or a larger GPU.")
-
-
-def free_bytes(device) -> float:
-    return float(getattr(device, "free_memory", device.total_memory))
-
-
-def check_row_memory(n_spheres: int, old_capacity: int, capacity: int, precision: str, device) -> None:
-    """Refuses, before allocation, contact rows widened past what the GPU's free memory holds
-    (the wider rows and the rebuild's spare set, allocated while the old ones still live)."""
-    if not device.is_cuda:
-        return
-    need = 2.0 * n_spheres * capacity * (4 + 3 * (8 if precision == "float64" else 4))
-    free = free_bytes(device)
-    if need > free:
-        raise MemoryError(f"the contacts need {capacity} slots per sphere (rows of {old_capacity} now): "
-                          f"{need / 2**30:.2f} GiB on {device.alias} for {n_spheres:,} spheres, {free / 2**30:.2f} GiB "
-                          f"are free. Use fewer spheres or a larger GPU.")
-
-
-def check_share_memory(n_links: int, n_spheres: int, link_kernel: str, precision: str, device) -> None:
-    """Refuses, before allocation, the per-link shares of a gathered link kernel (force and
-    torque at b, and the torque at a for 'per_link_gather', plus the index of the b ends) where
-    the GPU's free memory cannot hold them."""
-    if not device.is_cuda:
-        return
-    need = n_links * share_bytes_per_link(link_kernel, precision) + 4 * (n_spheres + 1)
-    free = free_bytes(device)
-    if need > free:
-        raise MemoryError(f"link_kernel = {link_kernel!r} needs {need / 2**30:.2f} GiB more on {device.alias} for "
-                          f"the shares of {n_links:,} links; {free / 2**30:.2f} GiB are free. Use link_kernel = "
-                          f"'per_sphere' (no extra memory) or fewer spheres.")
+def _cat(arrays, dtype, device):
+    return wp.array(np.concatenate([a.numpy() for a in arrays]), dtype=dtype, device=device)
 
 
 @dataclass
@@ -173,8 +108,8 @@ class Model:
     """
 
     def __init__(self, *, centers, radii, phase, materials, micro_macro, link_set, compactness,
-                 strength_factor, order, device, aggregate=None, precision: str = "float32",
-                 interface_zone: float = 0.0):
+                 interface_factor, order, device, aggregate=None, precision: str = Solver.precision,
+                 interface_zone: float = ModelOptions.interface_zone):
         self.device = wp.get_device(device)
         self.precision = precision
         self.real = real = real_of(precision)
@@ -190,15 +125,15 @@ class Model:
         self.compactness = compactness
         self.interaction_radius = link_set.interaction_radius
         self.links_per_sphere = link_set.links_per_sphere
-        rows, pair = law_table(self.materials, strength_factor)
+        rows, pair = law_table(self.materials, interface_factor)
         la, lb = link_set.a, link_set.b
         law = np.array(pair, dtype=np.int32)[phase[la], phase[lb]] if len(la) else np.zeros(0, np.int32)
         self.aggregate = aggregate
 
         def weak_first_phase(links, name):
-            # the first phase's E, nu with its C0, T / strength_factor, for the links of ``links``
+            # the first phase's E, nu with its C0, T / interface_factor, for the links of ``links``
             if len(links):
-                rows.append(interface_law(self.materials[0], self.materials[0], strength_factor).with_name(name))
+                rows.append(interface_law(self.materials[0], self.materials[0], interface_factor).with_name(name))
                 law[links] = len(rows) - 1
         if aggregate is not None and len(la):
             weak_first_phase(np.flatnonzero((aggregate[la] >= 0) & (aggregate[lb] >= 0)
@@ -274,29 +209,40 @@ class Model:
             return
         mm = self.micro_macro
         L = self.links
-        wp.launch(diagnostic_kernels(self.real).link_pair_stiffness, L.count,
+        wp.launch(micro_macro_kernel(self.real), L.count,
                   inputs=[L.a, L.b, L.d_eq, L.law, self.laws, self.radius, mm.alpha, mm.beta, mm.gamma,
                           L.k_n, L.k_s, L.s_int], device=self.device)
 
     @classmethod
     def from_spheres(cls, centers, radii, materials: list[Material] | tuple = (MORTAR,), phase=None, *,
-                     links_per_sphere: float = 12.0, tolerance: float = 0.1,
-                     interaction_radius: float | None = None, compactness: float | None = None,
-                     micro_macro: MicroMacro = MicroMacro(), strength_factor: float = 3.0,
-                     sort: bool = True, aggregate=None, device: str | None = "cpu",
-                     precision: str = "float32", interface_zone: float = 0.0) -> "Model":
+                     model: ModelOptions | None = None, micro_macro: MicroMacro | None = None,
+                     precision: str = Solver.precision, device: str | None = None, aggregate=None,
+                     compactness: float | None = None, tolerance: float = 0.1, sort: bool = True,
+                     **keys) -> "Model":
         """Model of spheres (centres in m, radii in m) with links made at t = 0 (MODEL.md §3).
 
-        ``interaction_radius`` fixes lambda; otherwise lambda is searched so that the mean
-        number of links per sphere is ``links_per_sphere`` within ``tolerance``.
-        ``compactness`` c corrects masses (thesis eq. 3.12); by default it is the solid
-        fraction of the spheres' bounding box. ``precision`` ('float32' or 'float64') is the type
-        of every float array on the device (MODEL.md §1). ``interface_zone`` (m, with ``aggregate``)
-        gives the interface law to the links of the first phase whose midpoint lies within that
-        distance of an aggregate (MODEL.md §2); 0 keeps it to the links that cross a surface.
+        ``model``: the [model] options (dem_warp.scene.params.ModelOptions: links per sphere, a fixed
+        interaction radius lambda, the interface's factor and zone, the micro-macro constants);
+        ``keys`` set any of its fields by name instead (``interaction_radius=None`` tunes lambda,
+        as 0 does), and ``micro_macro`` the three constants at once. Lambda is searched so that the
+        mean number of links per sphere is ``links_per_sphere`` within ``tolerance`` unless fixed.
+        ``compactness`` c corrects masses (thesis eq. 3.12); by default it is the solid fraction of
+        the spheres' bounding box. ``precision`` ('float32' or 'float64') is the type of every float
+        array on the device (MODEL.md §1); ``device`` a Warp device (default: Warp's, which the
+        tests set to the CPU). With ``aggregate``, ``interface_zone`` (m) gives the interface law to
+        the links of the first phase whose midpoint lies within that distance of an aggregate
+        (MODEL.md §2); 0 keeps it to the links that cross a surface.
         """
-        if not (interface_zone >= 0.0 and np.isfinite(interface_zone)):
-            raise ValueError(f"interface_zone = {interface_zone} m must be >= 0.")
+        if keys.get("interaction_radius", 0.0) is None:
+            keys["interaction_radius"] = 0.0
+        if micro_macro is not None:
+            keys.update(alpha=micro_macro.alpha, beta=micro_macro.beta, gamma=micro_macro.gamma)
+        opts = options(ModelOptions, dict(vars(model or ModelOptions()), **keys))
+        unknown = set(keys) - set(vars(opts))
+        if unknown:
+            raise TypeError(f"Model.from_spheres() got unknown options {sorted(unknown)}; the [model] options are "
+                            f"{sorted(vars(opts))}.")
+        micro_macro = MicroMacro(opts.alpha, opts.beta, opts.gamma)
         centers = np.ascontiguousarray(centers, dtype=np.float64)
         radii = np.ascontiguousarray(radii, dtype=np.float64)
         materials = list(materials)
@@ -312,7 +258,8 @@ class Model:
         if not (0.0 < compactness <= 1.0):
             raise ValueError(f"compactness c = {compactness} must be in (0, 1].")
         real_of(precision)    # a bad name fails before any work
-        check_device_memory(len(radii), device, links_per_sphere, precision=precision)
+        dev = wp.get_device(None if device in (None, "auto") else device)
+        check_device_memory(len(radii), dev, opts.links_per_sphere, precision=precision)
         order = morton_order(centers) if sort else np.arange(len(radii))
         centers, radii, phase = centers[order], radii[order], phase[order]
         if aggregate is not None:
@@ -320,14 +267,94 @@ class Model:
             if aggregate.shape != radii.shape:
                 raise ValueError(f"aggregate must have shape {radii.shape} to match radii; got {aggregate.shape}.")
             aggregate = aggregate[order]
-        dev = wp.get_device(device)
         x = wp.array((centers - 0.5 * (centers.min(0) + centers.max(0))).astype(np.float32), dtype=wp.vec3,
                      device=dev)
         r = wp.array(radii.astype(np.float32), dtype=float, device=dev)
-        link_set = find_links(centers, radii, x, r, dev, links_per_sphere, tolerance, interaction_radius)
+        link_set = find_links(centers, radii, x, r, dev, opts.links_per_sphere, tolerance,
+                              opts.interaction_radius or None)
         return cls(centers=centers, radii=radii, phase=phase, materials=materials, micro_macro=micro_macro,
-                   link_set=link_set, compactness=compactness, strength_factor=strength_factor, order=order,
-                   device=dev, aggregate=aggregate, precision=precision, interface_zone=interface_zone)
+                   link_set=link_set, compactness=compactness, interface_factor=opts.interface_factor, order=order,
+                   device=dev, aggregate=aggregate, precision=precision, interface_zone=opts.interface_zone)
+
+    # batches ------------------------------------------------------------------------------------
+    SPHERE_ARRAYS = ("x0", "radius", "mass", "inertia", "inv_mass", "inv_inertia", "flags")
+
+    @classmethod
+    def packed(cls, models: list) -> tuple["Model", list[tuple[int, int]], list[tuple[int, int]]]:
+        """One Model of the scenes' models end to end (each in its own frame: positions relative to
+        its own origin), with the sphere and link ranges of each scene (dem_warp.apps.batch). Only
+        what the step kernels read is packed; each scene's own Model stays for everything else
+        (loading devices, measurement, outputs)."""
+        first = models[0]
+        dev, real, vec3 = first.device, first.real, first.vec3
+        m = cls.__new__(cls)
+        m.device, m.precision, m.real, m.vec3 = dev, first.precision, real, vec3
+        m.micro_macro = first.micro_macro
+        spheres, links, n, nl = [], [], 0, 0
+        for s in models:
+            spheres.append((n, n + s.n_spheres))
+            links.append((nl, nl + s.links.count))
+            n, nl = n + s.n_spheres, nl + s.links.count
+        m.n_spheres = n
+        m.radii = np.concatenate([s.radii for s in models])
+        m.r_min, m.r_max = float(m.radii.min()), float(m.radii.max())
+        m.materials = [mat for s in models for mat in s.materials]
+        m.law_rows = [r for s in models for r in s.law_rows]
+        for name in cls.SPHERE_ARRAYS:
+            a = getattr(first, name)
+            setattr(m, name, _cat([getattr(s, name) for s in models], a.dtype, dev))
+        m.scene_base = wp.array(np.concatenate([np.full(s.n_spheres, lo, np.int32) for s, (lo, _) in zip(models, spheres)]),
+                                dtype=wp.int32, device=dev)
+        # phases and law rows are numbered per scene: offset them, and make the pair table block-diagonal
+        phase, law, pair_blocks, phase0, row0 = [], [], [], 0, 0
+        for s in models:
+            phase.append(s.phase.numpy() + phase0)
+            law.append(s.links.law.numpy() + row0)
+            pair_blocks.append(s.pair_law.numpy().reshape(s.n_phases, s.n_phases) + row0)
+            phase0 += s.n_phases
+            row0 += len(s.law_rows)
+        m.n_phases = phase0
+        pair = np.zeros((phase0, phase0), np.int32)
+        p0 = 0
+        for block in pair_blocks:
+            k = len(block)
+            pair[p0:p0 + k, p0:p0 + k] = block
+            p0 += k
+        m.phase = wp.array(np.concatenate(phase).astype(np.int32), dtype=wp.int32, device=dev)
+        m.pair_law = wp.array(pair.ravel(), dtype=wp.int32, device=dev)
+        m.laws = _cat([s.laws for s in models], first.laws.dtype, dev)
+        La = [s.links for s in models]
+        a = np.concatenate([L.a.numpy() + lo for L, (lo, _) in zip(La, spheres)]).astype(np.int32)
+        b = np.concatenate([L.b.numpy() + lo for L, (lo, _) in zip(La, spheres)]).astype(np.int32)
+        csr = np.concatenate([L.first.numpy()[:-1] + l0 for L, (l0, _) in zip(La, links)] + [np.array([nl])])
+        m.links = Links(a=wp.array(a, dtype=wp.int32, device=dev), b=wp.array(b, dtype=wp.int32, device=dev),
+                        d0=_cat([L.d0 for L in La], vec3, dev), d_eq=_cat([L.d_eq for L in La], real, dev),
+                        k_n=_cat([L.k_n for L in La], real, dev), k_s=_cat([L.k_s for L in La], real, dev),
+                        s_int=_cat([L.s_int for L in La], real, dev),
+                        law=wp.array(np.concatenate(law).astype(np.int32), dtype=wp.int32, device=dev),
+                        first=wp.array(csr.astype(np.int32), dtype=wp.int32, device=dev))
+        return m, spheres, links
+
+    def view_spheres_of(self, packed: "Model", spheres: tuple[int, int]) -> None:
+        """This model (a scene of a batch) reads its sphere arrays (floats and flags) from
+        ``packed``'s, where its spheres lie (one copy in memory; glued platens set the flags)."""
+        s0, s1 = spheres
+        for name in self.SPHERE_ARRAYS:
+            setattr(self, name, getattr(packed, name)[s0:s1])
+
+    def place_into(self, packed: "Model", spheres: tuple[int, int], links: tuple[int, int], row0: int) -> None:
+        """This model (a new scene of a batch, of the sphere, link and law-row counts of the place)
+        copied into ``packed``'s place, then viewed there (:meth:`view_spheres_of`)."""
+        s0, s1 = spheres
+        l0, l1 = links
+        for name in self.SPHERE_ARRAYS:
+            getattr(packed, name)[s0:s1].assign(getattr(self, name).numpy())
+        self.view_spheres_of(packed, spheres)
+        for name in ("d0", "d_eq", "k_n", "k_s", "s_int"):
+            getattr(packed.links, name)[l0:l1].assign(getattr(self.links, name).numpy())
+        rows = packed.laws.numpy()
+        rows[row0:row0 + len(self.law_rows)] = self.laws.numpy()
+        packed.laws.assign(rows)
 
     # host-side views -------------------------------------------------------------------------
     def link_pairs(self) -> tuple[np.ndarray, np.ndarray]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from dem_warp.scene.params import Solver
 from dem_warp.kernels.constants import STATUS_SIZE
 
 
@@ -33,11 +34,17 @@ class State:
     Contacts: ``contact_capacity`` slots per sphere with partner, shear force and count.
     Floats are in the model's precision (``model.real``); the energy sums are float64.
     With ``compaction``, ``link_slip`` is the slip of each link's slider (m); with
-    ``track_work``, per-sphere float64 sums of the energy dissipated by sliding, removed by
+    ``track_energy``, per-sphere float64 sums of the energy dissipated by sliding, removed by
     damping and done by the protocol on driven degrees of freedom.
     """
 
-    def __init__(self, model, contact_capacity: int = 8, *, compaction: bool = False, track_work: bool = False):
+    # the arrays of a scene of a batch that are views of the batch's state (:meth:`view`)
+    SPHERE = ("u", "v", "w", "force", "torque", "contact_count", "u_build", "u_chunk", "dt", "clock")
+    LINK = ("link_state", "link_shear", "link_u_max", "link_f_n", "link_broken_step")
+    WORK = ("friction_work", "damping_work", "driver_work")
+
+    def __init__(self, model, contact_capacity: int = Solver.contact_capacity, *, compaction: bool = False,
+                 track_energy: bool = False):
         if not (isinstance(contact_capacity, int) and contact_capacity >= 1):
             raise ValueError(f"contact_capacity = {contact_capacity} must be an integer >= 1.")
         dev = model.device
@@ -58,9 +65,9 @@ class State:
         self.clock = wp.zeros(n, dtype=wp.int32, device=dev)    # per sphere, as dt: a batch's scenes count apart
         # physics a scene may switch off: a one-element placeholder when off (never read)
         self.compaction = compaction
-        self.track_work = track_work
+        self.track_energy = track_energy
         self.link_slip = wp.zeros(L if compaction else 1, dtype=real, device=dev)
-        work_n = n if track_work else 1
+        work_n = n if track_energy else 1
         self.friction_work = wp.zeros(work_n, dtype=wp.float64, device=dev)   # J dissipated by sliding, per sphere
         self.damping_work = wp.zeros(work_n, dtype=wp.float64, device=dev)    # J removed by local damping
         self.driver_work = wp.zeros(work_n, dtype=wp.float64, device=dev)     # J done by the protocol on driven dofs
@@ -74,10 +81,47 @@ class State:
         self.dt = wp.zeros(n, dtype=real, device=dev)       # s, per sphere: a batch of scenes has one dt each
         self.step = 0
         self.time = 0.0
+        self.whole = self.widen = None      # a view's (see :meth:`view`)
+
+    @classmethod
+    def view(cls, whole: "State", spheres: tuple[int, int], links: tuple[int, int], widen) -> "State":
+        """The State of one scene of a batch (dem_warp.apps.batch): every array a view (slice) of
+        ``whole``'s, except the status (the scene's own guard and contact-row overflow) and the
+        placeholders of physics that is off; ``step`` and ``time`` its own. The rows of every scene
+        share one width, so ``widen(capacity)`` (the batch's) widens them all."""
+        view = cls.__new__(cls)
+        view.whole, view.spheres, view.links, view.widen = whole, spheres, links, widen
+        view.device = whole.device
+        view.compaction, view.track_energy = whole.compaction, whole.track_energy
+        view.status = wp.zeros(STATUS_SIZE, dtype=float, device=whole.device)
+        view.step, view.time = 0, 0.0
+        view.attach()
+        return view
+
+    def attach(self) -> None:
+        """(Again) a view's slices of the whole state, after its contact rows were widened."""
+        whole = self.whole
+        (s0, s1), (l0, l1) = self.spheres, self.links
+        for k in self.SPHERE:
+            setattr(self, k, getattr(whole, k)[s0:s1])
+        for k in self.LINK:
+            setattr(self, k, getattr(whole, k)[l0:l1])
+        self.link_slip = whole.link_slip[l0:l1] if whole.compaction else wp.zeros(1, dtype=whole.link_slip.dtype,
+                                                                                  device=self.device)
+        for k in self.WORK:
+            setattr(self, k, getattr(whole, k)[s0:s1] if whole.track_energy else
+                    wp.zeros(1, dtype=wp.float64, device=self.device))
+        cap = whole.contact_capacity
+        self.contact_capacity = cap
+        self.contact_other = whole.contact_other[s0 * cap:s1 * cap]
+        self.contact_shear = whole.contact_shear[s0 * cap:s1 * cap]
 
     def grow_contact_rows(self, capacity: int) -> None:
         """Gives every contact row ``capacity`` slots, keeping what the rows hold (new arrays:
         launches recorded with the old ones must be recorded again)."""
+        if self.whole is not None:
+            self.widen(capacity)
+            return
         old = self.contact_capacity
         if capacity <= old:
             return

@@ -13,9 +13,12 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from dem_warp.kernels.diagnostics import reduction_launch
+from dem_warp.kernels.compaction import compaction_inputs
+from dem_warp.kernels.contacts import contact_rows, pair_law
+from dem_warp.kernels.energy import energy_kernels
 from dem_warp.kernels.measurement import (GAUGE_AXIAL, GAUGE_RADIAL, GAUGE_SUMS, GAUGE_X, GAUGE_Y, broken_by_law,
-                                 measurement_kernels, sum_float64)
+                                          measurement_kernels)
+from dem_warp.kernels.reductions import reduction_launch, sum_float64
 
 
 def gauge_mask(model, shape: str = "box", inner: float = 0.25, band: float = 0.5, edge: float | None = None):
@@ -77,11 +80,12 @@ class Gauge:
                          [self.mask, self.model.x0, u, self._out], self.model.device)
         return self._out
 
-    def extensions(self, u: wp.array, sim=None) -> dict[int, float]:
+    def extensions(self, u: wp.array, readback=None) -> dict[int, float]:
         """Fitted extension (positive when the gauge lengthens) per axis: {0: e_x, 1: e_y} or
-        {3: e_r}, and {2: e_z} (axial) in both. With ``sim``, the sums it read ahead
-        (Simulator.fetch)."""
-        s = sim.fetch(self._out, launch=lambda: self.launch(u))[0] if sim is not None else self.launch(u).numpy()
+        {3: e_r}, and {2: e_z} (axial) in both. With ``readback`` (core.readback.ReadBack), the
+        sums it read ahead."""
+        s = readback.fetch(self._out, launch=lambda: self.launch(u))[0] if readback is not None else \
+            self.launch(u).numpy()
 
         def fit(cnt, sx, su, sxu, sxx):
             return (sxu - sx * su / cnt) / (sxx - sx * sx / cnt)
@@ -113,13 +117,13 @@ class Damage:
                   device=self.model.device)
         return self._broken, self._total
 
-    def by_type(self, state, sim=None) -> tuple[float, dict[str, float]]:
-        """Broken-link fraction overall and per law row; with ``sim``, the counts it read ahead."""
+    def by_type(self, state, readback=None) -> tuple[float, dict[str, float]]:
+        """Broken-link fraction overall and per law row; with ``readback``, the counts it read ahead."""
         L = self.model.links
         if L.count == 0:
             return 0.0, {}
-        if sim is not None:
-            b, t = sim.fetch(self._broken, self._total, launch=lambda: self.launch(state))
+        if readback is not None:
+            b, t = readback.fetch(self._broken, self._total, launch=lambda: self.launch(state))
         else:
             b, t = (a.numpy() for a in self.launch(state))
         per = {name: float(b[k] / t[k]) for k, name in enumerate(self.names) if t[k] > 0}
@@ -135,59 +139,13 @@ class Damage:
         return np.where(total > 0, nb / np.maximum(total, 1), 0.0)
 
 
-def energy_terms(sim, loads) -> dict[str, float]:
-    """Stored, kinetic and dissipated energies and the work done on the specimen (J), with the
-    balance residual W_ext - (E_el + E_kin + D_damping + D_friction + D_softening + D_slider).
-
-    The damping, friction and driver terms exist only when the run tracks work (``track_work``).
-    Every sum is launched into one float64 buffer and read with one synchronisation.
-    """
-    m, s = sim.model, sim.state
-    dev = m.device
-    buf = getattr(sim, "_energy_terms", None)
-    if buf is None:
-        # links: elastic, softening, slider; contacts; loading devices; kinetic; damping,
-        # friction, driver
-        buf = sim._energy_terms = wp.zeros(9, dtype=wp.float64, device=dev)
-    buf.zero_()
-    L = m.links
-    comp = sim.compaction is not None
-    if L.count:
-        wp.launch(measurement_kernels(m.real).link_energies, L.count,
-                  inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws, s.link_state, s.link_shear,
-                          s.link_f_n, s.link_u_max, s.link_slip, int(comp), sim.compaction_law, s.u, buf[0:3]],
-                  device=dev)
-    if sim.contacts:
-        mm = m.micro_macro
-        wp.launch(measurement_kernels(m.real).contact_energy, m.n_spheres,
-                  inputs=[s.contact_capacity, s.contact_other, s.contact_count, s.contact_shear, m.x0, s.u, m.radius,
-                          m.phase, m.n_phases, m.pair_law, m.laws, sim.contact_radius, mm.alpha, mm.beta, mm.gamma,
-                          buf[3:4]], device=dev)
-    for load in loads:
-        load.elastic_energy(sim, buf[4:5])
-    sim._launch_kinetic_energy(False, buf[5:6])
-    if sim.track_work:
-        for k, a in enumerate((s.damping_work, s.friction_work, s.driver_work)):
-            reduction_launch(sum_float64, a.shape[0], [a, buf[6 + k:7 + k]], dev)
-    e_links, d_soft, d_slider, e_contacts, e_walls, kinetic, damping, friction, driver = (
-        float(x) for x in sim._read(buf)[0])
-    terms = {"elastic": e_links + e_contacts + e_walls, "kinetic": kinetic, "softening": d_soft, "slider": d_slider}
-    w_walls = sum(load.external_work() for load in loads)
-    if sim.track_work:
-        terms.update(damping=damping, friction=friction)
-        external = w_walls + driver
-        terms["external_work"] = external
-        lost = terms["damping"] + terms["friction"] + d_soft + d_slider
-        terms["residual"] = external - terms["elastic"] - terms["kinetic"] - lost
-    return terms
-
-
 class Measurement:
-    """Samples the curve point of a run: stresses, strains, damage, a quasi-static indicator."""
+    """Samples the curve point of a run (stresses, strains, damage) and the energies (MODEL.md §6)
+    of a simulator and its loading device."""
 
-    def __init__(self, sim, frame, shape: str = "box", gauge: Gauge | None = None):
+    def __init__(self, sim, loading, shape: str = "box", gauge: Gauge | None = None):
         self.sim = sim
-        self.frame = frame
+        self.loading = loading
         self.shape = shape
         self.gauge = gauge if gauge is not None else Gauge(sim.model, shape)
         self.damage = Damage(sim.model)
@@ -196,22 +154,22 @@ class Measurement:
         r = m.radii
         self.extent0 = (x + r[:, None]).max(axis=0) - (x - r[:, None]).min(axis=0)
         self.radius0 = float(np.max(np.hypot(x[:, 0], x[:, 1]) + r)) if shape == "cylinder" else 0.0
+        # links: elastic, softening, slider; contacts; loading devices; kinetic; damping, friction, driver
+        self.energy_sums = wp.zeros(9, dtype=wp.float64, device=m.device)
         sim.record_reads.append(self.read_ahead)
 
     def read_ahead(self) -> None:
         """What :meth:`sample` reads from the device, launched and queued (Simulator.read_ahead:
         a scene of a batch waits once with the others)."""
         sim = self.sim
-        sim.queue_ahead(self.gauge.launch(sim.state.u))
+        sim.readback.queue_ahead(self.gauge.launch(sim.state.u))
         if sim.model.links.count:
-            sim.queue_ahead(*self.damage.launch(sim.state))
-        queue = getattr(self.frame, "read_ahead", None)
-        if queue is not None:
-            queue(sim)
+            sim.readback.queue_ahead(*self.damage.launch(sim.state))
+        self.loading.read_ahead()
 
     def sample(self) -> dict:
-        sim, frame = self.sim, self.frame
-        ext = self.gauge.extensions(sim.state.u, sim)
+        sim, loading = self.sim, self.loading
+        ext = self.gauge.extensions(sim.state.u, sim.readback)
         point = {"step": sim.state.step, "time": sim.state.time}
         if self.shape == "cylinder":
             lateral = {"lateral_strain": -ext[3]}
@@ -222,15 +180,58 @@ class Measurement:
                        "lateral_strain": -0.5 * (ext[0] + ext[1])}
             area_factor = (1.0 + ext[0]) * (1.0 + ext[1])
             axial_area = self.extent0[0] * self.extent0[1]
-        point.update(frame.measure(sim, ext, axial_area * area_factor))
+        point.update(loading.measure(ext, axial_area * area_factor))
         point.update(lateral)
         point["gauge_axial_strain"] = -ext[2]
         if self.shape == "cylinder":
             point["volumetric_strain"] = point["axial_strain"] + 2.0 * point["lateral_strain"]
         else:
             point["volumetric_strain"] = point["axial_strain"] + point["lateral_strain_x"] + point["lateral_strain_y"]
-        overall, per = self.damage.by_type(sim.state, sim)
+        overall, per = self.damage.by_type(sim.state, sim.readback)
         point["broken_link_fraction"] = overall
         for name, value in per.items():
             point["broken_" + name.replace(" ", "_").replace("-", "_")] = value
         return point
+
+    def energies(self) -> dict[str, float]:
+        """Stored, kinetic and dissipated energies and the work done on the specimen (J), with the
+        balance residual W_ext - (E_el + E_kin + D_damping + D_friction + D_softening + D_slider).
+
+        The damping, friction and driver terms exist only when the run tracks work
+        ([physics] track_energy). Every sum is launched into one float64 buffer and read with one
+        synchronisation.
+        """
+        sim = self.sim
+        m, s, o = sim.model, sim.state, sim.options
+        dev = m.device
+        buf = self.energy_sums
+        buf.zero_()
+        L = m.links
+        K = energy_kernels(m.real)
+        comp = o.compaction is not None
+        if L.count:
+            wp.launch(K.link_energies, L.count,
+                      inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, L.s_int, L.law, m.laws, s.link_state, s.link_shear,
+                              s.link_f_n, s.link_u_max, s.link_slip, int(comp), compaction_inputs(m.real, o.compaction),
+                              s.u, buf[0:3]], device=dev)
+        if o.physics.contacts:
+            wp.launch(K.contact_energy, m.n_spheres,
+                      inputs=[contact_rows(s, m.real), pair_law(m, o.physics.contact_interaction_radius), m.x0, s.u,
+                              buf[3:4]], device=dev)
+        self.loading.elastic_energy(buf[4:5])
+        sim.launch_kinetic_energy(False, buf[5:6])
+        tracked = o.physics.track_energy
+        if tracked:
+            for k, a in enumerate((s.damping_work, s.friction_work, s.driver_work)):
+                reduction_launch(sum_float64, a.shape[0], [a, buf[6 + k:7 + k]], dev)
+        e_links, d_soft, d_slider, e_contacts, e_walls, kinetic, damping, friction, driver = (
+            float(x) for x in sim.readback.read(buf)[0])
+        terms = {"elastic": e_links + e_contacts + e_walls, "kinetic": kinetic, "softening": d_soft, "slider": d_slider}
+        w_walls = self.loading.external_work()
+        if tracked:
+            terms.update(damping=damping, friction=friction)
+            external = w_walls + driver
+            terms["external_work"] = external
+            lost = terms["damping"] + terms["friction"] + d_soft + d_slider
+            terms["residual"] = external - terms["elastic"] - terms["kinetic"] - lost
+        return terms

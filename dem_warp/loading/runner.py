@@ -1,9 +1,10 @@
 """Running a load protocol (MODEL.md §6).
 
-A :class:`~dem_warp.scene.protocol.Protocol` is a list of phases. A phase sets how each axis is
-driven when it starts and, at every recorded point, says whether it is over. :class:`Runner`
-runs the phases on a :class:`~dem_warp.core.simulator.Simulator`, records the curve, tracks the peak
-and writes checkpoints. The axial direction is z. Stresses and strains are compression positive.
+A :class:`~dem_warp.scene.protocol.Protocol` is a list of phases, each an intent (plain data). The
+:class:`Runner` carries each one out on the loading device when it starts, records a curve point
+every ``record_every`` steps, judges at each point whether the phase is over, tracks the peak and
+warns when a loading leaves the quasi-static regime. The axial direction is z. Stresses and strains
+are compression positive.
 """
 from __future__ import annotations
 
@@ -12,10 +13,8 @@ import warnings
 from dataclasses import asdict, dataclass, field
 
 from dem_warp.core.guard import QuasiStaticWarning, increment_resolution_message, increment_too_fine, too_fast_message
-from dem_warp.loading.measure import Measurement, energy_terms
-from dem_warp.scene.protocol import KINDS, Consolidation, Loading, Phase, Protocol  # noqa: F401  (their home)
-
-__all__ = ["KINDS", "Protocol", "Phase", "Consolidation", "Loading", "Runner", "RunnerState"]
+from dem_warp.scene.params import Output
+from dem_warp.scene.protocol import Consolidation, Lateral, Loading, Protocol
 
 QUASI_STATIC_GRACE = 2.0      # wave transits at the start of a loading phase not judged (start-up)
 
@@ -33,63 +32,136 @@ class RunnerState:
     fast_points: int = 0
     phase_start_time: float = 0.0
 
+    def track_peak(self, load: float, index: int) -> None:
+        """The load of curve point ``index``: the phase's peak if it is the largest so far."""
+        if load > self.peak_load:
+            self.peak_load = load
+            self.peak_index = index
+
+
+def loading_load(phase: Loading, point: dict) -> float:
+    """The load a loading phase drives, signed (compression positive, tension and extension the
+    other way), so that a deviator of the wrong sign (the servo's overshoot after a confinement
+    ramp) is never taken for a peak."""
+    return phase.axial_sign * (point["axial_stress"] - point["lateral_stress"])
+
+
+def loading_stop(protocol: Protocol, phase: Loading, point: dict, rs: RunnerState, curve: dict,
+                 can_pull: bool) -> str | None:
+    """Whether a loading phase is over at ``point`` (the last of ``curve``), and why; tracks the
+    phase's peak in ``rs`` first."""
+    p = protocol
+    load = loading_load(phase, point)
+    rs.track_peak(load, len(curve["step"]) - 1)
+    strain = abs(point["axial_strain"] - rs.phase_start_strain)
+    if strain >= p.max_strain:
+        return f"{phase.name}: axial strain limit {p.max_strain:g} reached"
+    peak_strain = (abs(curve["axial_strain"][rs.peak_index] - rs.phase_start_strain) if rs.peak_index >= 0 else 0.0)
+    # a peak within the servo's tolerance of the confinement is the servo's noise, not a
+    # strength: a 1.3 cm fine concrete cube at 500 MPa once stopped at 0.05 % strain on a
+    # 7.9 MPa "peak" (its lateral walls may sit 10 MPa off their target)
+    noise = p.tolerance * p.confinement if phase.lateral == Lateral.STRESS else 0.0
+    # past the peak (by a tenth of its strain, so one noisy point cannot stop a test) and
+    # below the drop fraction
+    if (p.peak_drop > 0.0 and peak_strain > 0.0 and strain >= 1.1 * peak_strain
+            and rs.peak_load > noise and load < p.peak_drop * rs.peak_load):
+        return f"{phase.name}: load fell to {load / rs.peak_load:.2f} of its peak {rs.peak_load / 1e6:.2f} MPa"
+    if phase.axial_sign < 0 and not can_pull and point["axial_stress"] <= 0.0:
+        return f"{phase.name}: the platens lost contact (axial stress <= 0)"
+    return None
+
 
 class Runner:
-    """Runs a protocol: records a curve point every ``record_every`` steps.
+    """Runs a protocol on a simulator and its loading device: records a curve point every
+    ``record_every`` steps (with the energies when ``record_energy``).
 
     ``on_record(runner, point)`` is called after each point (snapshots, checkpoints, progress).
     """
 
-    def __init__(self, sim, protocol: Protocol, frame, measurement: Measurement, record_every: int = 500,
-                 on_record=None, track_energy: bool = True):
+    def __init__(self, sim, protocol: Protocol, loading, measurement, record_every: int = Output.record_every,
+                 on_record=None, record_energy: bool = True):
         protocol.check()
         if not (isinstance(record_every, int) and record_every >= 1):
             raise ValueError(f"record_every = {record_every} must be an integer >= 1.")
         self.sim = sim
         self.protocol = protocol
-        self.frame = frame
+        self.loading = loading
         self.measurement = measurement
         self.record_every = record_every
         self.on_record = on_record
-        self.track_energy = track_energy
+        self.record_energy = record_energy
         self.phases = protocol.phases()
         self.curve: dict[str, list] = {}
         self.rs = RunnerState()
         self._transit = self.wave_transit()
 
-    # helpers used by phases ------------------------------------------------------------------
-    @property
-    def phase_start_strain(self) -> float:
-        return self.rs.phase_start_strain
+    # carrying out a phase's intent --------------------------------------------------------------
+    def servo_speed(self) -> dict[str, float]:
+        """The servo's speed cap on each axis, m/s (Protocol.servo_rate)."""
+        p = self.protocol
+        young = max(r.young for r in self.sim.model.law_rows)
+        rate = p.servo_rate or 5.0 * max(p.strain_rate, p.stress_rate / young)
+        ext = self.measurement.extent0
+        return {"x": rate * 0.5 * ext[0], "y": rate * 0.5 * ext[1], "z": rate * 0.5 * ext[2],
+                "radial": rate * self.measurement.radius0}
 
+    def start(self, phase) -> None:
+        """Drives the loading device as ``phase`` says."""
+        p, loading, speed = self.protocol, self.loading, self.servo_speed()
+        if isinstance(phase, Consolidation):
+            for axis in phase.axes or loading.axes:
+                loading.control(axis, "pressure" if axis == "radial" else "stress", stress=0.0,
+                                stress_rate=p.stress_rate, final=phase.target, gain=p.servo_gain,
+                                max_speed=speed[axis])
+            return
+        loading.drive_axial(phase.axial_sign * p.strain_rate)
+        for axis in loading.axes:
+            if axis == "z":
+                continue
+            mode = "pressure" if axis == "radial" else "stress"
+            if phase.lateral == Lateral.OFF:
+                loading.control(axis, "off")
+            elif phase.lateral == Lateral.STRESS:
+                loading.control(axis, mode, stress=p.confinement, stress_rate=0.0, gain=p.servo_gain,
+                                max_speed=speed[axis])
+            else:
+                loading.control(axis, mode, stress=0.0, ratio=p.ratio, source="z", gain=p.servo_gain,
+                                max_speed=speed[axis])
+
+    def stop_reason(self, phase, point: dict) -> str | None:
+        """Whether ``phase`` is over at ``point``, and why."""
+        p = self.protocol
+        if isinstance(phase, Consolidation):
+            if self.loading.stresses_reached(phase.axes or self.loading.axes, phase.target, p.tolerance):
+                return f"{phase.name}: {phase.target / 1e6:.1f} MPa reached on every wall"
+            return None
+        return loading_stop(p, phase, point, self.rs, self.curve, self.loading.can_pull)
+
+    def steps_left(self, phase) -> int | None:
+        """Steps until a limit the phase can predict is crossed (None: none), so that its point is
+        recorded on the step the limit is reached, not up to a chunk later. A loading: the platens
+        impose strain_rate x dt of axial strain a step, so the limit is crossed after the steps that
+        take the imposed strain (rate x time in this phase) to max_strain; from the clock, not the
+        measured strain, so that round-off never moves the last step."""
+        if not isinstance(phase, Loading):
+            return None
+        p, sim = self.protocol, self.sim
+        per_step = p.strain_rate * sim.dt
+        if per_step <= 0.0:
+            return None
+        imposed = p.strain_rate * (sim.state.time - self.rs.phase_start_time)
+        return max(1, math.ceil((p.max_strain - imposed) / per_step - 1e-6))
+
+    # the curve ----------------------------------------------------------------------------------
     @property
     def peak_load(self) -> float:
         return self.rs.peak_load
 
-    def axes(self) -> list[str]:
-        return self.frame.axes
-
-    def servo_speed(self) -> dict[str, float]:
-        p = self.protocol
-        m = self.sim.model
-        young = max(r.young for r in m.law_rows)
-        rate = p.servo_rate if p.servo_rate is not None else 5.0 * max(p.strain_rate, p.stress_rate / young)
-        ext = self.measurement.extent0
-        out = {"x": rate * 0.5 * ext[0], "y": rate * 0.5 * ext[1], "z": rate * 0.5 * ext[2],
-               "radial": rate * self.measurement.radius0}
-        return out
-
-    def track_peak(self, load: float) -> None:
-        if load > self.rs.peak_load:
-            self.rs.peak_load = load
-            self.rs.peak_index = len(self.curve["step"]) - 1
-
-    # the loop --------------------------------------------------------------------------------
     def record(self) -> dict:
         point = self.measurement.sample()
         point["phase"] = self.rs.phase
-        if self.track_energy:
-            e = energy_terms(self.sim, [self.frame])
+        if self.record_energy:
+            e = self.measurement.energies()
             point["kinetic_ratio"] = e["kinetic"] / e["elastic"] if e["elastic"] > 0 else 0.0
             for k, v in e.items():
                 point[f"energy_{k}"] = v
@@ -97,6 +169,7 @@ class Runner:
             self.curve.setdefault(k, []).append(v)
         return point
 
+    # warnings -----------------------------------------------------------------------------------
     def warn(self, message: str) -> None:
         if message.split(":")[0] not in [w.split(":")[0] for w in self.rs.warnings]:
             self.rs.warnings.append(message)
@@ -151,6 +224,7 @@ class Runner:
         if self.rs.fast_points >= 3 or (in_grace and ratio > 0.05):
             self.warn(too_fast_message(ratio, point["axial_strain"], self.protocol.strain_rate, self.sim.damping))
 
+    # the loop -----------------------------------------------------------------------------------
     def run(self) -> dict:
         """Runs the protocol to its end; returns :meth:`summary`."""
         steps = self.steps()
@@ -162,16 +236,16 @@ class Runner:
 
     def steps(self):
         """The protocol as a generator of chunk lengths: the caller launches each chunk (one
-        scene: :meth:`run`; a batch: dem_warp.apps.batch), the runner does everything between them;
-        returns :meth:`summary` at the end."""
+        scene: :meth:`run`; a batch: dem_warp.apps.batch), the runner does everything between
+        them; returns :meth:`summary` at the end."""
         sim, p = self.sim, self.protocol
         if not self.curve:
             self.record()
         while self.rs.phase < len(self.phases):
             phase = self.phases[self.rs.phase]
             if not self.rs.phase_started:
-                phase.start(self)
-                sim.invalidate_graph()
+                self.start(phase)
+                sim.invalidate()
                 self.rs.phase_started = True
                 self.rs.phase_start_strain = self.curve["axial_strain"][-1]
                 self.rs.phase_start_time = sim.state.time
@@ -183,10 +257,10 @@ class Runner:
                 self.rs.stops.append(f"step limit {p.max_steps} reached")
                 break
             steps = min(self.record_every, p.max_steps - sim.state.step)
-            left = phase.steps_left(self)
+            left = self.steps_left(phase)
             yield from sim.chunks(steps if left is None else min(steps, left))
             point = self.record()
-            reason = phase.stop(self, point)
+            reason = self.stop_reason(phase, point)
             self.check_quasi_static(phase, point, ending=reason is not None)
             if reason is not None:
                 self.rs.stops.append(reason)

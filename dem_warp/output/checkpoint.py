@@ -33,7 +33,7 @@ def save_checkpoint(path, sim, runner, scene_fingerprint: str, extra: dict | Non
         for k, v in d["arrays"].items():
             g.create_dataset(k, data=v)
         w = f.create_group("loads")
-        for i, load in enumerate(sim.loads):
+        for i, load in enumerate(sim.loadings):
             for k, v in load.state_dict().items():
                 w.create_dataset(f"{i}/{k}", data=v)
         c = f.create_group("curve")
@@ -66,7 +66,7 @@ def restore_checkpoint(path, sim, runner, scene_fingerprint: str) -> dict:
             raise ValueError(f"checkpoint {path} lacks the state arrays {', '.join(missing)}.")
         sim.load_state_dict({"arrays": {k: f["state"][k][()] for k in sim.state.ARRAYS if k in f["state"]},
                              "step": f.attrs["step"], "time": f.attrs["time"], "scalars": json.loads(f.attrs["sim"])})
-        for i, load in enumerate(sim.loads):
+        for i, load in enumerate(sim.loadings):
             load.load_state_dict({k: f["loads"][f"{i}/{k}"][()] for k in _load_keys(f["loads"], i)})
         order = json.loads(f["curve"].attrs.get("columns", "[]")) or list(f["curve"])   # the run's column order
         curve = {k: f["curve"][k][()].tolist() for k in order}

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from dem_warp.scene.params import SOFTENING_SHEAR, ModelOptions, Physics, param
+from dem_warp.scene.params import SOFTENING_SHEAR, Checked, ModelOptions, Physics, check, param
 
 
 @dataclass(frozen=True)
@@ -12,14 +12,16 @@ class Material:
     """Local (micro) parameters of one phase. SI units, angles in degrees."""
 
     name: str
-    young: float = param(unit="Pa", doc="micro Young's modulus E")
-    poisson: float = param(unit="-", doc="micro Poisson ratio nu (<= 1/alpha)")
-    density: float = param(unit="kg/m3", doc="density rho (mass corrected by compactness)")
-    cohesion: float = param(unit="Pa", doc="cohesion C0")
-    tensile_strength: float = param(unit="Pa", doc="tensile strength T")
-    softening: float = param(unit="-", doc="softening zeta (0: brittle)")
-    internal_friction_angle: float = param(unit="deg", doc="internal friction angle phi_i")
-    contact_friction_angle: float = param(unit="deg", doc="contact friction angle phi_c")
+    young: float = param(unit="Pa", doc="micro Young's modulus E", lo=0.0, lo_open=True)
+    poisson: float = param(unit="-", doc="micro Poisson ratio nu (<= 1/alpha)", lo=-1.0, lo_open=True)
+    density: float = param(unit="kg/m3", doc="density rho (mass corrected by compactness)", lo=0.0, lo_open=True)
+    cohesion: float = param(unit="Pa", doc="cohesion C0", lo=0.0, lo_open=True)
+    tensile_strength: float = param(unit="Pa", doc="tensile strength T", lo=0.0, lo_open=True)
+    softening: float = param(unit="-", doc="softening zeta (0: brittle)", lo=0.0)
+    internal_friction_angle: float = param(unit="deg", doc="internal friction angle phi_i", lo=0.0, hi=90.0,
+                                           hi_open=True)
+    contact_friction_angle: float = param(unit="deg", doc="contact friction angle phi_c", lo=0.0, hi=90.0,
+                                          hi_open=True)
 
     def with_(self, **changes) -> "Material":
         return replace(self, **changes)
@@ -149,12 +151,12 @@ class LawRow:
                    m.internal_friction_angle, m.contact_friction_angle)
 
 
-def interface_law(weak: Material, strong: Material, strength_factor: float = 3.0) -> LawRow:
+def interface_law(weak: Material, strong: Material, interface_factor: float = ModelOptions.interface_factor) -> LawRow:
     """Interface between two phases (MODEL.md §2): mean E and nu; C0 and T of the weaker phase
-    divided by ``strength_factor``; its softening and friction angles."""
+    divided by ``interface_factor``; its softening and friction angles."""
     return LawRow(f"{weak.name}-{strong.name}", 0.5 * (weak.young + strong.young),
-                  0.5 * (weak.poisson + strong.poisson), weak.cohesion / strength_factor,
-                  weak.tensile_strength / strength_factor, weak.softening,
+                  0.5 * (weak.poisson + strong.poisson), weak.cohesion / interface_factor,
+                  weak.tensile_strength / interface_factor, weak.softening,
                   weak.internal_friction_angle, weak.contact_friction_angle)
 
 
@@ -175,7 +177,8 @@ def validate_material(m: Material | LawRow, micro_macro: MicroMacro) -> None:
     micro_macro.check(m.poisson, what)
 
 
-def law_table(materials: list[Material], strength_factor: float = 3.0) -> tuple[list[LawRow], list[list[int]]]:
+def law_table(materials: list[Material], interface_factor: float = ModelOptions.interface_factor
+              ) -> tuple[list[LawRow], list[list[int]]]:
     """Rows of the law table and the phase-pair -> row matrix.
 
     A pair of one phase uses that phase; a pair of two phases uses :func:`interface_law`
@@ -187,13 +190,13 @@ def law_table(materials: list[Material], strength_factor: float = 3.0) -> tuple[
     for i in range(n):
         for j in range(i + 1, n):
             weak, strong = sorted((materials[i], materials[j]), key=lambda m: m.tensile_strength)
-            rows.append(interface_law(weak, strong, strength_factor))
+            rows.append(interface_law(weak, strong, interface_factor))
             pair[i][j] = pair[j][i] = len(rows) - 1
     return rows, pair
 
 
 @dataclass(frozen=True)
-class Compaction:
+class Compaction(Checked):
     """Compaction of links under high confinement (MODEL.md §4, thesis §3.2.3; kernels.compaction).
 
     The thesis gives the law but not its constants; these defaults are this project's choice
@@ -201,14 +204,15 @@ class Compaction:
     rising from 0.1 K_n to 3.1 K_n) and are meant to be identified on a hydrostatic test.
     """
 
-    eps_max: float = param(0.005, "-", "compressive link strain where the slider slips")
-    eps_jeu: float = param(0.02, "-", "compressive link strain where the nonlinear spring engages")
-    a: float = param(3.0, "-", "stiffening amplitude: end slope (a + c) K_n")
-    b: float = param(50.0, "-", "curvature of the stiffening")
-    c: float = param(0.1, "-", "slope at the start of compaction, in K_n")
-    shear_cap: float = param(300e6, "Pa", "shear cap C1: |F_s| <= S_int C1")
+    eps_max: float = param(0.005, "-", "compressive link strain where the slider slips", lo=0.0, lo_open=True)
+    eps_jeu: float = param(0.02, "-", "compressive link strain where the nonlinear spring engages", lo=0.0)
+    a: float = param(3.0, "-", "stiffening amplitude: end slope (a + c) K_n", lo=0.0)
+    b: float = param(50.0, "-", "curvature of the stiffening", lo=0.0, lo_open=True)
+    c: float = param(0.1, "-", "slope at the start of compaction, in K_n", lo=0.0)
+    shear_cap: float = param(300e6, "Pa", "shear cap C1: |F_s| <= S_int C1", lo=0.0, lo_open=True)
 
     def check(self) -> None:
+        check(self)
         if not (self.eps_max > 0.0):
             raise ValueError(f"compaction eps_max = {self.eps_max} must be > 0 (a compressive link strain).")
         if not (self.eps_jeu >= 0.0):

@@ -9,18 +9,17 @@ from __future__ import annotations
 import difflib
 import hashlib
 import json
-import math
 import tomllib
 from pathlib import Path
 
 from dem_warp.scene.materials import MORTAR, ROCK, Compaction, LinkLaw, Material, MicroMacro
-from dem_warp.scene.params import ModelOptions, Output, Physics, Solver, SpecimenOptions, admissible, declared
+from dem_warp.scene.params import ModelOptions, Output, Physics, Solver, SpecimenOptions, declared, interval, message, problem
 from dem_warp.scene.protocol import Protocol
 
 # section -> the typed class that declares its keys, and the instance that gives their defaults
 SECTIONS = {"specimen": SpecimenOptions(), "materials.mortar": MORTAR, "materials.rock": ROCK,
             "model": ModelOptions(), "physics": Physics(), "compaction": Compaction(), "solver": Solver(),
-            "protocol": Protocol(servo_rate=0.0), "output": Output()}
+            "protocol": Protocol(), "output": Output()}
 # section -> key -> (default, unit, description), made from the declarations (dem_warp.scene.params)
 SCHEMA: dict[str, dict[str, tuple]] = {
     section: {f.name: (getattr(obj, f.name), f.metadata["unit"], f.metadata["doc"]) for f in declared(type(obj))}
@@ -53,23 +52,13 @@ def _flatten(data: dict, prefix: str = "") -> dict:
 
 
 def _check_value(section: str, key: str, value, default):
-    where = f"[{section}] {key}"
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise SceneError(f"{where} = {value!r} must be true or false.")
-    elif isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise SceneError(f"{where} = {value!r} must be an integer.")
-    elif isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise SceneError(f"{where} = {value!r} must be a finite number (SI units).")
-        value = float(value)
-    elif isinstance(default, str) and not isinstance(value, str):
-        raise SceneError(f"{where} = {value!r} must be a string.")
-    why = admissible(FIELDS[section][key], value)
+    """The value of ``[section] key`` as the scene will hold it (ints of float keys as floats), or
+    the SceneError of the one check of declared values (dem_warp.scene.params.problem)."""
+    f = FIELDS[section][key]
+    why = problem(f, value, default)
     if why is not None:
-        raise SceneError(f"{where} = {value!r} {why} ({FIELDS[section][key].metadata['doc']}).")
-    return value
+        raise SceneError(message(f"[{section}] {key}", f, value, why))
+    return float(value) if isinstance(default, float) else value
 
 
 def _check_ranges(s: dict) -> None:
@@ -173,9 +162,7 @@ def materials_of(scene: dict) -> tuple[Material, Material]:
 
 
 def protocol_of(scene: dict) -> Protocol:
-    p = dict(scene["protocol"])
-    p["servo_rate"] = p["servo_rate"] or None
-    return Protocol(**p)
+    return Protocol(**scene["protocol"])
 
 
 def link_law_of(scene: dict) -> LinkLaw:
@@ -188,18 +175,15 @@ def micro_macro_of(scene: dict) -> MicroMacro:
     return MicroMacro(mo["alpha"], mo["beta"], mo["gamma"])
 
 
-# scene keys whose Simulator argument has another name; [solver] device and precision go to the
-# model, [physics] softening_shear and shear_rupture to its law
-SIMULATOR_NAMES = {"track_energy": "track_work"}
+# [solver] device and precision go to the model, [physics] compaction to the Compaction object,
+# softening_shear and shear_rupture to the law
 NOT_SIMULATOR = {"device", "precision", "compaction", "softening_shear", "shear_rupture"}
 
 
 def simulator_options(scene: dict) -> dict:
-    """The Simulator's keyword arguments of a scene, by the names its [solver] and [physics] keys
-    declare (dem_warp.scene.params): one mapping, made from the declarations."""
-    out = {SIMULATOR_NAMES.get(k, k): scene[section][k]
-           for section in ("solver", "physics") for k in SCHEMA[section] if k not in NOT_SIMULATOR}
-    out["time_step"] = out["time_step"] or None          # 0: the p rule
+    """The Simulator's keyword arguments of a scene: its [solver] and [physics] keys by their own
+    names (dem_warp.scene.params), the compaction constants and the law."""
+    out = {k: scene[section][k] for section in ("solver", "physics") for k in SCHEMA[section] if k not in NOT_SIMULATOR}
     out.update(compaction=compaction_of(scene), law=link_law_of(scene))
     return out
 
@@ -211,10 +195,11 @@ def compaction_of(scene: dict) -> Compaction | None:
 
 
 def reference_table() -> str:
-    """The README table of every scene key."""
-    lines = ["| section | key | default | unit | meaning |", "|---|---|---|---|---|"]
+    """The table of every scene key: default, unit, admissible values and meaning."""
+    lines = ["| section | key | default | unit | values | meaning |", "|---|---|---|---|---|---|"]
     for section, keys in SCHEMA.items():
         for key, (default, unit, doc) in keys.items():
             shown = json.dumps(default) if isinstance(default, (str, bool)) else f"{default:g}"
-            lines.append(f"| `[{section}]` | `{key}` | {shown} | {unit} | {doc} |")
+            values = interval(FIELDS[section][key]).replace("|", "\\|")
+            lines.append(f"| `[{section}]` | `{key}` | {shown} | {unit} | {values} | {doc} |")
     return "\n".join(lines)

@@ -3,16 +3,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from dem_warp.scene.materials import INTERFACE_ZONE, MORTAR, ROCK
+from dem_warp.scene.materials import MORTAR, ROCK
 from dem_warp.core.model import Model
 from dem_warp.scene.params import SpecimenOptions
 from dem_warp.specimen.files import AGGREGATE_PHASE, PORE_PHASE, Specimen
 
 
-def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor: float = INTERFACE_ZONE.factor,
-                   keep_pores: bool = SpecimenOptions.keep_pores, device: str = "cpu",
-                   interface_zone: float = INTERFACE_ZONE.zone, **kw):
-    """Model of a specimen with the link rules of MODEL.md §2.
+def concrete_model(specimen: Specimen, mortar=None, rock=None, *, keep_pores: bool = SpecimenOptions.keep_pores,
+                   device: str | None = None, **options):
+    """Model of a specimen with the link rules of MODEL.md §2; ``options`` go to
+    Model.from_spheres (``model=ModelOptions(...)`` or its fields by name, ``precision``...).
 
     mortar-mortar: mortar; same aggregate: rock; mortar-aggregate: mean E and nu, mortar C0 and
     T / interface_factor; different aggregates: mortar E and nu, mortar C0 and T /
@@ -29,7 +29,6 @@ def concrete_model(specimen: Specimen, mortar=None, rock=None, interface_factor:
     phase = np.where(specimen.phase[keep] == AGGREGATE_PHASE, 1, 0)
     aggregate = np.where(phase == 1, specimen.aggregate[keep], -1)
     model = Model.from_spheres(specimen.center[keep], specimen.radius[keep], [mortar, rock], phase,
-                               aggregate=aggregate, strength_factor=interface_factor, device=device,
-                               interface_zone=interface_zone, **kw)
+                               aggregate=aggregate, device=device, **options)
     model.specimen_rows = np.flatnonzero(keep)[model.order]    # device sphere -> row of the specimen file
     return model

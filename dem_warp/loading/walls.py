@@ -1,26 +1,18 @@
-"""Loading devices: rigid walls and platens with a servo, a membrane, glued platens (MODEL.md §6).
-
-Every device implements :class:`LoadingDevice`, the one interface the protocols, the
-measurement and the checkpoints use. :class:`Walls` holds the six walls of a box specimen, or
-the two platens and the membrane of a cylinder; each wall is strain-controlled (moves at a
-velocity), stress-controlled (servo) or off. :class:`GluedPlatens` drives the top and bottom
-layers of spheres (tension needs platens that can pull; a wall cannot). The axial direction is
+"""Walls and platens with a servo, and a membrane (MODEL.md §6): the six walls of a box specimen, or
+the two platens and the membrane of a cylinder, placed touching the outermost spheres; each wall
+strain-controlled (moves at a velocity), stress-controlled (servo) or off. The axial direction is
 z; strain rates and stresses are compression positive.
 """
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
-
 import numpy as np
 import warp as wp
 
-from dem_warp.core.simulator import Simulator
+from dem_warp.loading.device import LoadingDevice
 from dem_warp.kernels import recorded_launch
-from dem_warp.kernels.constants import DRIVEN_ROT, DRIVEN_X, DRIVEN_Y, DRIVEN_Z
-from dem_warp.kernels.diagnostics import diagnostic_kernels
 from dem_warp.kernels.precision import numpy_of
-from dem_warp.kernels.walls import (RADIAL, SHAPE_BOX, SHAPE_CYLINDER, WALL_OFF, WALL_PRESSURE, WALL_STRESS, WALL_VELOCITY,
-                           WALLS_MAX, WallSet, wall_kernels, wall_positions)
+from dem_warp.kernels.walls import (RADIAL, SHAPE_BOX, SHAPE_CYLINDER, WALL_OFF, WALL_PRESSURE, WALL_STRESS,
+                                    WALL_VELOCITY, WALLS_MAX, WallSet, wall_kernels, wall_positions)
 
 MODES = {"off": int(WALL_OFF), "strain": int(WALL_VELOCITY), "stress": int(WALL_STRESS),
          "pressure": int(WALL_PRESSURE)}
@@ -30,33 +22,6 @@ FIELDS_I32 = ("axis", "side", "mode", "source")
 # the fields the step writes (kernels.walls: update_walls, wall_contacts); the host writes the
 # others, and only through push(), so its copies of them are always current
 DEVICE_FIELDS = ("disp", "vel", "target", "target_now", "force", "stiffness", "reaction", "stress", "area", "work")
-
-
-@runtime_checkable
-class LoadingDevice(Protocol):
-    """What a run needs of a loading device (walls, glued platens, or a future periodic cell).
-
-    Compression positive throughout: ``drive_axial(sim, rate)`` with rate > 0 shortens the
-    specimen along z. The step calls ``force_commands`` after the interaction forces and
-    ``update_commands`` after the integration (recorded launches); the critical time step adds
-    ``add_stiffness``. ``measure`` gives the curve point's axial strain and stresses;
-    ``state_dict`` / ``load_state_dict`` are what a checkpoint keeps.
-    """
-
-    axes: list[str]          # axes the device can drive: 'z' and 'x', 'y' or 'radial'
-    can_pull: bool           # tension is possible (glued); walls lose contact instead
-    height0: float           # initial height between the axial platens, m
-
-    def drive_axial(self, sim, strain_rate: float) -> None: ...
-    def control(self, axis, mode: str, **kw) -> None: ...
-    def measure(self, sim, extensions: dict, axial_area: float) -> dict: ...
-    def force_commands(self, sim) -> list: ...
-    def update_commands(self, sim) -> list: ...
-    def add_stiffness(self, sim, k_t) -> None: ...
-    def elastic_energy(self, sim, out) -> None: ...
-    def external_work(self) -> float: ...
-    def state_dict(self) -> dict: ...
-    def load_state_dict(self, arrays: dict) -> None: ...
 
 
 def mirror_stiffness(model) -> np.ndarray:
@@ -71,9 +36,10 @@ def mirror_stiffness(model) -> np.ndarray:
     return 2.0 * k_n
 
 
-class Walls:
+class Walls(LoadingDevice):
     """Walls of a box (``shape='box'``: x-, x+, y-, y+, z-, z+) or platens z-, z+ and a membrane
-    (``shape='cylinder'``), placed touching the outermost spheres."""
+    (``shape='cylinder'``), placed touching the outermost spheres. Each wall is strain-controlled
+    (moves at a velocity), stress-controlled (servo) or off."""
 
     def __init__(self, model, shape: str = "box", membrane_layer: float | None = None):
         if shape not in ("box", "cylinder"):
@@ -96,19 +62,19 @@ class Walls:
         self.radius0 = float(np.max(np.hypot(x[:, 0], x[:, 1]) + r)) if shape == "cylinder" else 0.0
         pos0 = np.array([self.lo[a] if s > 0 else self.hi[a] for a, s in zip(axes, sides)]) if shape == "box" else \
             np.array([self.lo[2], self.hi[2], self.radius0])
-        self.host = {k: np.zeros(n) for k in FIELDS_F64}
-        self.host.update({k: np.zeros(n, dtype=np.int32) for k in FIELDS_I32})
-        self.host["radius"] = np.array([self.radius0])
-        self.host["axis"][:] = axes
-        self.host["side"][:] = sides
-        self.host["source"][:] = -1
-        self.host["pos0"][:] = pos0
-        self.host["gain"][:] = 0.05
+        self.values = {k: np.zeros(n) for k in FIELDS_F64}
+        self.values.update({k: np.zeros(n, dtype=np.int32) for k in FIELDS_I32})
+        self.values["radius"] = np.array([self.radius0])
+        self.values["axis"][:] = axes
+        self.values["side"][:] = sides
+        self.values["source"][:] = -1
+        self.values["pos0"][:] = pos0
+        self.values["gain"][:] = 0.05
         self.W = WallSet()
         for k in FIELDS_F64:
-            setattr(self.W, k, wp.array(self.host[k], dtype=wp.float64, device=dev))
+            setattr(self.W, k, wp.array(self.values[k], dtype=wp.float64, device=dev))
         for k in FIELDS_I32:
-            setattr(self.W, k, wp.array(self.host[k], dtype=wp.int32, device=dev))
+            setattr(self.W, k, wp.array(self.values[k], dtype=wp.int32, device=dev))
         self.W.shape = int(SHAPE_BOX if shape == "box" else SHAPE_CYLINDER)
         self.kernels = wall_kernels(model.real)
         self._none = wp.zeros(1, dtype=wp.int32, device=dev)     # the batched kernels' arrays, unused here
@@ -116,7 +82,7 @@ class Walls:
         self._stiffness_inputs = None
         self.wall_k = wp.array(self._mirror.astype(numpy_of(model.real)), dtype=model.real, device=dev)
         self.membrane = None
-        self._sim = self._pulled = None     # bind(), pull()
+        self.host = self._pulled = None     # bind(), pull()
         self._gathered = wp.empty((len(DEVICE_FIELDS), self.n), dtype=wp.float64, device=model.device)
         if shape == "cylinder":
             layer = membrane_layer if membrane_layer is not None else model.r_max
@@ -138,7 +104,7 @@ class Walls:
         return self.span(2)[1]
 
     # configuration (host) --------------------------------------------------------------------
-    def drive_axial(self, sim, strain_rate: float) -> None:
+    def drive_axial(self, strain_rate: float) -> None:
         """The platens z move together at ``strain_rate`` of the initial height (compression
         positive; negative pulls them apart)."""
         self.control("z", "strain", speed=strain_rate * 0.5 * self.height0)
@@ -146,8 +112,8 @@ class Walls:
     def walls_of(self, axis: int | str) -> list[int]:
         code = {"x": 0, "y": 1, "z": 2, "radial": int(RADIAL), "lateral": -1}.get(axis, axis)
         if code == -1:
-            return [w for w in range(self.n) if self.host["axis"][w] != 2]
-        return [w for w in range(self.n) if self.host["axis"][w] == code]
+            return [w for w in range(self.n) if self.values["axis"][w] != 2]
+        return [w for w in range(self.n) if self.values["axis"][w] == code]
 
     def control(self, axis, mode: str, *, speed: float = 0.0, stress: float | None = None, stress_rate: float = 0.0,
                 final: float | None = None, ratio: float = 0.0, source=None, gain: float | None = None,
@@ -161,7 +127,7 @@ class Walls:
         """
         if mode not in MODES:
             raise ValueError(f"wall mode {mode!r} must be one of {sorted(MODES)}.")
-        h = self.host
+        h = self.values
         self.pull()
         for w in self.walls_of(axis):
             is_membrane = h["axis"][w] == int(RADIAL)
@@ -182,17 +148,17 @@ class Walls:
                 h["max_speed"][w] = max_speed
         self.push()
 
-    def bind(self, sim: Simulator) -> None:
-        """Called by ``Simulator.add_load``: reads wait for that simulator's launches."""
-        self._sim, self._pulled = sim, None
+    def bind(self, host) -> None:
+        """Called by ``Simulator.add_loading``: reads wait for that simulator's launches."""
+        self.host, self._pulled = host, None
 
     def _read_key(self):
-        sim = self._sim
-        return None if sim is None else (sim.state.step, sim.launches)
+        host = self.host
+        return None if host is None else (host.state.step, host.launches)
 
     def push(self) -> None:
         for k in FIELDS_F64 + FIELDS_I32:
-            getattr(self.W, k).assign(self.host[k])
+            getattr(self.W, k).assign(self.values[k])
         self._pulled = self._read_key()          # host and device agree until the next launch
 
     def gather(self) -> wp.array:
@@ -201,31 +167,32 @@ class Walls:
                   device=self.model.device)
         return self._gathered
 
-    def read_ahead(self, sim) -> None:
+    def read_ahead(self) -> None:
         """The packed fields, launched and queued for the next pull (Simulator.read_ahead)."""
-        sim.queue_ahead(self.gather())
+        self.host.readback.queue_ahead(self.gather())
 
     def pull(self) -> dict:
         """The host copy, current: the fields the step writes are read back in one copy (one
         synchronisation on CUDA), and not again until the simulator has launched steps since."""
         key = self._read_key()
         if key is not None and key == self._pulled:
-            return self.host
-        host = self._sim.fetch(self._gathered, launch=self.gather)[0] if key is not None else self.gather().numpy()
+            return self.values
+        read = self.host.readback.fetch(self._gathered, launch=self.gather)[0] if key is not None else \
+            self.gather().numpy()
         for i, k in enumerate(DEVICE_FIELDS):
-            self.host[k] = host[i].copy()
+            self.values[k] = read[i].copy()
         self._pulled = key
-        return self.host
+        return self.values
 
     # geometry (host) ------------------------------------------------------------------------
     def positions(self) -> np.ndarray:
-        return self.host["pos0"] + self.host["disp"]
+        return self.values["pos0"] + self.values["disp"]
 
     def span(self, axis: int) -> tuple[float, float]:
         """(current, initial) distance between the two walls of an axis, m."""
         lo, hi = self.walls_of(axis)
         p = self.positions()
-        return float(p[hi] - p[lo]), float(self.host["pos0"][hi] - self.host["pos0"][lo])
+        return float(p[hi] - p[lo]), float(self.values["pos0"][hi] - self.values["pos0"][lo])
 
     def follow_specimen(self, lateral_extension: dict[int, float]) -> None:
         """Walls that are off sit on the specimen's faces, moved by the measured extension per axis
@@ -246,11 +213,11 @@ class Walls:
             for k in ("disp", "radius"):
                 getattr(self.W, k).assign(h[k])
 
-    def measure(self, sim, extensions: dict, axial_area: float) -> dict:
+    def measure(self, extensions: dict, axial_area: float) -> dict:
         """Axial strain between the platens, mean stress on each axis' active walls; the walls
         that are off follow the specimen's faces (the gauges' ``extensions``) first."""
         self.follow_specimen({k: v for k, v in extensions.items() if k != 2})
-        h = self.host
+        h = self.values
         current, initial = self.span(2)
         point = {"axial_strain": -(current - initial) / initial,
                  "axial_stress": float(np.mean(h["stress"][self.walls_of(2)]))}
@@ -276,29 +243,29 @@ class Walls:
         return float(self.pull()["work"].sum())
 
     # the step -------------------------------------------------------------------------------
-    def force_commands(self, sim: Simulator) -> list:
-        m, s = sim.model, sim.state
+    def force_commands(self) -> list:
+        m, s = self.host.model, self.host.state
         return [recorded_launch(self.kernels.wall_contacts, m.n_spheres,
                                 [self.W, m.x0, s.u, m.radius, self.wall_k, s.force, self._none, self._none,
-                                 self._none, self._none], m.device)] + \
-            self.membrane_commands(sim)
+                                 self._none, self._none], m.device)] + self.membrane_commands()
 
-    def membrane_commands(self, sim: Simulator) -> list:
+    def membrane_commands(self) -> list:
         """The membrane's pressure on its spheres (cylinders; none for a box)."""
-        m, s = sim.model, sim.state
+        m, s = self.host.model, self.host.state
         cmds = []
         if self.membrane is not None:
             ids, weight = self.membrane
             cmds.append(recorded_launch(self.kernels.membrane_forces, len(self.membrane_ids),
                                         [self.W, self.n - 1, ids, weight, m.x0, s.u, s.v, s.dt,
-                                         1 if sim.track_work else 0, s.force, s.driver_work], m.device))
+                                         1 if self.host.options.physics.track_energy else 0, s.force, s.driver_work],
+                                        m.device))
         return cmds
 
-    def update_commands(self, sim: Simulator) -> list:
-        return [recorded_launch(self.kernels.update_walls, 1, [self.W, sim.state.dt, self._none, self._none,
-                                                               self._none], sim.model.device)]
+    def update_commands(self) -> list:
+        return [recorded_launch(self.kernels.update_walls, 1, [self.W, self.host.state.dt, self._none, self._none,
+                                                               self._none], self.model.device)]
 
-    def add_stiffness(self, sim: Simulator, k_t: wp.array) -> None:
+    def add_stiffness(self, k_t: wp.array) -> None:
         """Adds K_w on its axis to the spheres of the layer next to each wall (time step), on the
         device (kernels.walls wall_stiffness), at the wall positions of the host copy."""
         m = self.model
@@ -311,13 +278,13 @@ class Walls:
         where = np.zeros(WALLS_MAX)
         where[:self.n] = self.positions()
         wp.launch(self.kernels.wall_stiffness, m.n_spheres,
-                  inputs=[self.W, wall_positions(*where), x0, sim.state.u, radius, mirror, float(m.r_max), k_t],
+                  inputs=[self.W, wall_positions(*where), x0, self.host.state.u, radius, mirror, float(m.r_max), k_t],
                   device=m.device)
 
-    def elastic_energy(self, sim: Simulator, out: wp.array) -> None:
+    def elastic_energy(self, out: wp.array) -> None:
         """Adds the energy stored in the sphere-wall contacts (J) to ``out[0]`` (float64, on the
-        device; measure.energy_terms reads it with the other terms)."""
-        m, s = sim.model, sim.state
+        device; the measurement reads it with the other terms)."""
+        m, s = self.model, self.host.state
         wp.launch(self.kernels.wall_energy, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, out],
                   device=m.device)
 
@@ -328,106 +295,97 @@ class Walls:
     def load_state_dict(self, arrays: dict) -> None:
         for k in FIELDS_F64 + FIELDS_I32:
             value = np.asarray(arrays[f"walls/{k}"])
-            if value.shape != self.host[k].shape:
+            if value.shape != self.values[k].shape:
                 raise ValueError(f"checkpoint field walls/{k} has shape {value.shape}, these walls need "
-                                 f"{self.host[k].shape}.")
-            self.host[k] = value.astype(self.host[k].dtype).copy()
+                                 f"{self.values[k].shape}.")
+            self.values[k] = value.astype(self.values[k].dtype).copy()
         self.push()
 
+    # batches ------------------------------------------------------------------------------------
+    def pack_key(self):
+        """Walls of one shape pack (the batch's one WallSet)."""
+        return ("walls", self.shape, self.n)
 
-ALL_DRIVEN = int(DRIVEN_X | DRIVEN_Y | DRIVEN_Z | DRIVEN_ROT)
+    @classmethod
+    def pack(cls, members: list, model, state) -> "PackedWalls":
+        return PackedWalls(members, model, state)
 
 
-class GluedPlatens:
-    """The bottom and top layers (thickness ``layer``, default 1.5 R_max) move as rigid platens
-    glued to the specimen: their spheres' velocities are imposed, so the platens can pull."""
+class PackedWalls:
+    """The walls of several scenes of a batch (one shape), in one WallSet: one sphere-wall launch
+    and one wall-update launch per step for all of them, instead of two per scene; the membranes
+    launch per scene. Each scene's Walls keeps its host logic (control, servo targets,
+    measurement, checkpoints) on views of these arrays."""
 
-    def __init__(self, model, layer: float | None = None):
-        self.model = model
-        z = model.centers[:, 2]
-        layer = layer if layer is not None else 1.5 * model.r_max
-        self.bottom = np.flatnonzero(z < z.min() + layer)
-        self.top = np.flatnonzero(z > z.max() - layer)
-        flags = model.flags.numpy()
-        flags[self.bottom] = ALL_DRIVEN
-        flags[self.top] = ALL_DRIVEN
-        model.flags.assign(flags)
-        self.height0 = float(z[self.top].mean() - z[self.bottom].mean())
-        self.top_ids = wp.array(self.top.astype(np.int32), dtype=wp.int32, device=model.device)
-        self.bottom_ids = wp.array(self.bottom.astype(np.int32), dtype=wp.int32, device=model.device)
-        self._sum = wp.zeros(3, dtype=wp.float64, device=model.device)
-        self.speed = 0.0
+    def __init__(self, members: list, model, state):
+        self.fields = FIELDS_F64 + FIELDS_I32
+        self.model, self.state = model, state
+        dev = model.device
+        self.groups: dict[int, int] = {}       # place -> group
+        self.members: list[list] = []          # [place, Walls, first wall, active]
+        first = 0
+        for place, walls, _ in members:
+            self.groups[place] = len(self.members)
+            self.members.append([place, walls, first, True])
+            first += walls.n
+        self.count = len(self.members)
+        total = first
+        self.W = WallSet()
+        like = members[0][1]
+        for key in self.fields:
+            size = self.count if key == "radius" else total
+            setattr(self.W, key, wp.zeros(size, dtype=getattr(like.W, key).dtype, device=dev))
+        self.W.shape = like.W.shape
+        self.first = wp.array(np.array([m[2] for m in self.members] + [total], np.int32), dtype=wp.int32, device=dev)
+        self.dt_index = wp.array(np.array([spheres[0] for _, _, spheres in members], np.int32), dtype=wp.int32,
+                                 device=dev)
+        self.active = wp.array(np.ones(self.count, np.int32), dtype=wp.int32, device=dev)
+        group = np.full(model.n_spheres, -1, np.int32)
+        for g, (_, _, (s0, s1)) in enumerate(members):
+            group[s0:s1] = g
+        self.group = wp.array(group, dtype=wp.int32, device=dev)
+        self.wall_k = wp.zeros(model.n_spheres, dtype=model.real, device=dev)
+        for place, walls, spheres in members:
+            self.adopt(place, walls, spheres)
+        self.kernels = wall_kernels(model.real, batched=True)
 
-    axes = ["z"]
-    can_pull = True
+    def adopt(self, place: int, walls, spheres: tuple[int, int]) -> bool:
+        """Walls of the scene now in ``place`` join: their values copied in, then viewed. False
+        (and nothing done) where they do not fit the place's (another shape or count), or the
+        place was not one of this set's."""
+        g = self.groups.get(place)
+        if g is None:
+            return False
+        _, like, w0, _ = self.members[g]
+        if walls.pack_key() != like.pack_key():
+            return False
+        self.members[g][1] = walls
+        w1 = w0 + walls.n
+        for key in self.fields:
+            whole = getattr(self.W, key)
+            view = whole[g:g + 1] if key == "radius" else whole[w0:w1]
+            view.assign(getattr(walls.W, key).numpy())
+            setattr(walls.W, key, view)
+        s0, s1 = spheres
+        view = self.wall_k[s0:s1]
+        view.assign(walls.wall_k.numpy())
+        walls.wall_k = view
+        self.set_active(place, True)
+        return True
 
-    def drive_axial(self, sim, strain_rate: float) -> None:
-        """The platens move together at ``strain_rate`` of the initial height (compression
-        positive; negative pulls them apart)."""
-        self.drive(sim, -strain_rate * 0.5 * self.height0)
+    def set_active(self, place: int, on: bool) -> None:
+        g = self.groups.get(place)
+        if g is not None:
+            self.members[g][3] = on
+            self.active[g:g + 1].fill_(1 if on else 0)
 
-    def control(self, axis, mode: str, **kw) -> None:
-        raise ValueError(f"glued platens drive the axial strain only (drive_axial); axis {axis!r} mode {mode!r} "
-                         "needs walls.")
+    def force_commands(self) -> list:
+        m, s = self.model, self.state
+        cmds = [recorded_launch(self.kernels.wall_contacts, m.n_spheres,
+                                [self.W, m.x0, s.u, m.radius, self.wall_k, s.force, self.group, self.first, m.flags,
+                                 self.active], m.device)]
+        return cmds + [cmd for _, walls, _, on in self.members if on for cmd in walls.membrane_commands()]
 
-    def drive(self, sim: Simulator, speed: float, affine: bool = True) -> None:
-        """Platens move apart at ``speed`` each (m/s; negative: towards each other). ``affine``
-        starts the free spheres on the matching linear velocity field, so there is no shock."""
-        m = self.model
-        z = m.centers[:, 2]
-        zc = 0.5 * (z[self.top].mean() + z[self.bottom].mean())
-        v = sim.state.v.numpy()
-        if affine:
-            v[:, 2] = speed * (z - zc) / (0.5 * self.height0)
-        v[self.top] = 0.0
-        v[self.bottom] = 0.0
-        v[self.top, 2] = speed
-        v[self.bottom, 2] = -speed
-        sim.state.v.assign(v)
-        self.speed = speed
-
-    def reaction(self, sim: Simulator) -> float:
-        """Axial force the specimen exerts on the top platen, N, compression positive."""
-        return float(sim.fetch(self._sum, launch=lambda: self._launch_reaction(sim))[0][2])
-
-    def _launch_reaction(self, sim) -> wp.array:
-        self._sum.zero_()
-        wp.launch(diagnostic_kernels(self.model.real).group_force, len(self.top),
-                  inputs=[self.top_ids, sim.state.force, self._sum], device=self.model.device)
-        return self._sum
-
-    def read_ahead(self, sim) -> None:
-        """The reaction and the displacements, launched and queued for the next measure."""
-        sim.queue_ahead(self._launch_reaction(sim), sim.state.u)
-
-    def height(self, sim: Simulator) -> float:
-        u, = sim.fetch(sim.state.u)
-        return self.height0 + float(u[self.top, 2].mean() - u[self.bottom, 2].mean())
-
-    def measure(self, sim, extensions: dict, axial_area: float) -> dict:
-        """Axial strain from the platens' distance, stress from the top platen's reaction over
-        the current area (``axial_area``); the sides are free."""
-        height = self.height(sim)
-        return {"axial_strain": -(height - self.height0) / self.height0,
-                "axial_stress": self.reaction(sim) / axial_area, "lateral_stress": 0.0}
-
-    def force_commands(self, sim):
-        return []
-
-    def update_commands(self, sim):
-        return []
-
-    def add_stiffness(self, sim, k_t):
-        return None
-
-    def elastic_energy(self, sim, out) -> None:
-        """The platens store no energy of their own (their spheres' links hold it)."""
-
-    def external_work(self) -> float:
-        return 0.0           # the work on driven spheres is the State's driver_work
-
-    def state_dict(self) -> dict:
-        return {"speed": np.array([self.speed])}
-
-    def load_state_dict(self, arrays: dict) -> None:
-        self.speed = float(np.asarray(arrays["speed"]).ravel()[0])
+    def update_commands(self) -> list:
+        return [recorded_launch(self.kernels.update_walls, self.count,
+                                [self.W, self.state.dt, self.first, self.dt_index, self.active], self.model.device)]
