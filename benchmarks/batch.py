@@ -1,6 +1,6 @@
 """Many specimens on one device: a batch of B scenes (dem_warp.apps.batch) against one scene alone.
 
-    python benchmarks/batch.py --specimen SPEC.h5 --sizes 1 4 16 64 --steps 3000 --device cuda --json out.json
+    python -m benchmarks.batch --specimen SPEC.h5 --sizes 1 4 16 64 --steps 3000 --device cuda --json out.json
 
 Each scene is a simple compression of the specimen (mortar, Table 4, 5 /s between
 frictionless walls, damping 0.4), stopped after ``--steps`` steps; the scenes of a batch are
@@ -25,9 +25,7 @@ the wall time of a batch in which all scenes but one end after a tenth of the st
 kernels skip them), to be read against the batch with all running and the scene alone.
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -35,7 +33,13 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from dem_warp.apps.bench import copy_bandwidth, floor_bytes
+from benchmarks.harness import copy_bandwidth, device_of, floor_bytes, header, parser, record
+
+COLUMNS = [("scenes", "B", ""), ("spheres", "spheres", ","), ("batch_s", "batch s", ".2f"), ("alone_s", "alone s", ".2f"),
+           ("particle_steps_per_s", "particle-steps/s", ".3e"), ("speedup", "vs one by one", ".1f"),
+           ("curve_diff", "curve diff", ".1e"), ("step_ms", "ms/step", ".3f"), ("launches_per_step", "launches", ""),
+           ("device_ms_per_step", "device ms/step", ".4f"), ("host_ms_per_step", "host ms/step", ".4f"),
+           ("read_ahead", "read ahead", "")]
 
 
 def protocols(n: int, steps: int, mixed: bool):
@@ -66,7 +70,7 @@ def step_kernels(stepper, repeats: int = 5) -> dict:
 
 def step_bytes(stepper) -> int:
     """Bytes a step of the batch moves at least: the project's floor per sphere and per link
-    (dem_warp.apps.bench.floor_bytes, as gpu_scenes.py counts it) times the batch's spheres and links."""
+    (benchmarks.harness.floor_bytes, as the scenes case counts it) times the batch's spheres and links."""
     m = stepper.model
     sphere, link = floor_bytes(m.precision, stepper.link_kernel)
     return int(sphere * m.n_spheres + link * m.links.count)
@@ -101,14 +105,13 @@ def running_parts(specs: list, steps: int, repeats: int = 5) -> dict:
 def main(argv=None) -> None:
     from dem_warp.apps.batch import Batch, SceneSpec, copy_model
     from dem_warp.specimen.concrete import concrete_model
-    from dem_warp.apps.job import resolve_device
     from dem_warp.loading.run import make_run
     from dem_warp.specimen.files import Specimen
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = parser(__doc__, "batch")
+    ap.set_defaults(device="auto")
     ap.add_argument("--specimen", type=Path, required=True)
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 4, 16, 64])
     ap.add_argument("--steps", type=int, default=3000)
-    ap.add_argument("--device", default="auto")
     ap.add_argument("--mixed", action="store_true")
     ap.add_argument("--record-every", type=int, default=500)
     ap.add_argument("--held", action="store_true", help="also a batch whose scenes but one end early")
@@ -116,9 +119,10 @@ def main(argv=None) -> None:
     ap.add_argument("--read-ahead", choices=["on", "off", "both"], default="on",
                     help="the scenes' host checks wait once per launch for all (on, the default) or once each "
                          "(off); both: each B run both ways")
-    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None, help="also write the rows here after every row")
     args = ap.parse_args(argv)
-    device = resolve_device(args.device)
+    device = str(device_of(args))
+    head = header(args, wp.get_device(device))
     spec = Specimen.load(args.specimen)
     base = concrete_model(spec, device=device)
     opts = {"record_every": args.record_every, "record_energy": False, "damping": 0.4}
@@ -206,6 +210,7 @@ def main(argv=None) -> None:
         del batch, scenes
         if args.json:         # after every row: a run cut short keeps the rows it finished
             args.json.write_text(json.dumps(rows, indent=1))
+    record(args, head, rows, COLUMNS, about=__doc__.split("\n\n")[0], copy_bandwidth=bandwidth)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Load protocols on a device: agreement with the CPU, and what walls and the servo cost.
 
-    python benchmarks/protocols.py --device cpu --sizes 4000
-    python benchmarks/protocols.py --device cuda --agreement --sizes 100000 1000000 --json out.json
+    python -m benchmarks.protocols --device cpu --sizes 4000
+    python -m benchmarks.protocols --device cuda --agreement --sizes 100000 1000000 --json out.json
 
 Part 1 (``--agreement``): three small scenes (uniaxial compression, triaxial compression at
 20 MPa, hydrostatic to 1 GPa with compaction) run on the CPU and on ``--device``; the table
@@ -9,29 +9,25 @@ gives the peak (or final) stress on each and the largest curve difference over t
 stress. Part 2: throughput of the step under the same axial compression (strain rate 2 /s)
 applied by glued platens (driven end layers: no wall kernels, the baseline), by
 strain-controlled wall platens, and by platens plus four servo-controlled lateral walls, on
-random assemblies of the given sizes. Prints tables; ``--json`` writes the rows.
+random assemblies of the given sizes. Prints tables and records the run (benchmarks.harness).
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
-import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import warp as wp
 
-import dem_warp as dw  # noqa: E402
-from dem_warp.loading.platens import GluedPlatens  # noqa: E402
-from dem_warp.loading.walls import Walls  # noqa: E402
-from dem_warp.scene.materials import Compaction  # noqa: E402
-from dem_warp.specimen.packings import random_packing  # noqa: E402
-from dem_warp.scene.protocol import Protocol  # noqa: E402
-from dem_warp.specimen.concrete import concrete_model  # noqa: E402
-from dem_warp.apps.job import resolve_device  # noqa: E402
-from dem_warp.scene.schema import SceneError  # noqa: E402
+import dem_warp as dw
+from dem_warp.loading.platens import GluedPlatens
+from dem_warp.loading.walls import Walls
+from dem_warp.scene.materials import Compaction
+from dem_warp.specimen.packings import random_packing
+from dem_warp.scene.protocol import Protocol
+from dem_warp.specimen.concrete import concrete_model
+from benchmarks.harness import device_of, header, parser, record, table
 
 SCENES = {
     "uniaxial compression": (Protocol(strain_rate=20.0, max_strain=0.006, peak_drop=0.7), None),
@@ -79,6 +75,7 @@ def throughput(device, n, steps) -> list[dict]:
         sim = dw.Simulator(model, damping=0.4)
         if load == "glued platens":      # the same compression with no wall kernels: the baseline
             glued = GluedPlatens(model)
+            sim.add_loading(glued)         # no launches of its own
             glued.drive_axial(1.0)
         else:
             frame = Walls(model)
@@ -99,35 +96,35 @@ def throughput(device, n, steps) -> list[dict]:
     return rows
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--device", default="cpu")
+AGREEMENT = [("scene", "scene", ""), ("spheres", "spheres", ""), ("cpu_peak_MPa", "cpu peak MPa", ".2f"),
+             ("device_peak_MPa", "dev peak MPa", ".2f"), ("peak_rel_diff", "peak diff", ".2e"),
+             ("curve_max_diff", "curve diff", ".2e")]
+COLUMNS = [("load", "load", ""), ("spheres", "spheres", ""), ("ms_per_step", "ms/step", ".3f"),
+           ("particle_steps_per_s", "particle-steps/s", ".3e")]
+
+
+def main(argv=None) -> None:
+    ap = parser(__doc__, "protocols")
     ap.add_argument("--agreement", action="store_true", help="run part 1 (scenes on CPU and on --device)")
     ap.add_argument("--specimen", help="specimen file for part 1 (default: build the 6 mm Jerier cube)")
     ap.add_argument("--sizes", type=int, nargs="*", default=[4000])
     ap.add_argument("--steps", type=int, default=1000)
-    ap.add_argument("--json")
-    args = ap.parse_args()
-    try:
-        args.device = resolve_device(args.device)
-    except SceneError as err:
-        sys.exit(str(err))
-    out = {"device": wp.get_device(args.device).name, "agreement": [], "throughput": []}
+    ap.add_argument("--json", help="also write both tables here")
+    args = ap.parse_args(argv)
+    device = device_of(args)
+    head = header(args, device)
+    out = {"device": device.name, "agreement": [], "throughput": []}
     if args.agreement:
         out["agreement"] = agreement(args.device, args.specimen)
         print(f"\nAgreement, CPU vs {out['device']}")
-        print(f"{'scene':32s} {'spheres':>7s} {'cpu peak':>10s} {'dev peak':>10s} {'peak diff':>10s} {'curve diff':>10s}")
-        for r in out["agreement"]:
-            print(f"{r['scene']:32s} {r['spheres']:7d} {r['cpu_peak_MPa']:8.2f}MPa {r['device_peak_MPa']:8.2f}MPa "
-                  f"{r['peak_rel_diff']:10.2e} {r['curve_max_diff']:10.2e}")
-    print(f"\nThroughput on {out['device']}")
-    print(f"{'load':20s} {'spheres':>9s} {'ms/step':>9s} {'particle-steps/s':>17s}")
+        print(table(out["agreement"], AGREEMENT))
     for n in args.sizes:
-        for r in throughput(args.device, n, args.steps):
-            out["throughput"].append(r)
-            print(f"{r['load']:20s} {r['spheres']:9d} {r['ms_per_step']:9.3f} {r['particle_steps_per_s']:17.3e}")
+        out["throughput"] += throughput(args.device, n, args.steps)
+    print(f"\nThroughput on {out['device']}")
+    print(table(out["throughput"], COLUMNS))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
+    record(args, head, out["throughput"], COLUMNS, about=__doc__.split("\n\n")[0], agreement=out["agreement"])
 
 
 if __name__ == "__main__":

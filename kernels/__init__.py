@@ -68,5 +68,5 @@ kernel = functools.partial(wp.kernel, enable_backward=False)
 def recorded_launch(kernel, threads: int, inputs: list, device):
     """A step kernel's launch recorded once (Warp ``record_cmd``): the callable that replays it
     with no argument packing, which is most of a small CPU step. (Smaller CUDA blocks for small
-    launches were measured and gained nothing: benchmarks/RESULTS.md, "Every scene running".)"""
+    launches were measured and gained nothing: benchmarks/HISTORY.md, "Every scene running".)"""
     return wp.launch(kernel, threads, inputs=inputs, device=device, record_cmd=True).launch

@@ -54,3 +54,14 @@ def test_reading_a_scene_imports_no_warp():
     code = ("import sys, dem_warp.scene.schema as s, dem_warp.scene.protocol; s.scene_from_dict({}); "
             "sys.exit(1 if 'warp' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code], cwd=ROOT).returncode == 0
+
+
+def test_the_results_page_is_the_generated_one():
+    """benchmarks/RESULTS.md holds the latest record of every speed case and the list of the
+    studies; regenerate it with ``python -m benchmarks.results_page``."""
+    sys.path.insert(0, str(ROOT))
+    try:
+        from benchmarks.results_page import markdown
+    finally:
+        sys.path.remove(str(ROOT))
+    assert (ROOT / "benchmarks" / "RESULTS.md").read_text() == markdown()

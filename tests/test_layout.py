@@ -25,19 +25,25 @@ def test_a_second_checkout_imports_its_own_kernels(tmp_path):
     assert kernels == (other / "kernels" / "reductions.py").resolve()
 
 
-def test_a_benchmark_script_imports_its_checkout_before_an_installed_copy(tmp_path):
-    """``python3 benchmarks/X.py`` puts ``benchmarks/`` first on sys.path, so a ``dem_warp``
-    installed by ``pip install .`` (here: a stale one on PYTHONPATH) would shadow the checkout."""
+def test_a_benchmark_imports_its_checkout_before_an_installed_copy(tmp_path):
+    """``python -m benchmarks.X`` from the checkout's root puts the root first on sys.path, so a
+    ``dem_warp`` installed by ``pip install .`` (here: a stale one on PYTHONPATH) does not shadow
+    the checkout: every case and study runs the code beside it."""
     stale = tmp_path / "site" / "dem_warp"
     stale.mkdir(parents=True)
     (stale / "__init__.py").write_text("raise ImportError('the installed copy, not the checkout')\n")
     env = {**os.environ, "PYTHONPATH": str(tmp_path / "site")}
-    scripts = sorted(p for p in (ROOT / "benchmarks").glob("*.py")
-                     if "dem_warp" in p.read_text() and p.stem != "_checkout")
-    assert len(scripts) >= 10
-    for script in scripts:
-        assert '__import__("_checkout")' in script.read_text(), script.name
-    for name in ("pareto.py", "thesis.py"):     # import dem_warp at the top
-        out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), "--help"], cwd=tmp_path, env=env,
-                             capture_output=True, text=True, timeout=300)
+    modules = sorted(f"benchmarks.{p.stem}" for p in (ROOT / "benchmarks").glob("*.py") if p.stem != "__init__")
+    modules += sorted(f"benchmarks.studies.{p.stem}" for p in (ROOT / "benchmarks" / "studies").glob("*.py")
+                      if p.stem not in ("__init__", "yade_cpm"))      # yade_cpm runs inside YADE
+    assert len(modules) >= 15
+    code = ("import importlib, sys, dem_warp; [importlib.import_module(m) for m in sys.argv[1:]]; "
+            "print(dem_warp.__file__)")
+    out = subprocess.run([sys.executable, "-c", code, *modules], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert Path(out.stdout.split()[-1]).resolve() == (ROOT / "dem_warp" / "__init__.py").resolve()
+    for name in ("benchmarks.studies.pareto", "benchmarks.studies.thesis", "benchmarks.throughput"):
+        out = subprocess.run([sys.executable, "-m", name, "--help"], cwd=ROOT, env=env, capture_output=True, text=True,
+                             timeout=300)
         assert out.returncode == 0, out.stderr

@@ -243,21 +243,17 @@ def test_a_device_this_host_lacks_is_refused_with_what_it_has(monkeypatch):
 
 
 def test_a_benchmark_on_a_device_that_does_not_exist_says_so():
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "throughput.py"
-    out = subprocess.run([sys.executable, str(script), "--device", "cuda:64", "--sizes", "100"], capture_output=True,
-                         text=True, timeout=300)
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-m", "benchmarks.throughput", "--device", "cuda:64", "--sizes", "100",
+                          "--record", ""], cwd=root, capture_output=True, text=True, timeout=300)
     assert out.returncode != 0 and "device 'cuda:64' does not exist here" in out.stderr
 
 
 def thesis_script(monkeypatch):
-    """benchmarks/thesis.py as a module."""
-    import importlib.util
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "thesis.py"
-    monkeypatch.syspath_prepend(str(path.parent))       # its first import, benchmarks/_checkout.py
-    spec = importlib.util.spec_from_file_location("thesis_matrix", path)
-    thesis = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(thesis)
-    return thesis
+    """benchmarks/studies/thesis.py as a module (the checkout's root on the path, as under python -m)."""
+    import importlib
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1]))
+    return importlib.import_module("benchmarks.studies.thesis")
 
 
 def test_the_thesis_matrix_selects_tests_by_whole_words(monkeypatch):

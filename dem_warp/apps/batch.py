@@ -26,7 +26,7 @@ alone, bit for bit; on CUDA within float32 round-off (atomics). A scene that div
 reported and held (every kernel skips its spheres, links and contacts); its neighbours, which
 share no link, contact or wall with it, go on. A scene that ends is held too: it costs a flag
 test per sphere, link and contact in each step (about 3 % of a running scene on the CPU,
-benchmarks/RESULTS.md) until a queued scene takes its place (:meth:`Batch.refill`).
+benchmarks/HISTORY.md) until a queued scene takes its place (:meth:`Batch.refill`).
 
 What every scene of one batch must share, since the kernels take it once: the device, the
 precision, the micro-macro constants, the law's readings and compaction law, damping,

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The batch benchmarks of RESULTS.md ("Many specimens on one GPU") in one GPU call:
-#   OUT=dir WORK=dir [SIZES="1 4 16 64 256"] [STEPS=1500] [PARTS="batch matrix"] bash benchmarks/batch_gpu.sh
+# The batch benchmarks of HISTORY.md ("Many specimens on one GPU") in one GPU call:
+#   OUT=dir WORK=dir [SIZES="1 4 16 64 256"] [STEPS=1500] [PARTS="batch matrix"] bash benchmarks/gpu/batch_gpu.sh
 # WORK holds the thesis cubes (thesis.py build; thesis.py one-phase on a host without gmsh).
 # Beyond numpy, warp-lang and h5py, `batch` needs nothing; `matrix`, `identify`, `fine` and `pareto`
 # need scipy (the specimen check, the packing, the identification); runs that write result folders
@@ -20,23 +20,23 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 for part in ${PARTS:-batch matrix}; do
   t=$SECONDS
   case $part in
-    batch) timeout "${T_BATCH:-200}" python3 benchmarks/batch.py --specimen "$work/specimen_coarse_one_phase.h5" \
+    batch) timeout "${T_BATCH:-200}" python3 -m benchmarks.batch --specimen "$work/specimen_coarse_one_phase.h5" \
              --sizes ${SIZES:-1 4 16 64 256} --steps "${STEPS:-1500}" --device cuda --parts \
              --json "$out/batch_coarse.json" 2>&1 | quiet
            # the same B = 64 with each scene's host check waiting on its own (read ahead off)
-           timeout "${T_BATCH_OFF:-60}" python3 benchmarks/batch.py --specimen "$work/specimen_coarse_one_phase.h5" \
+           timeout "${T_BATCH_OFF:-60}" python3 -m benchmarks.batch --specimen "$work/specimen_coarse_one_phase.h5" \
              --sizes 64 --steps "${STEPS:-1500}" --device cuda --read-ahead off \
              --json "$out/batch_coarse_no_read_ahead.json" 2>&1 | quiet ;;
-    matrix) timeout "${T_MATRIX:-280}" python3 benchmarks/thesis.py run --out "$work" --size coarse --batch \
+    matrix) timeout "${T_MATRIX:-280}" python3 -m benchmarks.studies.thesis run --out "$work" --size coarse --batch \
               --device cuda 2>&1 | quiet | tee "$out/matrix_coarse.log"
             (cd "$work" && tar czf "$out/matrix_coarse.tgz" --exclude='specimen*' --exclude='checkpoint.h5' coarse) ;;
-    identify) timeout "${T_IDENTIFY:-320}" python3 benchmarks/thesis.py identify-concrete --out "$work" --batch \
+    identify) timeout "${T_IDENTIFY:-320}" python3 -m benchmarks.studies.thesis identify-concrete --out "$work" --batch \
                 --device cuda --json "$out/identified_concrete_gpu.json" 2>&1 | quiet | tee "$out/identify.log" ;;
-    fine) timeout "${T_FINE:-500}" python3 benchmarks/thesis.py run --out "$work" --size fine --batch \
+    fine) timeout "${T_FINE:-500}" python3 -m benchmarks.studies.thesis run --out "$work" --size fine --batch \
             --device cuda 2>&1 | quiet | tee "$out/matrix_fine.log"
           (cd "$work" && tar czf "$out/matrix_fine.tgz" --exclude='specimen*' --exclude='checkpoint.h5' fine) ;;
     pareto) for size in ${SPECS:-coarse fine}; do for test in tension compression; do
-              timeout "${T_PARETO:-150}" python3 benchmarks/pareto.py --specimen "$work/specimen_${size}_one_phase.h5" \
+              timeout "${T_PARETO:-150}" python3 -m benchmarks.studies.pareto --specimen "$work/specimen_${size}_one_phase.h5" \
                 --scene "$test" --device cuda --json "$out/pareto_${test}_${size}.json" 2>&1 | quiet
             done; done ;;
   esac

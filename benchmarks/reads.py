@@ -1,37 +1,39 @@
 """What the host does between a batch's launches, counted: kernel launches outside the step,
 device-to-host copies (``.numpy()``) and pinned reads (each a wait for the device on CUDA).
 
-    python benchmarks/host_reads.py --specimen SPEC.h5 [--scenes 4] [--steps 1000] [--device cpu]
+    python -m benchmarks.reads --specimen SPEC.h5 [--scenes 4] [--steps 1000] [--device cpu]
 
 B copies of the specimen (mortar, Table 4) in simple compression at 5 /s, damping 0.4, a record
 every 500 steps, run as one batch (dem_warp.apps.batch); the counts are the same on any device, and
 where they happen (the top callers of ``.numpy()``) says what to remove.
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
-import argparse
 import traceback
 from collections import Counter
 from pathlib import Path
 
 import warp as wp
 
+from benchmarks.harness import device_of, header, parser, record, table
 
-def main() -> None:
+COLUMNS = [("what", "what", ""), ("count", "count", "")]
+
+
+def main(argv=None) -> None:
     from dem_warp.apps.batch import Batch, SceneSpec, copy_model
     from dem_warp.specimen.concrete import concrete_model
     from dem_warp.scene.protocol import Protocol
     from dem_warp.core.readback import ReadBack
     from dem_warp.specimen.files import Specimen
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = parser(__doc__, "reads")
     ap.add_argument("--specimen", type=Path, required=True)
     ap.add_argument("--scenes", type=int, default=4)
     ap.add_argument("--steps", type=int, default=1000)
-    ap.add_argument("--device", default="cpu")
     ap.add_argument("--read-ahead", choices=["on", "off"], default="on",
                     help="the scenes' host checks queued before the batch's one wait (on) or each waiting (off)")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    head = header(args, device_of(args))
     base = concrete_model(Specimen.load(args.specimen), device=args.device)
     opts = {"record_every": 500, "record_energy": False, "damping": 0.4}
     batch = Batch([SceneSpec(copy_model(base), Protocol(strain_rate=5.0, max_strain=0.05, peak_drop=0.0,
@@ -94,6 +96,14 @@ def main() -> None:
         print(f"  launch {k}: {v}")
     for k, v in where.most_common(8):
         print(f"  copy {v:5d}  {k}")
+    rows = [{"what": "kernel launches outside the step", "count": sum(launches.values())},
+            {"what": ".numpy() copies (a wait each on CUDA)", "count": copies[0]},
+            {"what": "pinned reads (a wait each)", "count": reads[0]},
+            {"what": "queued reads (no wait of their own)", "count": queued[0]},
+            {"what": "batch launches", "count": t["launches"]}, {"what": "steps", "count": t["steps"]}]
+    print(table(rows, COLUMNS))
+    record(args, head, rows, COLUMNS, about=__doc__.split("\n\n")[0], launches=dict(launches),
+           copies_from=dict(where.most_common(8)))
 
 
 if __name__ == "__main__":

@@ -4,6 +4,6 @@
 set -euo pipefail
 out=${OUT:-.}
 for k in ${KERNELS:-per_sphere per_link_gather}; do
-  python3 benchmarks/throughput.py --device cuda --link-kernel $k --sizes ${SIZES:-10000 100000 1000000 4000000 10000000} \
+  python3 -m benchmarks.throughput --device cuda --link-kernel $k --sizes ${SIZES:-10000 100000 1000000 4000000 10000000} \
     --steps 500 --profile 1000000 --json "$out/gpu_throughput_$k.json" 2>&1 | grep -v '^Module'
 done

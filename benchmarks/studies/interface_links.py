@@ -1,7 +1,7 @@
 """The share of interface links against the sphere size, at one mesostructure (docs/THESIS.md,
 "Resolution").
 
-    python benchmarks/interface_links.py [--edge 0.013] [--sizes coarse fine large million] [--json rows.json]
+    python -m benchmarks.studies.interface_links [--edge 0.013] [--sizes coarse fine large million] [--json rows.json]
 
 The concrete's compression peak grows with resolution (+25, +9, +8 % from the coarse to the
 million-sphere cube) where the mortar's settles. The synthetic mesostructure is the same at
@@ -11,14 +11,13 @@ as the mean radius. This builds cubes of one edge at thesis.py's sphere sizes an
 link repartition (MODEL.md §2) and that share over the mean radius.
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json
 import time
 from pathlib import Path
 
-import thesis
+from benchmarks.studies import thesis
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 """Where the explicit scheme fails, and where it stays accurate (the stability map).
 
-    python benchmarks/stability_map.py [--png map.png] [--json map.json]
+    python -m benchmarks.studies.stability_map [--png map.png] [--json map.json]
 
 On the 392-sphere Jerier cube of mortar (thesis Table 4):
   1. time step (dt = p sqrt(m/K_eq), p from 0.25 to 2) x local damping (0 to 0.8): an elastic
@@ -17,7 +17,6 @@ On the 392-sphere Jerier cube of mortar (thesis Table 4):
 Prints tables; ``--png`` draws maps 1 and 2; ``--sections 5`` runs only some of them.
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json
@@ -27,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import dem_warp as dw  # noqa: E402
-from dem_warp.apps.bench import run_at_fraction as run  # noqa: E402
+from benchmarks.harness import run_at_fraction as run  # noqa: E402
 from dem_warp.specimen.build import small_cube  # noqa: E402
 from dem_warp.loading.platens import GluedPlatens  # noqa: E402
 from dem_warp.scene.materials import MORTAR, Compaction  # noqa: E402

@@ -1,6 +1,6 @@
 """GPU scale for a link-dominated scene (tension) and a contact-rich one (compression past the peak).
 
-    python benchmarks/gpu_scenes.py --device cuda --sizes 10000 100000 1000000 4000000 10000000 --json out.json
+    python -m benchmarks.scenes --device cuda --sizes 10000 100000 1000000 4000000 10000000 --json out.json
 
 Random polydisperse assemblies (12 links per sphere), or with ``--tile`` k^3 copies of a Jerier
 cube (dense: spheres touch, so broken links give contacts), of mortar between glued platens
@@ -17,9 +17,7 @@ each kernel of a step. ``--link-kernel`` compares link kernels on the same model
 'auto': the Simulator's choice for the device).
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
-import argparse
 import json
 import sys
 import time
@@ -29,11 +27,10 @@ import numpy as np
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.loading.platens import GluedPlatens  # noqa: E402
-from dem_warp.scene.params import LINK_KERNELS  # noqa: E402
-from dem_warp.apps.job import resolve_device  # noqa: E402
-from dem_warp.scene.schema import SceneError  # noqa: E402
-from dem_warp.apps.bench import array_bytes, build, copy_bandwidth, floor_bytes  # noqa: E402
+from dem_warp.loading.platens import GluedPlatens
+from dem_warp.scene.params import LINK_KERNELS
+from benchmarks.harness import (array_bytes, build, copy_bandwidth, device_of, floor_bytes, header, parser, record,
+                                run_parts, table)
 
 
 def free_memory(device) -> int:
@@ -69,7 +66,7 @@ def cost_parts(sim, device, repeats: int = 5) -> dict:
         wp.synchronize_device(device)
         return 1e3 * (time.perf_counter() - t) / repeats
     kernels = {}
-    parts = sim.parts()
+    parts = run_parts(sim)
     if wp.get_device(device).is_cuda:     # each kernel of a step, launched one by one
         wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMSET)
         for _ in range(repeats):
@@ -123,9 +120,19 @@ def scene(model, device, kind, steps, skin=1.0, link_kernel="auto"):
             **parts}
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--device", default="cuda")
+COLUMNS = [("scene", "scene", ""), ("link_kernel", "link kernel", ""), ("precision", "prec", ""), ("skin", "skin", ".2g"),
+           ("n_spheres", "N", ""), ("contact_candidates_per_sphere", "cont/sph", ".2f"),
+           ("revived_contacts_per_sphere", "revived", ".2f"), ("broken_fraction", "broken", ".3f"),
+           ("ms_per_step", "ms/step", ".3f"), ("particle_steps_per_s", "p-s/s", ".3e"),
+           ("array_bytes_per_sphere", "B/sph", ".0f"), ("device_bytes_per_sphere", "dev B/sph", ".0f"),
+           ("floor_particle_steps_per_s", "floor p-s/s", ".3e"), ("of_floor", "of floor", ".2f"),
+           ("rebuilds", "rebuilds", ""), ("chunk", "chunk", ""), ("graph_ms_per_step", "graph ms", ".3f"),
+           ("rebuild_ms", "rebuild ms", ".3f"), ("critical_dt_ms", "of it dt ms", ".3f"), ("check_ms", "check ms", ".3f")]
+
+
+def main(argv=None):
+    ap = parser(__doc__, "scenes")
+    ap.set_defaults(device="cuda")
     ap.add_argument("--sizes", type=int, nargs="+", default=[10000, 100000, 1000000])
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--tile", help="tile this packed cube (specimen .h5 or .npz) instead of random assemblies")
@@ -134,44 +141,33 @@ def main():
     ap.add_argument("--skin", type=float, nargs="+", default=[1.0], help="Verlet skins (x R_min) to compare")
     ap.add_argument("--link-kernel", nargs="+", default=["auto"], choices=LINK_KERNELS,
                     help="link kernels to compare")
-    ap.add_argument("--json")
-    args = ap.parse_args()
-    try:
-        args.device = resolve_device(args.device)
-    except SceneError as err:
-        sys.exit(str(err))
-    if not args.device.startswith("cuda"):
+    ap.add_argument("--json", help="also write the rows here after every row (a run cut short keeps them)")
+    args = ap.parse_args(argv)
+    device = device_of(args)
+    if not device.is_cuda:
         sys.exit(f"--device {args.device}: this benchmark needs a CUDA device.")
+    head = header(args, device)
     bw = copy_bandwidth(args.device)
-    print(f"{wp.get_device(args.device).name}, copy bandwidth {bw / 1e9:.0f} GB/s")
-    print(f"{'scene':12s} {'link kernel':15s} {'prec':7s} {'skin':>4s} {'N':>9s} {'cont/sph':>8s} {'revived':>7s} {'broken':>7s} {'ms/step':>8s} {'p-s/s':>10s} {'B/sph':>6s} "
-          f"{'dev B/sph':>9s} {'floor p-s/s':>11s} {'of floor':>8s} {'rebuilds':>8s} {'chunk':>5s} "
-          f"{'graph ms':>8s} {'rebuild ms':>10s} {'of it dt ms':>11s} {'check ms':>8s}")
+    print(f"{device.name}, copy bandwidth {bw / 1e9:.0f} GB/s")
     rows = []
     for n, precision in ((n, p) for n in args.sizes for p in args.precision):
         model = tiled(args.tile, n, args.device, precision) if args.tile else build(n, args.device,
                                                                                      precision=precision)[0]
         for kind, skin, kernel in ((k, sk, lk) for k in args.scenes for sk in args.skin for lk in args.link_kernel):
-            rows.append(row(model, args.device, kind, args.steps, skin, kernel, bw))
-            if args.json:     # after every row: a run cut short keeps what it measured
-                Path(args.json).write_text(json.dumps({"device": wp.get_device(args.device).name, "bandwidth": bw,
-                                                       "rows": rows}, indent=1))
+            rows.append(row(model, args.device, kind, args.steps, skin, kernel, bw, len(rows) == 0))
+            if args.json:
+                Path(args.json).write_text(json.dumps({"device": device.name, "bandwidth": bw, "rows": rows}, indent=1))
         del model
+    record(args, head, rows, COLUMNS, about=__doc__.split("\n\n")[0], copy_bandwidth=bw)
 
 
-def row(model, device, kind, steps, skin, kernel, bw):
-    precision = model.precision
+def row(model, device, kind, steps, skin, kernel, bw, first=False):
     r = scene(model, device, kind, steps, skin, kernel)
     r["skin"] = skin
     r["floor_particle_steps_per_s"] = bw / r["floor_bytes_per_particle_step"]
     r["of_floor"] = r["particle_steps_per_s"] / r["floor_particle_steps_per_s"]
-    print(f"{kind:12s} {r['link_kernel']:15s} {precision:7s} {skin:4.2g} {r['n_spheres']:9d} {r['contact_candidates_per_sphere']:8.2f} "
-          f"{r['revived_contacts_per_sphere']:7.2f} {r['broken_fraction']:7.3f} "
-          f"{r['ms_per_step']:8.3f} {r['particle_steps_per_s']:10.3e} {r['array_bytes_per_sphere']:6.0f} "
-          f"{r['device_bytes_per_sphere']:9.0f} {r['floor_particle_steps_per_s']:11.3e} {r['of_floor']:8.2f} "
-          f"{r['rebuilds']:8d} {r['chunk']:5d} {r['graph_ms_per_step']:8.3f} {r['rebuild_ms']:10.3f} "
-          f"{r['critical_dt_ms']:11.3f} {r['check_ms']:8.3f}",
-          flush=True)
+    lines = table([r], COLUMNS).split("\n")
+    print("\n".join(lines if first else lines[1:]), flush=True)
     print("    kernels, ms/step: " + ", ".join(f"{name} {t:.3f}" for name, t in
                                               sorted(r["kernels_ms_per_step"].items(), key=lambda kv: -kv[1])))
     return r

@@ -1,20 +1,121 @@
-"""What the benchmark scripts share (benchmarks/): the throughput scene and its measurement, the
-memory-traffic floor of a step, the copy bandwidth of a device, and a run at a fixed fraction of
-the critical time step. Part of the package so that the scripts import it, not each other."""
+"""What the speed cases share: their arguments (``--device``, ``--record``), the device they ask
+for, the record of each run (one JSON line in ``benchmarks/results/speed/<case>.jsonl``: the case,
+its arguments, the machine, the device, the commit, the date and the rows), the table a case prints;
+and the throughput scene and its measurement, the memory-traffic floor of a step, the copy bandwidth
+of a device, and a run at a fixed fraction of the critical time step (the studies use it too).
+
+Run every case from the checkout's root, ``python -m benchmarks.<case>``: the checkout's dem_warp
+is then the one measured, whatever is installed. ``python -m benchmarks.results_page`` makes
+RESULTS.md from the records.
+"""
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import warp as wp
 
 import dem_warp as dw
-from dem_warp.specimen.concrete import concrete_model
-from dem_warp.scene.materials import MORTAR
+from dem_warp.apps.job import resolve_device
 from dem_warp.core.memory import share_bytes_per_link
-from dem_warp.specimen.packings import random_packing
 from dem_warp.loading.run import make_run
+from dem_warp.scene.materials import MORTAR
+from dem_warp.scene.schema import SceneError
+from dem_warp.specimen.concrete import concrete_model
+from dem_warp.specimen.packings import random_packing
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = ROOT / "benchmarks" / "results" / "speed"
+
+
+# the harness ---------------------------------------------------------------------------------
+def parser(doc: str, case: str) -> argparse.ArgumentParser:
+    """A speed case's argument parser with the options every case has: ``--device`` and
+    ``--record`` (the JSON-lines file this run is appended to; '' records nothing)."""
+    ap = argparse.ArgumentParser(prog=f"python -m benchmarks.{case}", description=doc,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or auto")
+    ap.add_argument("--record", default=str(RECORDS / f"{case}.jsonl"),
+                    help="append this run's record (JSON line) to this file ('' for none)")
+    ap.set_defaults(case=case)
+    return ap
+
+
+def device_of(args):
+    """The Warp device the case asked for; a device this host lacks ends the case with what it has."""
+    try:
+        args.device = resolve_device(args.device)
+    except SceneError as err:
+        sys.exit(str(err))
+    return wp.get_device(args.device)
+
+
+def commit() -> str:
+    """The checkout's commit (short), with '+' when its tracked files differ from it."""
+    def git(*a):
+        return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True, timeout=30).stdout.strip()
+    try:
+        head = git("rev-parse", "--short", "HEAD") or "?"
+        return head + ("+" if git("status", "--porcelain", "--untracked-files=no") else "")
+    except (OSError, subprocess.SubprocessError):
+        return "?"
+
+
+def header(args, device) -> dict:
+    """What a record says of the run: the case and its arguments, the machine, the device, the
+    commit, the date, Warp's and Python's versions."""
+    name = device.name if device.is_cuda else (platform.processor() or platform.machine() or "cpu")
+    return {"case": args.case, "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
+                                        if k not in ("case", "record")},
+            "device": name, "alias": str(device), "cores": os.cpu_count(),
+            "commit": commit(), "date": time.strftime("%Y-%m-%d"), "warp": wp.__version__,
+            "python": platform.python_version()}
+
+
+def table(rows: list[dict], columns: list[tuple]) -> str:
+    """``rows`` as an aligned text table of ``columns`` ((key, title, format) each)."""
+    def cell(row, key, fmt):
+        value = row.get(key)
+        return "-" if value is None else format(value, fmt) if fmt else str(value)
+    cells = [[title for _, title, _ in columns]] + [[cell(r, k, f) for k, _, f in columns] for r in rows]
+    widths = [max(len(c[i]) for c in cells) for i in range(len(columns))]
+    return "\n".join("  ".join(c.rjust(w) for c, w in zip(line, widths)) for line in cells)
+
+
+def record(args, head: dict, rows: list[dict], columns: list[tuple], about: str = "", **extra) -> None:
+    """Appends the run's record to ``args.record``: the header, the rows, the columns of its
+    table and ``about`` (what the case measures, for RESULTS.md), and any ``extra`` values."""
+    if not args.record:
+        return
+    path = Path(args.record)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    line = {**head, "about": about, "columns": [list(c) for c in columns], "rows": rows, **extra}
+    with open(path, "a") as f:
+        f.write(json.dumps(line, default=str) + "\n")
+    print(f"# recorded in {path}")
+
+
+# what the cases and studies measure ----------------------------------------------------------
+def run_parts(sim) -> dict:
+    """The parts of a run, each to call (and time) alone: ``step`` one step's launches one by one,
+    ``chunk`` one chunk as the run launches it (a graph replay on CUDA), ``rebuild`` a contact
+    rebuild with the critical time step after it, ``time_step`` that estimate alone, ``check``
+    the host check after a chunk (guard and skin test)."""
+    parts = {"step": sim.stepper.step, "chunk": lambda: sim.launch_steps(sim.chunk),
+             "time_step": sim.critical_time_step, "check": lambda: sim.after_chunk(sim.chunk)}
+    if sim.contact_rows is not None:
+        parts["rebuild"] = lambda: (sim.contact_rows.rebuild(), sim.critical_time_step())
+    return parts
+
+
 
 # bytes one step must move at least, each array read or written once (see RESULTS.md)
 SPHERE_BYTES = (4 + 4 + 4 + 4          # flags, inv_mass, inv_inertia, radius (read)

@@ -1,6 +1,6 @@
 """dem-warp against YADE's CpmMat on one CPU core, same spheres and links per sphere.
 
-    python benchmarks/cpu_vs_yade.py --sizes 1000 4000 16000 --steps 500 --repeats 3
+    python -m benchmarks.studies.cpu_vs_yade --sizes 1000 4000 16000 --steps 500 --repeats 3
 
 Each code runs ``--repeats`` times, the two in turn, and the best of each is kept: on a shared
 host a single pair of runs moves the ratio by 10-25 %.
@@ -9,7 +9,6 @@ Needs Debian's ``yade`` on PATH (a peer for comparison only; nothing of it is us
 Warp's CPU backend runs kernels on one thread; YADE is run with ``-j1``.
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json
@@ -21,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_warp.apps.bench import build, measure  # noqa: E402
+from benchmarks.harness import build, measure  # noqa: E402
 
 
 def main(argv=None):

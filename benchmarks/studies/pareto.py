@@ -1,8 +1,8 @@
 """Speed against accuracy: wall time against the error of the curve, and the Pareto front.
 
-    python benchmarks/pareto.py --scene compression [--png pareto.png] [--json pareto.json]
-    python benchmarks/pareto.py --scene triaxial ...
-    python benchmarks/pareto.py --specimen specimen_coarse_one_phase.h5 --scene compression|tension \
+    python -m benchmarks.studies.pareto --scene compression [--png pareto.png] [--json pareto.json]
+    python -m benchmarks.studies.pareto --scene triaxial ...
+    python -m benchmarks.studies.pareto --specimen specimen_coarse_one_phase.h5 --scene compression|tension \
         --device cuda [--rates ...] [--ps ...] [--dampings ...] --png ... --json ...
 
 With ``--specimen`` (a thesis cube, ``thesis.py build``): mortar in the thesis' tension or
@@ -29,7 +29,6 @@ peak (to the end of the test for triaxial, which hardens), over the reference pe
 on the Pareto front when no other run is both faster and more accurate in the curve norm.
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import itertools
@@ -39,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_warp.apps.bench import run_at_fraction as run  # noqa: E402
+from benchmarks.harness import run_at_fraction as run  # noqa: E402
 
 from dem_warp.specimen.build import build_specimen  # noqa: E402
 from dem_warp.loading.runner import Protocol  # noqa: E402
@@ -83,7 +82,7 @@ def loading(c):
     return {k: v[load] for k, v in c.items()}
 
 
-# the thesis cubes (benchmarks/thesis.py build), one batch per (damping, precision) -------------
+# the thesis cubes (benchmarks/studies/thesis.py build), one batch per (damping, precision) -------------
 THESIS_TESTS = {
     "compression": {"protocol": lambda rate: Protocol(strain_rate=rate, max_strain=0.015, peak_drop=0.6),
                     "record": lambda rate: max(5, int(1000 / rate)), "stress": "axial"},

@@ -1,6 +1,6 @@
-"""Peer run: YADE's CpmMat on the same assembly, one thread. Run by benchmarks/cpu_vs_yade.py:
+"""Peer run: YADE's CpmMat on the same assembly, one thread. Run by benchmarks/studies/cpu_vs_yade.py:
 
-    yade -j1 -n -x benchmarks/yade_cpm.py PACKING.npz STEPS OUT.json
+    yade -j1 -n -x benchmarks/studies/yade_cpm.py PACKING.npz STEPS OUT.json
 
 PACKING.npz holds centers (N,3), radii (N,) and the interaction radius lambda that gives 12
 links per sphere in dem-warp; the scene mirrors throughput.py (damping 0.2, same strain rate).

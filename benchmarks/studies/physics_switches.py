@@ -1,6 +1,6 @@
 """Model no more than a scene needs: what each physics switch costs, and what it changes.
 
-    python benchmarks/physics_switches.py [--spheres-scale 0.5] [--json out.json]
+    python -m benchmarks.studies.physics_switches [--spheres-scale 0.5] [--json out.json]
 
 Two scenes on a Jerier cube of mortar (thesis Table 4): uniaxial tension between glued platens
 (link-dominated) and triaxial compression at 20 MPa (walls, servo). Each runs with the physics
@@ -9,7 +9,6 @@ precision) at the same fixed dt. The table gives the time per step of the loadin
 the axial-stress curve over the largest stress (0 = bit for bit).
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

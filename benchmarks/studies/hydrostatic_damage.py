@@ -2,7 +2,7 @@
 one edge at the coarse and the fine sphere sizes, with compaction on and off (docs/THESIS.md, "The
 fine cube, and the two devices").
 
-    python benchmarks/hydrostatic_damage.py [--edge 0.013] [--pressure 500e6] [--test triaxial]
+    python -m benchmarks.studies.hydrostatic_damage [--edge 0.013] [--pressure 500e6] [--test triaxial]
         [--sizes coarse fine] [--compaction on off] [--set SECTION.KEY=VALUE ...] [--device cpu]
         [--json rows.json]
 
@@ -12,7 +12,6 @@ confining ramp, the coarse one with 10-11 %. This asks whether the sphere size o
 the synthetic mesostructure at thesis.py's voxel size, the thesis' ramp (5e11 Pa/s).
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json
@@ -21,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-import thesis
+from benchmarks.studies import thesis
 
 
 def specimen_of(size: str, edge: float, work: Path) -> Path:

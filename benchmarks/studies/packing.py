@@ -1,13 +1,12 @@
 """Numerical specimens: the thesis-like cube, the finer cube and the speed at 1e6 spheres.
 
-    python benchmarks/packing.py [--million]
+    python -m benchmarks.studies.packing [--million]
 
 Prints one row per specimen: spheres, solid fraction (whole, interior), largest overlap over
 the smaller radius, fabric deviator norm, links per sphere, packing time (mesh included) and,
 with a synthetic mesostructure, the voxel and sphere phase fractions.
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

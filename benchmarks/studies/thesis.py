@@ -2,10 +2,10 @@
 
 Three steps, each one command:
 
-  python benchmarks/thesis.py build  --out DIR              # specimens (gmsh, scipy: CPU host)
-  python benchmarks/thesis.py run    --out DIR [--size coarse|fine] [--only mortar,concrete]
+  python -m benchmarks.studies.thesis build  --out DIR              # specimens (gmsh, scipy: CPU host)
+  python -m benchmarks.studies.thesis run    --out DIR [--size coarse|fine] [--only mortar,concrete]
                                      [--tests key|all] [--device cpu|cuda] [--workers N]
-  python benchmarks/thesis.py report --out DIR [DIR ...] [--docs docs/THESIS.md] [--figures DIR]
+  python -m benchmarks.studies.thesis report --out DIR [DIR ...] [--docs docs/THESIS.md] [--figures DIR]
 
 Specimens: the thesis' 2.5 cm cube. "coarse": radii 0.91 x the thesis' bounds (0.336-1.008
 mm), which gives about the thesis' 9,449 spheres with our packing (its own bounds give 7,117);
@@ -17,7 +17,6 @@ of 300 MPa and more, off below. ``run`` works without dask (one task after the o
 host that lacks it; each material is a sweep (``dem_warp.apps.sweep``) with its own table.
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import importlib.util
@@ -473,7 +472,7 @@ def resolution(args) -> None:
     rows = [r for table in args.json for r in json.loads(table.read_text()) if "error" not in r]
     series: dict = {}
     for r in rows:
-        if "variant" not in r:     # a row of benchmarks/interface_zone.py: the default at its zone
+        if "variant" not in r:     # a row of benchmarks/studies/interface_zone.py: the default at its zone
             if r.get("edge") != 0.025 or not r.get("test"):
                 continue
             pores = "" if r.get("keep_pores", False) else "0"

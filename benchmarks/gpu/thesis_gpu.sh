@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The thesis matrix on a GPU within a time budget, PARALLEL tests at a time (default 1), in the
 # order given (longest first):
-#   OUT=dir BUDGET=570 SIZE=fine [PARALLEL=8] [LAW=default|written] bash benchmarks/thesis_gpu.sh \
+#   OUT=dir BUDGET=570 SIZE=fine [PARALLEL=8] [LAW=default|written] bash benchmarks/gpu/thesis_gpu.sh \
 #       "concrete|triaxial 50 MPa" "mortar|triaxial 60 MPa" ...
 # Specimens (thesis.py build) are read from $WORK. Each test runs in its own process and result
 # root ($WORK/<size>_<n>, the specimens linked in), so tests of one material do not share a
@@ -15,7 +15,7 @@ size=${SIZE:-fine}; tag=${TAG:-$size}; par=${PARALLEL:-1}; law=${LAW:-default}; 
 one() {   # n, material, select, seconds left
   local root="$work/${tag}_$1" s=$SECONDS
   mkdir -p "$root" && ln -sf "$work"/specimen_"$size"_*.h5 "$root/"
-  timeout "$4" python3 benchmarks/thesis.py run --out "$root" --size "$size" --only "$2" --select "$3" \
+  timeout "$4" python3 -m benchmarks.studies.thesis run --out "$root" --size "$size" --only "$2" --select "$3" \
     --law "$law" --device "${DEVICE:-cuda}" --workers 1 --checkpoint-every 20 2>&1 | grep -v -e '^Module' -e 'CUDA warning'
   local rc=${PIPESTATUS[0]}
   (cd "$work" && tar czf "$out/thesis_${tag}_$1.tgz" --exclude='specimen*' --exclude='checkpoint.h5' "${tag}_$1")

@@ -1,6 +1,6 @@
 """Sensitivity of mortar in tension and compression to the local parameters (thesis §4.1).
 
-    python benchmarks/sensitivity.py [--png sensitivity.png] [--json sensitivity.json]
+    python -m benchmarks.studies.sensitivity [--png sensitivity.png] [--json sensitivity.json]
 
 On the 392-sphere Jerier cube, mortar of thesis Table 4 as the base: T, C0, zeta halved and
 doubled, phi_i and phi_c at 3 and 12 degrees (base 6), and the number of iterations for the same
@@ -8,7 +8,6 @@ strain (strain rate 5, 20 and 80 /s). Prints the change of the peak, of the stra
 of the mean post-peak slope against the base, for both tests.
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json

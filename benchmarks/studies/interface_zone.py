@@ -1,9 +1,9 @@
 """An interface zone of fixed thickness against the one-sphere layer (MODEL.md §2; docs/THESIS.md,
 "Resolution"): the interface links' share and the concrete's peaks at several sphere sizes.
 
-    python benchmarks/interface_zone.py [--edge 0.013] [--sizes coarse fine large] [--zones 0 0.001]
+    python -m benchmarks.studies.interface_zone [--edge 0.013] [--sizes coarse fine large] [--zones 0 0.001]
         [--tests compression] [--pores removed] [--links-only] [--device cpu] [--work runs/zone] [--json rows.json]
-    python benchmarks/interface_zone.py --figure zone.png --from rows.json [more.json ...]
+    python -m benchmarks.studies.interface_zone --figure zone.png --from rows.json [more.json ...]
 
 With the thesis' rule (the links that cross an aggregate's surface take the weak interface law)
 the interface is one layer of spheres, its share of the links falls as the mean radius, and the
@@ -12,11 +12,10 @@ mortar links within h of an aggregate take the interface law too, so that (hypot
 share and the peak stop depending on the sphere size once the spheres are smaller than h.
 Zone 0 is the thesis' rule. The pore spheres are removed (the reading of the tables in
 docs/THESIS.md, "Resolution") unless ``--pores kept`` (the scene default since the zone became
-it). Cubes as benchmarks/hydrostatic_damage.py builds them (the thesis'
+it). Cubes as benchmarks/studies/hydrostatic_damage.py builds them (the thesis'
 radii x thesis.py's SIZES, one synthetic mesostructure); tests with thesis.py's protocols.
 """
 from __future__ import annotations
-__import__("_checkout")  # this checkout's dem_warp before an installed copy (benchmarks/_checkout.py)
 
 import argparse
 import json
@@ -24,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-import thesis
-from hydrostatic_damage import specimen_of
+from benchmarks.studies import thesis
+from benchmarks.studies.hydrostatic_damage import specimen_of
 
 
 def interface_share(f: Path, zone: float, keep_pores: bool) -> dict:
