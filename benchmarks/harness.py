@@ -1,4 +1,6 @@
-"""What the speed cases share: their arguments (``--device``, ``--record``), the device they ask
+"""The speed cases' harness: arguments, device, records, tables, shared scenes.
+
+What the speed cases share: their arguments (``--device``, ``--record``), the device they ask
 for, the record of each run (one JSON line in ``benchmarks/results/speed/<case>.jsonl``: the case,
 its arguments, the machine, the device, the commit, the date and the rows), the table a case prints;
 and the throughput scene and its measurement, the memory-traffic floor of a step, the copy bandwidth

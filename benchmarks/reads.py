@@ -1,4 +1,6 @@
-"""What the host does between a batch's launches, counted: kernel launches outside the step,
+"""Speed case: what the host does between a batch's launches, counted.
+
+What the host does between a batch's launches, counted: kernel launches outside the step,
 device-to-host copies (``.numpy()``) and pinned reads (each a wait for the device on CUDA).
 
     python -m benchmarks.reads --specimen SPEC.h5 [--scenes 4] [--steps 1000] [--device cpu]

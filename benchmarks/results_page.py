@@ -1,4 +1,6 @@
-"""benchmarks/RESULTS.md, made from the records of the speed cases (benchmarks/results/speed/*.jsonl,
+"""Makes benchmarks/RESULTS.md from the speed cases' records.
+
+benchmarks/RESULTS.md, made from the records of the speed cases (benchmarks/results/speed/*.jsonl,
 one JSON line per run: benchmarks.harness.record): the latest table of each case on each device,
 with its commit and date, and the list of the studies.
 

@@ -1,6 +1,9 @@
-"""Files written whole or not at all, and files read with one message for every way they can be
+"""Atomic writes and damaged-file messages, for every file dem-warp touches.
+
+Files written whole or not at all, and files read with one message for every way they can be
 damaged: the helpers every writer and reader of dem-warp uses (specimens, results, checkpoints,
-crack and VTK files)."""
+crack and VTK files).
+"""
 from __future__ import annotations
 
 import io

@@ -1,4 +1,6 @@
-"""Energies (MODEL.md §6): kinetic, stored in links and contacts, dissipated by softening and the
+"""Energies: kinetic, stored, dissipated; momenta.
+
+Energies (MODEL.md §6): kinetic, stored in links and contacts, dissipated by softening and the
 compaction slider; the momenta. Sums are float64 in either precision; the kernels are made per
 precision by :func:`energy_kernels` (kernels.precision).
 """

@@ -1,5 +1,8 @@
-"""Cohesive links: pair search at t = 0 and the link force kernels (MODEL.md §3-§4), with the
-struct of their inputs and the share buffers of the gathered kernels beside them."""
+"""Cohesive links: pair search at t = 0 and the link force kernels.
+
+Cohesive links: pair search at t = 0 and the link force kernels (MODEL.md §3-§4), with the
+struct of their inputs and the share buffers of the gathered kernels beside them.
+"""
 import functools
 from dataclasses import dataclass
 

@@ -1,4 +1,6 @@
-"""Measurement kernels (MODEL.md §6): strain gauges, damage counts, the reaction on a driven group,
+"""Strain gauges, damage counts, reactions, link strains.
+
+Measurement kernels (MODEL.md §6): strain gauges, damage counts, the reaction on a driven group,
 link strains. Sums are float64 in either precision; the kernels that read state arrays are made
 per precision by :func:`measurement_kernels` (kernels.precision). Energies: kernels.energy.
 """

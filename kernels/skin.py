@@ -1,4 +1,6 @@
-"""The Verlet skin test after a chunk (MODEL.md §3; dem_warp.core.contact_rows): how far spheres moved
+"""The Verlet skin test and a batch's host checks in one launch.
+
+The Verlet skin test after a chunk (MODEL.md §3; dem_warp.core.contact_rows): how far spheres moved
 since the last rebuild and in the last chunk, and the least-squares affine fit of that motion; and
 a batch's host checks of every scene in one launch. Made per precision by :func:`skin_kernels`.
 """

@@ -1,4 +1,6 @@
-"""The equivalent stiffness of every sphere and the critical time step (MODEL.md §5, thesis eq.
+"""Each sphere's equivalent stiffness and the critical time step.
+
+The equivalent stiffness of every sphere and the critical time step (MODEL.md §5, thesis eq.
 3.11): for each sphere and each of its six directions K_eq summed from what carries load on it
 (unbroken links, touching contacts, revived links while they touch; the loading devices add
 theirs), dt_crit = min sqrt(m / K_eq). Made per precision by :func:`time_step_kernels`.

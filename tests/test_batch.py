@@ -68,6 +68,7 @@ def test_a_diverging_scene_is_reported_and_stopped_without_touching_its_neighbou
         assert_same_run(good, scene.run)
 
 
+@pytest.mark.slow
 def test_contact_rows_widened_for_one_scene_change_no_curve():
     """A scene whose contacts outgrow the rows widens every scene's rows (one packed array);
     no scene's curve moves."""

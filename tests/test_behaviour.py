@@ -7,12 +7,14 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from reference_runs import run_all
 
 REFERENCE = Path(__file__).parent / "data" / "behaviour_reference.npz"
 
 
+@pytest.mark.slow
 def test_the_reference_scenes_alone_batched_and_resumed_write_the_reference_files_bit_for_bit(tmp_path):
     ref = np.load(REFERENCE)
     with warnings.catch_warnings():

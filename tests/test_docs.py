@@ -50,6 +50,32 @@ def test_readme_python_quick_start_runs(tmp_path):
     assert 5.0 < peak < 40.0        # MPa: the tension peak of the thesis' mortar, whatever the reading
 
 
+@pytest.mark.slow
+def test_the_readme_python_lines_and_the_command_line_give_the_same_numbers(tmp_path):
+    """The quick start's scene run by `dem-warp run` and its Python lines give one peak, to the bit:
+    the Python constructors' defaults are the scene keys' (issue of one declaration)."""
+    (code,) = code_blocks("python")
+    (scene,) = code_blocks("toml")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr
+    python_peak = float(out.stdout.split()[-2])
+    (tmp_path / "tension.toml").write_text(scene)
+    cli = subprocess.run([sys.executable, "-m", "dem_warp.apps.cli", "run", "tension.toml", "--out", "tension",
+                          "--quiet"], cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    assert cli.returncode == 0, cli.stderr
+    from dem_warp.output.results import read_result
+    result = read_result(tmp_path / "tension" / "result.h5")
+    assert python_peak == -result["summary"]["peak_axial_stress"] / 1e6
+    assert 5.0 < python_peak < 40.0
+
+
+def test_the_readme_file_map_is_the_generated_one():
+    """README's file map lists every module with its docstring's summary line; regenerate it with
+    ``python -m dem_warp.apps.reference --readme README.md``."""
+    from dem_warp.apps.reference import readme_with_map
+    assert README == readme_with_map(README)
+
+
 def test_reading_a_scene_imports_no_warp():
     code = ("import sys, dem_warp.scene.schema as s, dem_warp.scene.protocol; s.scene_from_dict({}); "
             "sys.exit(1 if 'warp' in sys.modules else 0)")

@@ -299,6 +299,7 @@ def test_overlapping_and_misplaced_spheres_in_a_specimen_file_are_refused(tmp_pa
 
 
 # signals and failed writes ------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("signum, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_ctrl_c_and_sigterm_write_a_checkpoint_and_resume_gives_the_same_files(tmp_path, signum, status):
     scene = scene_file(tmp_path, SLOW.replace("checkpoint_every = 2", "checkpoint_every = 0\nplots = false"))

@@ -22,6 +22,7 @@ def peak(test: str, law: LinkLaw = LinkLaw(), **changes) -> float:
     return abs(run.runner.run()["peak_axial_stress"])
 
 
+@pytest.mark.slow
 def test_tensile_strength_moves_tension_more_than_compression():
     """"Instead in compression only some links are in traction so increasing tension strength
     parameter, increase the peak of the curve but not as much as for traction test." """

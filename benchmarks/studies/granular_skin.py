@@ -1,4 +1,6 @@
-"""A granular packing (a specimen's spheres, no links) squeezed at a uniform strain rate on the
+"""A granular packing squeezed with two Verlet skins.
+
+A granular packing (a specimen's spheres, no links) squeezed at a uniform strain rate on the
 CPU, with skins of 0.2 and 1.0 R_min: run time, rebuilds, how wide the contact rows grew, the
 time step reached, and how far the two runs end apart. Prints one JSON line per run:
 

@@ -1,4 +1,6 @@
-"""Links broken by a hydrostatic ramp (or a triaxial at its pressure): the thesis concrete's cubes of
+"""Links broken by a hydrostatic ramp, at two sphere sizes.
+
+Links broken by a hydrostatic ramp (or a triaxial at its pressure): the thesis concrete's cubes of
 one edge at the coarse and the fine sphere sizes, with compaction on and off (docs/THESIS.md, "The
 fine cube, and the two devices").
 

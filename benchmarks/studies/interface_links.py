@@ -1,4 +1,6 @@
-"""The share of interface links against the sphere size, at one mesostructure (docs/THESIS.md,
+"""The share of interface links against the sphere size.
+
+The share of interface links against the sphere size, at one mesostructure (docs/THESIS.md,
 "Resolution").
 
     python -m benchmarks.studies.interface_links [--edge 0.013] [--sizes coarse fine large million] [--json rows.json]

@@ -1,4 +1,6 @@
-"""An interface zone of fixed thickness against the one-sphere layer (MODEL.md §2; docs/THESIS.md,
+"""An interface zone of fixed thickness against the one-sphere layer.
+
+An interface zone of fixed thickness against the one-sphere layer (MODEL.md §2; docs/THESIS.md,
 "Resolution"): the interface links' share and the concrete's peaks at several sphere sizes.
 
     python -m benchmarks.studies.interface_zone [--edge 0.013] [--sizes coarse fine large] [--zones 0 0.001]

@@ -1,14 +1,72 @@
-"""docs/REFERENCE.md, made from the declarations in the code: every scene key (dem_warp.scene.params,
+"""docs/REFERENCE.md and the README's file map, made from the code.
+
+docs/REFERENCE.md, made from the declarations in the code: every scene key (dem_warp.scene.params,
 through dem_warp.scene.schema.SCHEMA) and the file formats (dem_warp.specimen.files, dem_warp.output.results).
 
     python -m dem_warp.apps.reference docs/REFERENCE.md      # writes it; without a path, prints it
+    python -m dem_warp.apps.reference --readme README.md     # the file map block of the README
 
-A test fails when the page and the code differ.
+The file map lists every folder and module with the summary line of its docstring. A test fails
+when a page and the code differ.
 """
 from __future__ import annotations
 
+import ast
 import sys
+import textwrap
 from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+MAP_BEGIN = "<!-- file map: `python -m dem_warp.apps.reference --readme README.md` makes this block; do not edit it -->"
+MAP_END = "<!-- end of the file map -->"
+# the folders of the map and whether their modules are listed one by one
+MAP_FOLDERS = (("dem_warp", True), ("kernels", True), ("benchmarks", True), ("tests", False), ("notebooks", False),
+               ("docs", False))
+OTHER_FOLDERS = {"tests": "CPU tests against analytic laws, float64 references, conservation laws, the behaviour "
+                          "reference (data/); GPU tests carry the gpu marker, long ones slow",
+                 "notebooks": "worked examples, executed by the tests: 01 specimen, 02 uniaxial tests and "
+                              "identification, 03 triaxial campaign, 04 GPU-sized run, speed-accuracy charts",
+                 "docs": "MODEL.md (the model), THESIS.md (against the thesis), DESIGN.md (the design and its "
+                         "measurements), REFERENCE.md (scene keys and file formats; generated)"}
+WIDTH = 22
+
+
+def summary(path: Path) -> str:
+    """The summary line of a module's docstring (of a folder's __init__.py)."""
+    doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+    return doc.split("\n")[0].strip()
+
+
+def file_map() -> str:
+    """The tree of the project's folders and modules with what each holds, for the README."""
+    lines = []
+
+    def entry(indent: int, name: str, what: str):
+        head = " " * indent + name
+        wrapped = textwrap.wrap(what, 104 - WIDTH) or [""]
+        lines.append(f"{head:<{WIDTH}}" + (" " if len(head) >= WIDTH else "") + wrapped[0])
+        lines.extend(" " * WIDTH + w for w in wrapped[1:])
+    for folder, by_module in MAP_FOLDERS:
+        base = ROOT / folder
+        if not by_module:
+            entry(0, f"{folder}/", OTHER_FOLDERS[folder])
+            continue
+        entry(0, f"{folder}/", summary(base / "__init__.py"))
+        for path in sorted(base.glob("*.py")):
+            if path.name != "__init__.py":
+                entry(2, path.name, summary(path))
+        for sub in sorted(p for p in base.iterdir() if (p / "__init__.py").exists()):
+            entry(2, f"{sub.name}/", summary(sub / "__init__.py"))
+            for path in sorted(sub.glob("*.py")):
+                if path.name != "__init__.py":
+                    entry(4, path.name, summary(path))
+    return "\n".join(lines)
+
+
+def readme_with_map(readme: str) -> str:
+    """``readme`` with its file map block made again."""
+    begin, end = readme.index(MAP_BEGIN), readme.index(MAP_END)
+    return readme[:begin] + MAP_BEGIN + "\n```\n" + file_map() + "\n```\n" + readme[end:]
 
 HEADER = """\
 # Reference: scene keys and file formats
@@ -45,6 +103,10 @@ def reference_markdown() -> str:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--readme"]:
+        path = Path(argv[1])
+        path.write_text(readme_with_map(path.read_text()))
+        return 0
     text = reference_markdown()
     if argv:
         Path(argv[0]).write_text(text)

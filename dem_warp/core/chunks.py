@@ -1,5 +1,8 @@
-"""How many steps run between two host checks (MODEL.md §5): the chunk asked for, halved while
-the spheres move fast against the Verlet skin and doubled back when they slow."""
+"""How many steps run between two host checks.
+
+How many steps run between two host checks (MODEL.md §5): the chunk asked for, halved while
+the spheres move fast against the Verlet skin and doubled back when they slow.
+"""
 from __future__ import annotations
 
 

@@ -1,6 +1,9 @@
-"""Verlet contact rows between unlinked spheres (MODEL.md §3): the rebuild with a hash grid,
+"""Verlet contact rows: rebuilds, widening, the skin test.
+
+Verlet contact rows between unlinked spheres (MODEL.md §3): the rebuild with a hash grid,
 rows widened when a sphere needs more slots, and the skin test after each chunk that decides
-when to rebuild, with its affine fit (README "Design decisions", Contacts)."""
+when to rebuild, with its affine fit (README "Design decisions", Contacts).
+"""
 from __future__ import annotations
 
 import numpy as np

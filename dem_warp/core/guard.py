@@ -1,6 +1,9 @@
-"""The divergence guard during a run and the errors and warnings of a run that goes wrong (MODEL.md §5).
+"""The divergence guard and the errors and warnings of a run gone wrong.
 
-Plain Python (dem_warp imports it without Warp)."""
+The divergence guard during a run and the errors and warnings of a run that goes wrong (MODEL.md §5).
+
+Plain Python (dem_warp imports it without Warp).
+"""
 from __future__ import annotations
 
 import numpy as np

@@ -1,6 +1,9 @@
-"""Device memory: what a run needs per sphere and per link, and the refusals, before any
+"""Device memory per sphere and link, and refusals before allocation.
+
+Device memory: what a run needs per sphere and per link, and the refusals, before any
 allocation, of what the GPU's free memory cannot hold (a specimen, the gathered link kernel's
-shares, widened contact rows)."""
+shares, widened contact rows).
+"""
 from __future__ import annotations
 
 import warp as wp
@@ -17,13 +20,13 @@ def share_bytes_per_link(link_kernel: str, precision: str = "float32") -> int:
 
 def device_bytes_per_sphere(links_per_sphere: float = ModelOptions.links_per_sphere,
                             contact_capacity: int = Solver.contact_capacity, precision: str = Solver.precision,
-                            link_kernel: str = "per_link_gather") -> float:
+                            link_kernel: str = Solver.link_kernel) -> float:
     """Device memory of one sphere in a run, B: Model, State, contact rows (two sets), the
     hash grid and the links (links_per_sphere / 2 per sphere, both ends in the adjacency), with
-    the shares of a gathered link kernel (by default the one CUDA runs).
+    the shares of a gathered link kernel ('auto': the one CUDA runs, per_link_gather).
     A float64 run doubles every float array (the hash grid keeps float32 positions)."""
     f = 2 if precision == "float64" else 1
-    shares = share_bytes_per_link(link_kernel, precision)
+    shares = share_bytes_per_link("per_link_gather" if link_kernel == "auto" else link_kernel, precision)
     sphere = 24 * f + 20 + 4 + 4                    # x0, radius, masses, inertias; phase, flags, offsets; scene base
     state = (60 + 24 + 4) * f + 4 + 4 + (4 + 12 * f) * contact_capacity     # u v w force torque, u_build u_chunk,
     #                                                                  dt; count, clock; rows

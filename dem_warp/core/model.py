@@ -216,7 +216,7 @@ class Model:
     @classmethod
     def from_spheres(cls, centers, radii, materials: list[Material] | tuple = (MORTAR,), phase=None, *,
                      model: ModelOptions | None = None, micro_macro: MicroMacro | None = None,
-                     precision: str = Solver.precision, device: str | None = None, aggregate=None,
+                     precision: str = Solver.precision, device: str = Solver.device, aggregate=None,
                      compactness: float | None = None, tolerance: float = 0.1, sort: bool = True,
                      **keys) -> "Model":
         """Model of spheres (centres in m, radii in m) with links made at t = 0 (MODEL.md §3).
@@ -228,8 +228,8 @@ class Model:
         mean number of links per sphere is ``links_per_sphere`` within ``tolerance`` unless fixed.
         ``compactness`` c corrects masses (thesis eq. 3.12); by default it is the solid fraction of
         the spheres' bounding box. ``precision`` ('float32' or 'float64') is the type of every float
-        array on the device (MODEL.md §1); ``device`` a Warp device (default: Warp's, which the
-        tests set to the CPU). With ``aggregate``, ``interface_zone`` (m) gives the interface law to
+        array on the device (MODEL.md §1); ``device`` a Warp device, or 'auto' (the default: Warp's
+        default device, CUDA where there is one; the tests set it to the CPU). With ``aggregate``, ``interface_zone`` (m) gives the interface law to
         the links of the first phase whose midpoint lies within that distance of an aggregate
         (MODEL.md §2); 0 keeps it to the links that cross a surface.
         """

@@ -1,4 +1,6 @@
-"""Host copies of small device arrays (MODEL.md §5): what the host work between chunks reads (the
+"""Host copies of small device arrays: pinned buffers and the read-ahead queue.
+
+Host copies of small device arrays (MODEL.md §5): what the host work between chunks reads (the
 guard's energy, the skin test's motion, a curve point's sums, the walls' state).
 
 On CUDA a copy goes into a pinned host buffer made once per array, queued and not waited for, so

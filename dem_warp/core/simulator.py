@@ -1,4 +1,6 @@
-"""The simulator of a run (MODEL.md §5): a :class:`~dem_warp.core.stepper.Stepper` that launches
+"""The Simulator: a Stepper and the host work between its chunks.
+
+The simulator of a run (MODEL.md §5): a :class:`~dem_warp.core.stepper.Stepper` that launches
 steps, and the host work between chunks of them: one read-back (core.readback) for the divergence
 guard (core.guard) and the Verlet skin test of the contact rows (core.contact_rows), the chunk
 length (core.chunks), the critical time step (core.time_step), and the state a checkpoint keeps.

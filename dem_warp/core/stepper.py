@@ -1,4 +1,6 @@
-"""The stepper: one step's launches over a Model, a State and the loading devices, recorded once,
+"""The Stepper: records one step's launches and launches chunks of steps.
+
+The stepper: one step's launches over a Model, a State and the loading devices, recorded once,
 and chunks of steps launched with no host synchronisation, on CUDA as captured graphs (MODEL.md
 §5). It reads nothing back and decides nothing; what happens between chunks is the Simulator's
 (dem_warp.core.simulator). A batch of scenes is the same stepper over a packed Model and State

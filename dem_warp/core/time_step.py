@@ -1,4 +1,6 @@
-"""The time step (MODEL.md §5, thesis eq. 3.11): for each sphere and each of its six directions an
+"""The critical time step (thesis eq. 3.11) and dt with its history.
+
+The time step (MODEL.md §5, thesis eq. 3.11): for each sphere and each of its six directions an
 equivalent stiffness K_eq summed from what carries load on it (unbroken links, touching contacts,
 revived links while they touch, loading devices); dt_crit = min sqrt(m / K_eq) (rotations:
 inertia over rotational stiffness), and dt = p dt_crit or a fixed dt, with its history.

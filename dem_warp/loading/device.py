@@ -1,4 +1,6 @@
-"""The contract of a loading device (MODEL.md §6): what the runner, the measurement, the time step,
+"""The LoadingDevice contract: what every caller may use of a device.
+
+The contract of a loading device (MODEL.md §6): what the runner, the measurement, the time step,
 the stepper, checkpoints and batches use of walls, platens and membranes, glued platens, or a
 future periodic cell. Nothing calls a device through anything else.
 

@@ -1,4 +1,6 @@
-"""Glued platens (MODEL.md §6): the bottom and top layers of spheres move as rigid platens glued to
+"""Glued platens: driven end layers that can pull (tension).
+
+Glued platens (MODEL.md §6): the bottom and top layers of spheres move as rigid platens glued to
 the specimen, so that they can pull (tension needs platens that pull; a wall cannot). The axial
 direction is z; strain rates and stresses are compression positive.
 """

@@ -1,6 +1,9 @@
-"""One factory for a run: a model and a protocol in, the simulator, loading device, measurement
+"""make_run: a model and a protocol in, a wired run out.
+
+One factory for a run: a model and a protocol in, the simulator, loading device, measurement
 and runner out, wired as every caller needs them (the command line, identification, batches,
-benchmarks, tests)."""
+benchmarks, tests).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass

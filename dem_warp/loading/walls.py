@@ -1,4 +1,6 @@
-"""Walls and platens with a servo, and a membrane (MODEL.md §6): the six walls of a box specimen, or
+"""Walls, platens and a membrane with a servo, and their packed set.
+
+Walls and platens with a servo, and a membrane (MODEL.md §6): the six walls of a box specimen, or
 the two platens and the membrane of a cylinder, placed touching the outermost spheres; each wall
 strain-controlled (moves at a velocity), stress-controlled (servo) or off. The axial direction is
 z; strain rates and stresses are compression positive.

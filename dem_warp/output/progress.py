@@ -1,5 +1,8 @@
-"""Progress of a run: a bar on a terminal, a widget in a notebook, and in a log (stderr not a
-terminal) one line every tenth of the way, so that batch logs do not fill with redraws."""
+"""Progress of a run: a terminal bar, a notebook widget, a log.
+
+Progress of a run: a bar on a terminal, a widget in a notebook, and in a log (stderr not a
+terminal) one line every tenth of the way, so that batch logs do not fill with redraws.
+"""
 from __future__ import annotations
 
 import sys

@@ -1,4 +1,6 @@
-"""The result directory of a run: the files a run writes (listed once, here), its lock, and
+"""The result folder of a run: its files, its lock, overwrite and resume.
+
+The result directory of a run: the files a run writes (listed once, here), its lock, and
 an ``--overwrite`` that touches nothing else and keeps the previous result until the new one
 is complete.
 

@@ -1,4 +1,6 @@
-"""Every parameter, declared once: name, default, unit and meaning, with the choices or bounds a
+"""Every parameter declared once, and the one check of a value against it.
+
+Every parameter, declared once: name, default, unit and meaning, with the choices or bounds a
 value must keep, on the typed option classes (a scene's sections, and the same classes in Python).
 The scene schema and its validation (dem_warp.scene.schema), the Python constructors' defaults and
 checks (Simulator, Model, Protocol, Runner) and the key table of docs/REFERENCE.md are made from

@@ -1,4 +1,6 @@
-"""What a load protocol does, as data: its parameters with their bounds, and its phases, each an
+"""What a load protocol does, as data: parameters and phases.
+
+What a load protocol does, as data: its parameters with their bounds, and its phases, each an
 intent (stress-control the walls to a target; drive the axial strain with the sides held one way)
 that dem_warp.loading.runner.Runner carries out on the loading device and judges at every curve
 point (MODEL.md §6). Plain Python: a scene reads it without Warp. The axial direction is z;

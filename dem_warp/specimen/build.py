@@ -1,11 +1,15 @@
-"""One call from options to a specimen: mesh, packing, mesostructure, report (the CLI's
-``dem-warp specimen`` and the Python API share it)."""
+"""One call from options to a specimen: mesh, packing, phases, report.
+
+One call from options to a specimen: mesh, packing, mesostructure, report (the CLI's
+``dem-warp specimen`` and the Python API share it).
+"""
 from __future__ import annotations
 
 import math
 import os
 import time
 
+from dem_warp.scene.params import SpecimenOptions
 from dem_warp.specimen.jerier import jerier_packing
 from dem_warp.specimen.mesh import box_mesh, cylinder_mesh, read_mesh
 from dem_warp.specimen.mesostructure import (assign_phases, link_repartition, read_volume, sphere_fractions,
@@ -70,9 +74,10 @@ def check_build_inputs(shape, size, height, r_min, r_max, k1, voxel_size, mesost
                          "here: check the units (metres), or take larger radii or a smaller specimen.")
 
 
-def build_specimen(shape: str = "box", size: float = 0.025, height: float | None = None,
-                   r_min: float = 0.369e-3, r_max: float = 1.108e-3, k1: float = 6.0, mesh_file=None,
-                   mesostructure: str | None = None, seed: int = 0, voxel_size: float = 1e-4,
+def build_specimen(shape: str = SpecimenOptions.shape, size: float = SpecimenOptions.size, height: float | None = None,
+                   r_min: float = SpecimenOptions.r_min, r_max: float = SpecimenOptions.r_max,
+                   k1: float = SpecimenOptions.k1, mesh_file=None, mesostructure: str | None = None,
+                   seed: int = SpecimenOptions.seed, voxel_size: float = SpecimenOptions.voxel_size,
                    mortar_label: int = 0, pore_label: int = 1, dataset: str = "labels",
                    volume_origin=(0.0, 0.0, 0.0), volume_out=None) -> tuple[Specimen, dict]:
     """Specimen and its report. ``mesostructure``: None (all mortar), "synthetic" (default

@@ -5,12 +5,12 @@ import numpy as np
 
 from dem_warp.scene.materials import MORTAR, ROCK
 from dem_warp.core.model import Model
-from dem_warp.scene.params import SpecimenOptions
+from dem_warp.scene.params import Solver, SpecimenOptions
 from dem_warp.specimen.files import AGGREGATE_PHASE, PORE_PHASE, Specimen
 
 
 def concrete_model(specimen: Specimen, mortar=None, rock=None, *, keep_pores: bool = SpecimenOptions.keep_pores,
-                   device: str | None = None, **options):
+                   device: str = Solver.device, **options):
     """Model of a specimen with the link rules of MODEL.md §2; ``options`` go to
     Model.from_spheres (``model=ModelOptions(...)`` or its fields by name, ``precision``...).
 

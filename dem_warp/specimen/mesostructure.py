@@ -1,4 +1,6 @@
-"""Mesostructure: labelled voxel volumes (read, or generated synthetically) and the phase of each
+"""Mesostructures: labelled volumes and the phase of each sphere.
+
+Mesostructure: labelled voxel volumes (read, or generated synthetically) and the phase of each
 sphere (MODEL.md §2).
 
 A volume is an integer array indexed (i, j, k) along (x, y, z), a voxel size h (m) and the

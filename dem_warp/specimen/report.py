@@ -1,5 +1,8 @@
-"""Packing report (issue of the numerical specimen): counts, radii, solid fraction, overlaps,
-fabric of link orientations, links per sphere at the interaction radius, speed."""
+"""The packing report: counts, radii, solid fraction, links.
+
+Packing report (issue of the numerical specimen): counts, radii, solid fraction, overlaps,
+fabric of link orientations, links per sphere at the interaction radius, speed.
+"""
 from __future__ import annotations
 
 import numpy as np
