@@ -153,3 +153,13 @@ def test_ctrl_c_or_sigterm_stops_a_serial_sweep_instead_of_failing_one_task(tmp_
         run_serial(tomllib.loads(BASE), variants_of({"protocol.strain_rate": [20.0, 40.0]}), tmp_path / "out",
                    device="cpu")
     assert not (tmp_path / "out" / "task001_rate=40s-1").exists()
+
+
+def test_a_real_scheduler_passes_the_probe_that_refuses_other_services():
+    """A dask scheduler of today's distributed sends its handshake as soon as a client connects;
+    the probe knows it from another protocol's bytes (test_safety: junk and a silent port)."""
+    from distributed import LocalCluster
+    from dem_warp.apps.sweep import probe_scheduler
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp://", dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://")
+        probe_scheduler(cluster.scheduler_address, timeout=5.0)

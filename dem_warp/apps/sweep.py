@@ -329,10 +329,14 @@ def write_table(rows: list[dict], out_dir: Path) -> None:
 SCHEDULER_ADDRESS = re.compile(r"(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
 
 
+DASK_HANDSHAKE = b"pickle-protocol"     # a key of the handshake a dask comm sends on connecting
+
+
 def probe_scheduler(address: str, timeout: float) -> None:
     """Refuses an address that is not HOST:PORT (tcp:// or tls://), a port nobody listens on,
-    and a service that speaks first (a dask scheduler waits for the client: anything it sends
-    unasked is another protocol, whose bytes dask would read as frame lengths)."""
+    and a service that speaks another protocol. A dask scheduler may send its handshake first
+    (distributed since 2022: a framed msgpack map with 'pickle-protocol' among its keys); anything
+    else sent unasked is another protocol, whose bytes dask would read as frame lengths."""
     import socket
     found = SCHEDULER_ADDRESS.fullmatch(address.strip())
     if found is None or not 0 < int(found.group(3)) < 65536:
@@ -342,14 +346,21 @@ def probe_scheduler(address: str, timeout: float) -> None:
     try:
         with socket.create_connection((host, port), timeout=timeout) as conn:
             conn.settimeout(0.5)
+            unasked = b""
             try:
-                unasked = conn.recv(16)
+                while len(unasked) < 512:
+                    chunk = conn.recv(512)
+                    if not chunk:
+                        break
+                    unasked += chunk
+                    if DASK_HANDSHAKE in unasked:
+                        break
             except (TimeoutError, socket.timeout):
-                unasked = None
+                pass
     except OSError as err:
         raise SceneError(f"cannot reach the dask scheduler at {address!r} ({err}); check the address and that "
                          "the scheduler runs. Nothing was run.") from None
-    if unasked:
+    if unasked and DASK_HANDSHAKE not in unasked:
         raise SceneError(f"{address!r} answers, but not as a dask scheduler (it sent {unasked[:16]!r} unasked); "
                          "check the port. Nothing was run.")
 
