@@ -91,11 +91,15 @@ def test_a_batch_on_cuda_gives_the_scenes_alone_within_float32_round_off():
     """Three protocols in one batch on CUDA against each run alone on CUDA (the gather kernel:
     the link forces sum in one order), before the peaks: the curves agree to float32 round-off."""
     from dem_warp.apps.batch import Batch, SceneSpec, copy_model
-    from dem_warp.specimen.build import small_cube
     from dem_warp.specimen.concrete import concrete_model
+    from dem_warp.specimen.files import Specimen
     from dem_warp.scene.protocol import Protocol
     from dem_warp.loading.run import make_run
-    model = concrete_model(small_cube(0), device="cuda")
+    # a packing made without a mesh (the GPU hosts have no gmsh), of the test cube's size
+    c, r = random_packing(400, 0.006, polydispersity=0.5, seed=0)
+    spec = Specimen(c, r, np.zeros(len(r), np.int8), np.full(len(r), -1, np.int32), "box", [0, 0, 0],
+                    [0.006] * 3, {})
+    model = concrete_model(spec, device="cuda")
     protocols = [Protocol(strain_rate=20.0, max_strain=0.002, peak_drop=0.0),
                  Protocol(kind="uniaxial_tension", strain_rate=20.0, max_strain=0.0004, peak_drop=0.0),
                  Protocol(kind="triaxial_compression", confinement=20e6, stress_rate=1e12, strain_rate=20.0,
