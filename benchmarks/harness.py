@@ -79,8 +79,9 @@ def header(args, device) -> dict:
     """What a record says of the run: the case and its arguments, the machine, the device, the
     commit, the date, Warp's and Python's versions."""
     name = device.name if device.is_cuda else (platform.processor() or platform.machine() or "cpu")
+    # the run's arguments, less where it wrote (a side file's path says nothing of the run)
     return {"case": args.case, "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
-                                        if k not in ("case", "record")},
+                                        if k not in ("case", "record", "json")},
             "device": name, "alias": str(device), "cores": os.cpu_count(),
             "commit": commit(), "date": time.strftime("%Y-%m-%d"), "warp": wp.__version__,
             "python": platform.python_version()}

@@ -89,10 +89,11 @@ def case_section(case: str) -> list[str]:
         out += [f"**{device}** ({rec['alias']}), commit `{rec['commit']}`, {rec['date']}, warp {rec['warp']}; "
                 f"{counts[device]} run(s) of this case on it recorded.", "",
                 f"`{command(rec)}`", "", markdown_table(rec["rows"], rec["columns"]), ""]
-        extras = {k: v for k, v in rec.items() if k in ("copy_bandwidth", "cpu_vs_device", "peaks_identical")}
+        extras = {k: v for k, v in rec.items() if k in ("copy_bandwidth", "cpu_vs_device", "peaks_identical")
+                  and v is not None}
         if extras:
             out += ["; ".join(f"{k.replace('_', ' ')}: {cell(v, '.3g' if isinstance(v, float) else '')}"
-                              for k, v in extras.items()), ""]
+                              + (" B/s" if k == "copy_bandwidth" else "") for k, v in extras.items()), ""]
     return out
 
 
