@@ -107,7 +107,8 @@ def record(args, head: dict, rows: list[dict], columns: list[tuple], about: str 
     line = {**head, "about": about, "columns": [list(c) for c in columns], "rows": rows, **extra}
     with open(path, "a") as f:
         f.write(json.dumps(line, default=str) + "\n")
-    print(f"# recorded in {path}")
+    shown = path.resolve().relative_to(ROOT) if path.resolve().is_relative_to(ROOT) else path
+    print(f"# recorded in {shown}")
 
 
 # what the cases and studies measure ----------------------------------------------------------
