@@ -129,7 +129,7 @@ RESUMED = "compression"
 
 
 def concrete_specimen():
-    """A 1 cm box of 600 spheres with two aggregates and five pores (as test_specimen's)."""
+    """A 1 cm box of 600 spheres with two aggregates (the spheres of two balls) and five pores."""
     from dem_warp.specimen.packings import random_packing
     from dem_warp.specimen.files import Specimen
     c, r = random_packing(600, 0.01, polydispersity=0.3, seed=2)

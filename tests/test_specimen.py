@@ -4,21 +4,9 @@ import numpy as np
 import pytest
 
 import dem_warp as dw
-from dem_warp.specimen.packings import random_packing
 from dem_warp.specimen.concrete import concrete_model
 from dem_warp.specimen.files import Specimen
-
-
-def small_specimen():
-    c, r = random_packing(600, 0.01, polydispersity=0.3, seed=2)
-    phase = np.zeros(len(r), np.int8)
-    aggregate = np.full(len(r), -1, np.int32)
-    # two aggregates: the spheres of two balls; a few pores
-    for k, centre in enumerate(([0.0035, 0.005, 0.005], [0.0068, 0.005, 0.005])):
-        inside = np.linalg.norm(c - centre, axis=1) < 0.0016
-        phase[inside], aggregate[inside] = 1, k
-    phase[:5] = 2
-    return Specimen(c, r, phase, aggregate, "box", [0, 0, 0], [0.01, 0.01, 0.01], {"seed": 2})
+from reference_runs import concrete_specimen as small_specimen   # 600 spheres, two aggregates, five pores
 
 
 def test_round_trip(tmp_path):
