@@ -54,7 +54,8 @@ class UnreachableTarget(ValueError):
 
 
 @dataclass
-class Run:
+class TrialRun:
+    """One run of the identification: the test, its specimen, the material tried, what it gave."""
     test: str
     specimen: str
     material: dict
@@ -106,7 +107,7 @@ class Tester:
         self.model_options, self.solver = dict(model_options or {}), dict(solver or {})
         self.strain_rate, self.damping, self.device, self.record_every = strain_rate, damping, device, record_every
         self.tension_rate = tension_rate or strain_rate      # a brittle tension peak comes early: load it slower
-        self.runs: list[Run] = []
+        self.runs: list[TrialRun] = []
         self._done: dict = {}
 
     def run(self, test: str, material: Material) -> dict:
@@ -173,7 +174,7 @@ class Tester:
             keep = ea > 0.25 * ea.max()
             out["young"] = float(np.polyfit(ea[keep], sa[keep], 1)[0])
             out["poisson"] = float(-np.polyfit(ea[keep], el[keep], 1)[0])
-        self.runs.append(Run(test, self.name, {"young": mat.young, "poisson": mat.poisson,
+        self.runs.append(TrialRun(test, self.name, {"young": mat.young, "poisson": mat.poisson,
                                                "tensile_strength": mat.tensile_strength, "cohesion": mat.cohesion,
                                                "softening": mat.softening}, out, seconds))
         self._done[(test, material)] = out
