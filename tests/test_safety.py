@@ -346,10 +346,16 @@ def test_a_kill_during_a_write_leaves_a_resumable_folder_and_the_next_run_remove
     scene = scene_file(tmp_path, SMALL_SCENE)
     out = tmp_path / "out"
     assert run_scene(load_scene(scene)[0], out, progress=False, stop_after_points=3)["stopped_early"]
-    dead = subprocess.Popen([sys.executable, "-c", "pass"])
-    dead.wait()
     for name in ("checkpoint.h5", "result.h5", "curve.csv", "specimen.h5", "snapshot.pvd", "cracks.vtu"):
-        (out / f".{name}.tmp-{dead.pid}{'.vtu' if name.endswith('.vtu') else ''}").write_bytes(b"half a file")
+        # a process of the run killed inside its write of NAME, the folder's ledger kept as a run keeps it
+        code = ("import os, signal, sys; from pathlib import Path; from dem_warp.fileio import atomic_file, keeping\n"
+                "with keeping(sys.argv[1]):\n"
+                "    with atomic_file(Path(sys.argv[1]) / sys.argv[2], '.vtu' if sys.argv[2].endswith('.vtu') else '')"
+                " as tmp:\n"
+                "        Path(tmp).write_bytes(b'half a file'); os.kill(os.getpid(), signal.SIGKILL)")
+        killed = subprocess.run([sys.executable, "-c", code, str(out), name], env=ENV)
+        assert killed.returncode == -signal.SIGKILL
+    assert len(list(out.glob(".*.tmp-*"))) == 6
     assert main(["run", str(scene), "--out", str(out), "--quiet", "--resume"]) == 0
     assert not list(out.glob(".*.tmp-*")) and (out / "result.h5").exists()
 

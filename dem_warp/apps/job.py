@@ -9,8 +9,6 @@ plots, ``cracks.vtu`` (the broken links as discs, once one broke), ``specimen.h5
 from __future__ import annotations
 
 import re
-import signal
-import threading
 import time
 import warnings
 from pathlib import Path
@@ -19,7 +17,7 @@ import numpy as np
 import warp as wp
 
 from dem_warp.output.checkpoint import restore_checkpoint, save_checkpoint
-from dem_warp.apps.errors import Interrupted
+from dem_warp.apps.errors import Interrupted, StopSignals
 from dem_warp.output.result_folder import OutputDir
 from dem_warp.output.cracks import crack_table, write_discs
 from dem_warp.output.results import VtkSeries, plot_result, sphere_table, write_csv, write_result
@@ -113,42 +111,56 @@ class Job:
 
 
 def prepare_scene(scene: dict, out_dir, *, device: str | None = None, overwrite: bool = False,
-                  resume: bool = False, make: bool = True) -> tuple["Job", OutputDir]:
-    """The checks, the specimen and the model of one scene's run (nothing written yet)."""
-    target = OutputDir(out_dir, overwrite=overwrite, resume=resume)
-    target.check()
+                  resume: bool = False, make: bool = True, force_unlock: bool = False) -> tuple["Job", OutputDir]:
+    """The lock of the result folder, the checks, the specimen and the model of one scene's run
+    (nothing written yet). The caller releases the folder (``target.release()``), also when this
+    raises after the lock was taken (it releases it itself then)."""
+    target = OutputDir(out_dir, overwrite=overwrite, resume=resume, force_unlock=force_unlock)
     device = resolve_device(device or scene["solver"]["device"])
     if not (scene["specimen"]["file"] or resume):
         check_specimen_fits(scene, device)
-    specimen = specimen_of(scene, target.work, resume)
-    job = Job(scene, specimen, device, make=make)
-    target.check_overwrite()       # only now: the scene, specimen and model are good
+    target.acquire()               # before anything in the folder is looked at
+    try:
+        target.check()
+        specimen = specimen_of(scene, target.work, resume)
+        job = Job(scene, specimen, device, make=make)
+        target.check_overwrite()       # only now: the scene, specimen and model are good
+    except BaseException:
+        target.release()
+        raise
     return job, target
 
 
 def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None = None, overwrite: bool = False,
               resume: bool = False, progress: bool = True, stop_after_points: int | None = None,
-              on_record=None) -> dict:
+              on_record=None, force_unlock: bool = False) -> dict:
     """Runs a validated scene (``dem_warp.scene.schema.load_scene``); returns the run summary.
 
     ``on_record(point, curve)`` is called after every curve point (a dict of this point's values,
     and the curve so far), e.g. to draw the curve as it grows in a notebook.
     ``stop_after_points`` ends the run early (as a kill would, after a checkpoint) - for tests.
     """
-    job, target = prepare_scene(scene, out_dir, device=device, overwrite=overwrite, resume=resume)
-    target.acquire()
+    job, target = prepare_scene(scene, out_dir, device=device, overwrite=overwrite, resume=resume,
+                                force_unlock=force_unlock)
     try:
+        target.open()
         output = SceneOutput(job, target, scene_text, resume, progress, stop_after_points, on_record)
         signals = StopSignals()
         output.signals = signals
-        try:
-            with signals:
+        with signals:
+            try:
                 summary = job.runner.run()
-        except _Stop:
-            return {"stopped_early": True, "step": job.sim.state.step}
-        finally:
-            output.close()
-        return output.finish(summary)
+            except _Stop:
+                return {"stopped_early": True, "step": job.sim.state.step}
+            except OSError as err:      # a full disk: the message says whether a checkpoint is there
+                err.checkpoint = target.work / "checkpoint.h5"
+                raise
+            finally:
+                output.close()
+            signals.deferring = True     # the run has ended: its files are written whole first
+            result = output.finish(summary)
+            signals.stop_here(f"the run had ended; its files are written in {target.path}.")
+        return result
     finally:
         target.release()
 
@@ -174,7 +186,7 @@ def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwr
         except Exception as err:     # noqa: BLE001 - a scene that cannot start is its own failure
             if len(items) == 1:
                 raise
-            jobs.append((None, OutputDir(out)))
+            jobs.append((None, None))
             failed[k] = {"error": user_message(err) or f"{type(err).__name__}: {err}", "out": str(out)}
     specs = {k: SceneSpec(job.model, job.protocol, job.run_options(), str(k)) for k, (job, _) in enumerate(jobs)
              if job is not None}
@@ -188,8 +200,8 @@ def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwr
         k = int(spec.name)
         job, target = jobs[k]
         job.attach(scene.run)
-        target.acquire()
         try:
+            target.open()
             output = SceneOutput(job, target, items[k][2], items[k][3], progress, None, None)
         except BaseException:
             target.release()
@@ -225,12 +237,14 @@ def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwr
         finally:
             for output in outputs.values():
                 output.close()
-                output.target.release()
+            for job, target in jobs:
+                if target is not None:
+                    target.release()
         errors += [s.error for s in ran if isinstance(s.error, Interrupted)]   # refilled places too
         if errors:
             raise errors[0]
     return [failed[k] if k in failed else outputs[k].result if outputs[k].result is not None else
-            {"error": user_message(outputs[k].error) or repr(outputs[k].error), "out": str(jobs[k][1].path)}
+            {"error": user_message(outputs[k].error) or repr(outputs[k].error), "out": str(items[k][1])}
             for k in range(len(jobs))]
 
 
@@ -287,6 +301,22 @@ class SceneOutput:
             self.bar = progress_bar(job.protocol.estimated_steps(sim.dt), sim.state.step, job.protocol.kind)
         self.points = 0
         job.runner.on_record = self.after_point
+        job.runner.on_chunk = self.after_chunk
+
+    def checkpoint(self, run) -> Path:
+        """The run's checkpoint, written now (at a curve point, or mid-way for a signal)."""
+        path = self.target.work / "checkpoint.h5"
+        save_checkpoint(path, self.job.sim, run, self.fingerprint,
+                        {"wall_time_s": self.wall_before + time.perf_counter() - self.t0,
+                         "vtk": self.vtk.entries if self.vtk else [],
+                         "vtk_cracks": self.crack_vtk.entries if self.vtk else []})
+        return path
+
+    def after_chunk(self, run) -> None:
+        """A signal is acted on at the end of the chunk it came in: checkpoint, then stop."""
+        caught = self.signals.caught if self.signals is not None else None
+        if caught is not None:
+            raise Interrupted(caught, self.checkpoint(run), self.job.sim.state.step)
 
     def after_point(self, run, point):
         job, sim, out_dir = self.job, self.job.sim, self.target.work
@@ -307,10 +337,7 @@ class SceneOutput:
                 self.crack_vtk.write_cracks(cracks, sim.state.time, sim.state.step)
         caught = self.signals.caught if self.signals is not None else None
         if (out["checkpoint_every"] and n % out["checkpoint_every"] == 0) or caught is not None:
-            save_checkpoint(out_dir / "checkpoint.h5", sim, run, self.fingerprint,
-                            {"wall_time_s": self.wall_before + time.perf_counter() - self.t0,
-                             "vtk": self.vtk.entries if self.vtk else [],
-                             "vtk_cracks": self.crack_vtk.entries if self.vtk else []})
+            self.checkpoint(run)
         if caught is not None:
             raise Interrupted(caught, out_dir / "checkpoint.h5", sim.state.step)
         if self.on_record is not None:
@@ -370,29 +397,3 @@ class SceneOutput:
 
 class _Stop(Exception):
     pass
-
-
-class StopSignals:
-    """Ctrl-C and SIGTERM during a run (main thread only): noted, so that the run writes a
-    checkpoint at its next curve point and stops (dem_warp.apps.errors.Interrupted); a second one
-    stops at once."""
-
-    def __init__(self):
-        self.caught: int | None = None
-        self._old: dict = {}
-
-    def _note(self, signum, frame):
-        if self.caught is not None:
-            raise KeyboardInterrupt
-        self.caught = signum
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            for s in (signal.SIGINT, signal.SIGTERM):
-                self._old[s] = signal.signal(s, self._note)
-        return self
-
-    def __exit__(self, *exc):
-        for s, handler in self._old.items():
-            signal.signal(s, handler)
-        return False

@@ -31,6 +31,7 @@ class RunnerState:
     warnings: list = field(default_factory=list)
     fast_points: int = 0
     phase_start_time: float = 0.0
+    next_record: int = -1         # the step of the next curve point (-1: record_every after this one)
 
     def track_peak(self, load: float, index: int) -> None:
         """The load of curve point ``index``: the phase's peak if it is the largest so far."""
@@ -75,7 +76,11 @@ class Runner:
     """Runs a protocol on a simulator and its loading device: records a curve point every
     ``record_every`` steps (with the energies when ``record_energy``).
 
-    ``on_record(runner, point)`` is called after each point (snapshots, checkpoints, progress).
+    ``on_record(runner, point)`` is called after each point (snapshots, checkpoints, progress),
+    ``on_chunk(runner)`` after each chunk of steps (a signal's checkpoint: the runner's state
+    resumes mid-way between two points). A stress-controlled phase is also judged every
+    ``protocol.check_every`` steps between points further apart, so that a sparse curve does not
+    run it on past its end.
     """
 
     def __init__(self, sim, protocol: Protocol, loading, measurement, record_every: int = Output.record_every,
@@ -89,6 +94,7 @@ class Runner:
         self.measurement = measurement
         self.record_every = record_every
         self.on_record = on_record
+        self.on_chunk = None
         self.record_energy = record_energy
         self.phases = protocol.phases()
         self.curve: dict[str, list] = {}
@@ -256,9 +262,17 @@ class Runner:
             if sim.state.step >= p.max_steps:
                 self.rs.stops.append(f"step limit {p.max_steps} reached")
                 break
-            steps = min(self.record_every, p.max_steps - sim.state.step)
+            if self.rs.next_record < 0:
+                self.rs.next_record = sim.state.step + self.record_every
+            steps = min(self.rs.next_record, p.max_steps) - sim.state.step
             left = self.steps_left(phase)
-            yield from sim.chunks(steps if left is None else min(steps, left))
+            n = steps if left is None else min(steps, left)
+            check = isinstance(phase, Consolidation) and p.check_every and n > p.check_every
+            yield from sim.chunks(p.check_every if check else n, on_chunk=self.chunk_done)
+            if check and not self.loading.stresses_reached(phase.axes or self.loading.axes, phase.target,
+                                                           p.tolerance):
+                continue             # not over: on to the next check or the curve point
+            self.rs.next_record = -1
             point = self.record()
             reason = self.stop_reason(phase, point)
             self.check_quasi_static(phase, point, ending=reason is not None)
@@ -269,6 +283,10 @@ class Runner:
             if self.on_record is not None:
                 self.on_record(self, point)
         return self.summary()
+
+    def chunk_done(self, sim) -> None:
+        if self.on_chunk is not None:
+            self.on_chunk(self)
 
     def summary(self) -> dict:
         c = self.curve

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dem_warp.fileio import atomic_file, save_figure
+
 PICTURES = ("view_damage.png", "view_phases.png", "view_cracks.png", "view_cracks_by_type.png")
 _PROBE = """
 import numpy as np, pyvista as pv
@@ -183,7 +185,8 @@ def _render_pyvista(end: dict, out_dir: Path) -> list[Path]:
 
 
 def _save(p, path: Path) -> Path:
-    p.screenshot(str(path))
+    with atomic_file(path, ".png") as tmp:
+        p.screenshot(str(tmp))
     p.close()
     return path
 
@@ -209,7 +212,8 @@ def _movie(result_dir: Path, out_dir: Path, title: str) -> list[Path]:
     if not frames:
         return []
     path = out_dir / "view_damage.gif"
-    frames[0].save(path, save_all=True, append_images=frames[1:], duration=300, loop=0)
+    with atomic_file(path, ".gif") as tmp:
+        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=300, loop=0)
     return [path]
 
 
@@ -240,8 +244,7 @@ def _render_matplotlib(end: dict, out_dir: Path) -> list[Path]:
         ax.set_ylabel("z (m)")
         fig.colorbar(col, ax=ax, label=label)
         ax.set_title(f"{title}\nmid-plane cut (y)", fontsize=9)
-        fig.savefig(out_dir / name, dpi=120)
-        paths.append(out_dir / name)
+        paths.append(save_figure(fig, out_dir / name, dpi=120))
     groups = {"all": None, **type_groups(end["legend"])}
     for name, shown in (("view_cracks.png", ["all"]), ("view_cracks_by_type.png", list(groups)[1:])):
         fig = Figure(figsize=(5.5 * len(shown), 5))
@@ -256,8 +259,7 @@ def _render_matplotlib(end: dict, out_dir: Path) -> list[Path]:
             if sel.any():
                 fig.colorbar(pts, ax=ax, label="break time (s)", shrink=0.6)
         fig.suptitle(title, fontsize=9)
-        fig.savefig(out_dir / name, dpi=110)
-        paths.append(out_dir / name)
+        paths.append(save_figure(fig, out_dir / name, dpi=110))
     return paths
 
 
@@ -280,8 +282,7 @@ def specimen_picture(spec, path, *, backend: str = "auto") -> tuple[Path, str]:
         pts = ax.scatter(*x[keep].T, c=phase[keep], s=2000 * (r[keep] / r.max()) ** 2 * 0.02, cmap="Set2")
         fig.colorbar(pts, ax=ax, label=", ".join(f"{int(k)} {v}" for k, v in names.items()), shrink=0.6)
         ax.set_title(title, fontsize=9)
-        fig.savefig(path, dpi=110)
-        return path, "matplotlib"
+        return save_figure(fig, path, dpi=110), "matplotlib"
     if backend:
         os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = backend
     p = _plotter(title)

@@ -17,7 +17,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from dem_warp.fileio import atomic_file, atomic_h5, reading
+from dem_warp.fileio import atomic_file, atomic_h5, reading, save_figure
 
 FORMAT = "dem-warp-result"
 VERSION = 2
@@ -229,9 +229,7 @@ def plot_result(result: dict, out_dir, formats: tuple = ("png",)) -> list[Path]:
     def save(fig, name):
         fig.tight_layout()
         for fmt in formats:
-            path = out_dir / f"{name}.{fmt}"
-            fig.savefig(path, dpi=120)
-            paths.append(path)
+            paths.append(save_figure(fig, out_dir / f"{name}.{fmt}", dpi=120))
 
     fig = Figure(figsize=(6.4, 4.6))
     ax = fig.subplots()

@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dem_warp.fileio import atomic_file, save_figure
+
 PHASE_COLORS = {0: "#b9b9b9", 1: "#5b7fb5", 2: "#202020"}   # mortar, aggregate, pore
 PHASE_NAMES = {0: "mortar", 1: "aggregate", 2: "pore"}
 
@@ -22,7 +24,10 @@ def write_vtk(spec, path: str | Path, point_data: dict | None = None) -> None:
     for k, v in (point_data or {}).items():
         cloud.point_data[k] = v
     path = Path(path)
-    cloud.save(path if path.suffix in (".vtp", ".vtk") else path.with_suffix(".vtp"))
+    if path.suffix not in (".vtp", ".vtk", ".vtu"):
+        raise ValueError(f"{path}: a VTK file of spheres is .vtp (ParaView's points), .vtu or .vtk.")
+    with atomic_file(path, path.suffix) as tmp:
+        (cloud.cast_to_unstructured_grid() if path.suffix == ".vtu" else cloud).save(tmp)
 
 
 def slice_png(spec, path: str | Path, axis: int = 2, position: float | None = None, dpi: int = 150) -> None:
@@ -53,4 +58,4 @@ def slice_png(spec, path: str | Path, axis: int = 2, position: float | None = No
     handles = [Line2D([], [], marker="o", ls="", color=c, label=PHASE_NAMES[p]) for p, c in PHASE_COLORS.items()]
     ax.legend(handles=handles, loc="upper right", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    save_figure(fig, path, dpi=dpi)

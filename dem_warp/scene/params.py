@@ -240,7 +240,7 @@ class Solver(Checked):
 @dataclass(frozen=True)
 class Output(Checked):
     """[output]: what a run writes and how often."""
-    record_every: int = param(500, "steps", "steps between two curve points", lo=1)
+    record_every: int = param(500, "steps", "steps between two curve points", lo=1, hi=10**9)
     snapshot_every: int = param(0, "points", "curve points between two VTK snapshots (0: none)", lo=0)
     checkpoint_every: int = param(20, "points", "curve points between two checkpoints (0: none)", lo=0)
     plots: bool = param(True, "-", "write the PNG plots")

@@ -74,6 +74,8 @@ class Protocol(Checked):
       servo_gain      fraction of the wall-contact correction applied per step (kernels.walls)
       servo_rate      servo speed cap as a strain rate of the wall's half-span, 1/s (0: 5 x the
                       larger of strain_rate and stress_rate / E)
+      check_every     a stress-controlled phase is also judged every this many steps between
+                      curve points further apart (a sparse curve ends it on time)
     """
 
     kind: str = param(ProtocolKind.UNIAXIAL_COMPRESSION, "-", "the test", choices=ProtocolKind)
@@ -96,6 +98,8 @@ class Protocol(Checked):
                               lo_open=True)
     servo_rate: float = param(0.0, "1/s", "servo speed cap as a strain rate (0: 5 x max(strain_rate, "
                                           "stress_rate / E))", lo=0.0)
+    check_every: int = param(1000, "steps", "a stress-controlled phase is judged at every curve point and, "
+                             "between points further apart, every this many steps (0: at the points only)", lo=0)
 
     def check(self) -> None:
         """The declared bounds (checked when made too, and again here after a change), then what

@@ -28,7 +28,8 @@ FIELDS = {section: {f.name: f for f in declared(type(obj))} for section, obj in 
 # keys added after checkpoints were first written, with the value the code had before them: left
 # out of the fingerprint at that value, so those checkpoints still resume (only) with that law
 LATER_KEYS = {("model", "alpha"): 3.7, ("model", "beta"): 2.198, ("model", "gamma"): 3.79,
-              ("physics", "softening_shear"): "kept", ("physics", "shear_rupture"): False}
+              ("physics", "softening_shear"): "kept", ("physics", "shear_rupture"): False,
+              ("protocol", "check_every"): 1000}
 
 
 class SceneError(ValueError):

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dem_warp.fileio import write_text
 from dem_warp.specimen.files import MORTAR_PHASE, PHASE_NAMES, Specimen
 
 SUFFIXES = {".h5": "dem-warp", ".hdf5": "dem-warp", ".txt": "yade", ".dat": "yade", ".yade": "yade",
@@ -63,7 +64,7 @@ def read_yade(path) -> Specimen:
 def write_yade(spec: Specimen, path) -> None:
     lines = ["# x y z r (m), written by dem-warp; load with yade.ymport.text(FILE)"]
     lines += [" ".join(f"{v:.17g}" for v in (*c, r)) for c, r in zip(spec.center, spec.radius)]
-    Path(path).write_text("\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")
 
 
 def read_liggghts(path) -> Specimen:
@@ -118,7 +119,7 @@ def write_liggghts(spec: Specimen, path, density: float = 2187.0) -> None:
     lines += ["", "Atoms", ""]
     for i, (c, r, p) in enumerate(zip(spec.center, spec.radius, spec.phase), 1):
         lines.append(f"{i} {int(p) + 1} {2 * r:.17g} {density:.17g} {c[0]:.17g} {c[1]:.17g} {c[2]:.17g}")
-    Path(path).write_text("\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")
 
 
 READERS = {"dem-warp": Specimen.load, "yade": read_yade, "liggghts": read_liggghts}

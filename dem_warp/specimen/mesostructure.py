@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dem_warp.fileio import atomic_file, atomic_h5
 from dem_warp.specimen.files import AGGREGATE_PHASE, MORTAR_PHASE, PORE_PHASE
 
 
@@ -63,20 +64,22 @@ class LabelVolume:
     def save(self, path: str | Path, dataset: str = "labels") -> None:
         path = Path(path)
         suffix = path.suffix.lower()
-        if suffix in (".tif", ".tiff"):
-            import tifffile
-            tifffile.imwrite(path, np.ascontiguousarray(self.labels.transpose(2, 1, 0)),
-                             metadata={"voxel_size_m": self.voxel_size, "origin_m": self.origin.tolist()})
-        elif suffix == ".npy":
-            np.save(path, self.labels)
-        elif suffix in (".h5", ".hdf5"):
-            import h5py
-            with h5py.File(path, "w") as f:
+        if suffix not in (".tif", ".tiff", ".npy", ".h5", ".hdf5"):
+            raise ValueError(f"{path}: unknown volume format {suffix!r} (use .tif, .npy or .h5).")
+        if suffix in (".h5", ".hdf5"):
+            with atomic_h5(path) as f:
                 f[dataset] = self.labels
                 f[dataset].attrs.update({"voxel_size": self.voxel_size, "origin": self.origin,
                                          "mortar_label": self.mortar_label, "pore_label": self.pore_label})
-        else:
-            raise ValueError(f"{path}: unknown volume format {suffix!r} (use .tif, .npy or .h5).")
+            return
+        with atomic_file(path, suffix) as tmp:
+            if suffix == ".npy":
+                with open(tmp, "wb") as f:      # np.save(name) would add .npy to the temporary's name
+                    np.save(f, self.labels)
+            else:
+                import tifffile
+                tifffile.imwrite(tmp, np.ascontiguousarray(self.labels.transpose(2, 1, 0)),
+                                 metadata={"voxel_size_m": self.voxel_size, "origin_m": self.origin.tolist()})
 
 
 def read_volume(path: str | Path, voxel_size: float, origin=(0.0, 0.0, 0.0), mortar_label: int = 0,
