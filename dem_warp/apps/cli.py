@@ -2,8 +2,14 @@
 from __future__ import annotations
 
 import argparse
+import errno
+import math
+import os
+import signal
 import sys
 from pathlib import Path
+
+from dem_warp.fileio import write_text
 
 
 def version_text() -> str:
@@ -18,6 +24,29 @@ def version_text() -> str:
 
 
 FORMATS = ("dem-warp", "yade", "liggghts")
+
+
+def number(lo: float | None = None, hi: float | None = None, open_lo: bool = True, kind=float):
+    """An argparse type: a finite number (``kind``), above ``lo`` (excluded with ``open_lo``) and at
+    most ``hi``; anything else is a usage error naming the option."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
+        if kind is float and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+        if lo is not None and (value < lo or (open_lo and value == lo)):
+            raise argparse.ArgumentTypeError(f"{text} must be {'>' if open_lo else '>='} {lo:g}")
+        if hi is not None and value > hi:
+            raise argparse.ArgumentTypeError(f"{text} must be <= {hi:g}")
+        return value
+    parse.__name__ = kind.__name__
+    return parse
+
+
+POSITIVE, FRACTION = number(0.0), number(-1.0, 0.5)
+COUNT, SEED = number(0, kind=int), number(0, open_lo=False, kind=int)
 
 
 class Parser(argparse.ArgumentParser):
@@ -63,6 +92,8 @@ def build_parser() -> Parser:
                      "all: many small specimens on one GPU); each folder gets what the scene alone writes")
     run.add_argument("--overwrite", action="store_true", help="replace the run in an existing result directory")
     run.add_argument("--resume", action="store_true", help="continue the run of the result directory from its checkpoint")
+    run.add_argument("--force-unlock", action="store_true", help="take over the folder's lock even where it cannot "
+                     "be checked (a run of another host, a damaged lock): only when that run is known to be gone")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     spec = ap.add_command(sub, "specimen", help="build a specimen: gmsh mesh, Jerier packing; writes HDF5")
     spec.add_argument("--scene", type=Path, help="take the [specimen] section of this scene (other options ignored)")
@@ -81,21 +112,25 @@ def build_parser() -> Parser:
     spec.add_argument("--volume-out", help="write the synthetic volume here (.tif, .npy or .h5)")
     spec.add_argument("--vtk", help="also write the spheres as VTK points (.vtu/.vtp) for ParaView")
     spec.add_argument("--slice-png", help="also write a slice view (PNG) through the middle")
-    spec.add_argument("--seed", type=int, default=0, help="seed of the packing and of the synthetic volume (0)")
+    spec.add_argument("--seed", type=SEED, default=0, help="seed of the packing and of the synthetic volume (0)")
     spec.add_argument("--out", type=Path, required=True, help="specimen file, .h5")
     spec.add_argument("--overwrite", action="store_true", help="replace an existing specimen file (never another "
-                      "kind of file)")
+                      "kind of file) and the side outputs (--vtk, --slice-png, --volume-out)")
     plot = ap.add_command(sub, "plot", help="PNG plots of a result file")
     plot.add_argument("result", type=Path, help="result file (result.h5 of 'dem-warp run')")
     plot.add_argument("--out", type=Path, help="folder of the plots (default: beside the result)")
     plot.add_argument("--format", nargs="+", default=["png"], choices=["png", "svg", "pdf"],
                       help="file formats of the plots (png; svg or pdf for papers)")
+    plot.add_argument("--overwrite", action="store_true", help="replace plots that another program or a person "
+                      "left there (a run's own are replaced anyway)")
     view = ap.add_command(sub, "view", help="pictures of a run's end state (damage cut, crack discs, phases), drawn "
                           "off-screen")
     view.add_argument("result_dir", type=Path, help="a run folder (the --out of 'dem-warp run')")
     view.add_argument("--out", type=Path, help="folder of the pictures (default: the run folder)")
     view.add_argument("--movie", action="store_true", help="also a GIF of the damage cut over the snapshots")
     view.add_argument("--matplotlib", action="store_true", help="draw with matplotlib even where VTK can render")
+    view.add_argument("--overwrite", action="store_true", help="replace pictures that another program or a person "
+                      "left there (those dem-warp drew are replaced anyway)")
     info = ap.add_command(sub, "info", help="summarise a specimen or result file")
     info.add_argument("file", type=Path, help="a dem-warp specimen or result file (.h5)")
     info.add_argument("--json", action="store_true", help="print the summary as JSON (SI units), for machines")
@@ -108,14 +143,14 @@ def build_parser() -> Parser:
     conv.add_argument("output", type=Path, help="file to write; its format from --to or its suffix")
     conv.add_argument("--from", dest="source", choices=FORMATS, help="format of the input (default: from its suffix)")
     conv.add_argument("--to", dest="target", choices=FORMATS, help="format of the output (default: from its suffix)")
-    conv.add_argument("--density", type=float, default=2187.0, help="density written to LIGGGHTS atoms, kg/m3 "
+    conv.add_argument("--density", type=POSITIVE, default=2187.0, help="density written to LIGGGHTS atoms, kg/m3 "
                                                                     "(default: the thesis' mortar, 2187)")
     conv.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     sw = ap.add_command(sub, "sweep", help="run the variants of a scene as tasks on dask.distributed")
     sw.add_argument("sweep", type=Path, help="sweep file, .toml ([sweep] scene, [sweep.grid], [[sweep.variants]])")
     sw.add_argument("--out", type=Path, help="sweep directory (default ./dem-warp-sweep-<name>)")
     sw.add_argument("--scheduler", help="address of an existing dask scheduler (default: a LocalCluster)")
-    sw.add_argument("--workers", type=int, help="LocalCluster workers (default: one per GPU, else per core)")
+    sw.add_argument("--workers", type=COUNT, help="LocalCluster workers (default: one per GPU, else per core)")
     sw.add_argument("--device", help="device of every task (default: each worker's GPU, else cpu)")
     sw.add_argument("--batch", action="store_true", help="step the tasks together in batches on one device (as "
                     "many as its memory holds, refilled as tasks end) instead of one task per worker")
@@ -124,18 +159,18 @@ def build_parser() -> Parser:
     idf = ap.add_command(sub, "identify", help="identify E, nu, T, C0 from macroscopic targets (MODEL.md §7)")
     idf.add_argument("--specimen", type=Path, required=True, help="specimen file the parameters are for (.h5)")
     idf.add_argument("--small", type=Path, help="a smaller specimen to identify on first (.h5)")
-    idf.add_argument("--young", type=float, help="macro Young's modulus, Pa (omitted: micro E kept, or found "
+    idf.add_argument("--young", type=POSITIVE, help="macro Young's modulus, Pa (omitted: micro E kept, or found "
                      "from --tension-strain)")
-    idf.add_argument("--poisson", type=float, help="macro Poisson ratio (omitted: micro nu kept)")
-    idf.add_argument("--tension-strain", type=float, help="axial strain at the tension peak (sets E when --young "
-                     "is not given)")
-    idf.add_argument("--compression-strain", type=float, help="axial strain at the compression peak (then E "
+    idf.add_argument("--poisson", type=FRACTION, help="macro Poisson ratio (omitted: micro nu kept)")
+    idf.add_argument("--tension-strain", type=POSITIVE, help="axial strain at the tension peak (sets E when "
+                     "--young is not given)")
+    idf.add_argument("--compression-strain", type=POSITIVE, help="axial strain at the compression peak (then E "
                      "is found from it, and zeta from --tension-strain)")
-    idf.add_argument("--tensile", type=float, help="tensile strength, Pa")
-    idf.add_argument("--compressive", type=float, help="compressive strength, Pa")
-    idf.add_argument("--triaxial", type=float, nargs=2, metavar=("CONFINEMENT", "PEAK"),
+    idf.add_argument("--tensile", type=POSITIVE, help="tensile strength, Pa")
+    idf.add_argument("--compressive", type=POSITIVE, help="compressive strength, Pa")
+    idf.add_argument("--triaxial", type=POSITIVE, nargs=2, metavar=("CONFINEMENT", "PEAK"),
                      help="a triaxial peak axial stress at a confinement, Pa")
-    idf.add_argument("--strain-rate", type=float, default=20.0, help="strain rate of the tests, 1/s (20)")
+    idf.add_argument("--strain-rate", type=POSITIVE, default=20.0, help="strain rate of the tests, 1/s (20)")
     idf.add_argument("--device", default="cpu", help="cpu or cuda (cpu)")
     idf.add_argument("--batch", action="store_true", help="the strength stage as rounds of trial runs stepped "
                      "together (a few rounds of one run's time each on a GPU)")
@@ -143,19 +178,83 @@ def build_parser() -> Parser:
     return ap
 
 
+class QuietStdout:
+    """Standard output that a reader who went away (a closed pipe: ``| head``) or a full device
+    cannot stop: after the first failed write it writes nothing more, and says once why on
+    stderr. A run's results are in its files, so the run goes on."""
+
+    def __init__(self, stream):
+        self.stream, self.failed = stream, None
+
+    def write(self, text):
+        if self.failed is None:
+            try:
+                return self.stream.write(text)
+            except OSError as err:
+                self.fail(err)
+        return len(text)
+
+    def flush(self):
+        if self.failed is None:
+            try:
+                self.stream.flush()
+            except OSError as err:
+                self.fail(err)
+
+    def fail(self, err: OSError) -> None:
+        """From now on nothing is written; the stream's own flush at exit goes to /dev/null."""
+        self.failed = err
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self.stream.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
+
+
+# what a command needs of the address space with Warp, HDF5 and VTK loaded (measured on this
+# project's CPU machine, a small run and its VTK pictures: 2.0 GiB runs; 1.6 GiB crashes in VTK,
+# 1.1-1.4 GiB fail to load a library, 0.9 GiB crashes at Warp's start)
+ADDRESS_SPACE_NEEDED = 2 << 30
+
+
+def check_address_space() -> None:
+    """Refuses to start under an address-space limit (ulimit -v) too small for the libraries."""
+    import resource
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY and soft < ADDRESS_SPACE_NEEDED:
+        raise MemoryError(f"the address-space limit is {soft / 2**30:.2f} GiB (ulimit -v), below the "
+                          f"{ADDRESS_SPACE_NEEDED / 2**30:.0f} GiB dem-warp needs to load Warp, HDF5 and VTK: raise "
+                          "it (ulimit -v unlimited).")
+
+
 def main(argv=None) -> int:
     """The command line. Every expected failure (a bad scene, option or file, a diverging run, a
     failed write) exits with status 1 and one message naming the file or key, the cause and the
-    remedy; usage errors exit with 2 (argparse); Ctrl-C and SIGTERM with 130 and 143 after a
-    checkpoint. ``--debug`` shows the traceback instead."""
+    remedy; usage errors exit with 2 (argparse); SIGINT, SIGTERM and SIGHUP with 130, 143 and 129
+    (a run after its checkpoint). ``--debug`` shows the traceback instead, for every command."""
     args = build_parser().parse_args(argv)
     command = {"identify": _identify, "sweep": _sweep, "specimen": _specimen, "plot": _plot, "info": _info,
                "view": _view, "scenes": _scenes, "convert": _convert}.get(args.command, _run)
+    given = sys.stdout
+    if not isinstance(given, QuietStdout):
+        sys.stdout = QuietStdout(given)
     try:
-        return command(args)
+        if hasattr(signal, "SIGPIPE"):
+            signal.signal(signal.SIGPIPE, signal.SIG_IGN)      # a closed pipe is an error to handle, not a kill
+        check_address_space()
+        status = command(args)
+        sys.stdout.flush()
+        failed = sys.stdout.failed
+        if failed is not None and failed.errno != errno.EPIPE:      # a closed pipe: its reader wanted no more
+            print(f"dem-warp {args.command}: writing to standard output failed ({failed.strerror}).",
+                  file=sys.stderr)
+            return 1
+        return status
     except SystemExit:
         raise
-    except KeyboardInterrupt:       # before a run's steps began (nothing to checkpoint yet)
+    except KeyboardInterrupt:       # a second signal, or one before a command could note it
         print(f"dem-warp {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as err:       # noqa: BLE001 - one error path: the message, not the traceback
@@ -163,41 +262,53 @@ def main(argv=None) -> int:
         if isinstance(err, Interrupted):
             print(f"dem-warp {args.command}: {err}", file=sys.stderr)
             return err.exit_status
-        message = user_message(err)
+        message = user_message(err, args.command)
         if args.debug or message is None:
             raise
         sys.exit(f"dem-warp {args.command}: {message}")
+    finally:
+        sys.stdout = given
 
 
 def _run(args) -> int:
+    from dem_warp.apps.errors import user_message
     from dem_warp.apps.job import run_scene, run_scenes_batched
-    from dem_warp.scene.schema import SceneError
     names = args.scene or [None]
-    try:
-        scenes = [scene_of_argument(name, args.overrides) for name in names]
-        if len(scenes) == 1 and not args.batch:
-            scene, text, name = scenes[0]
-            out = args.out or Path(f"dem-warp-{name}")
-            summaries = [run_scene(scene, out, scene_text=text, device=args.device, overwrite=args.overwrite,
-                                   resume=args.resume, progress=not args.quiet)]
+    scenes = [scene_of_argument(name, args.overrides) for name in names]     # all checked before any runs
+    if len(scenes) == 1 and not args.batch:
+        scene, text, name = scenes[0]
+        out = args.out or Path(f"dem-warp-{name}")
+        summaries = [run_scene(scene, out, scene_text=text, device=args.device, overwrite=args.overwrite,
+                               resume=args.resume, progress=not args.quiet, force_unlock=args.force_unlock)]
+    else:
+        folders = scene_folders([name for _, _, name in scenes], args.out)
+        jobs = [(scene, out, text) for (scene, text, _), out in zip(scenes, folders)]
+        if args.batch:
+            summaries = run_scenes_batched(jobs, device=args.device, overwrite=args.overwrite,
+                                           resume=args.resume)
         else:
-            folders = scene_folders([name for _, _, name in scenes], args.out)
-            jobs = [(scene, out, text) for (scene, text, _), out in zip(scenes, folders)]
-            if args.batch:
-                summaries = run_scenes_batched(jobs, device=args.device, overwrite=args.overwrite,
-                                               resume=args.resume)
-            else:
-                summaries = [run_scene(scene, out, scene_text=text, device=args.device, overwrite=args.overwrite,
-                                       resume=args.resume, progress=not args.quiet) for scene, out, text in jobs]
-    except (SceneError, FileNotFoundError, ValueError) as err:
-        sys.exit(f"dem-warp run: {err}")
+            summaries = []
+            for scene, out, text in jobs:       # one scene's failure is its own: the others run
+                try:
+                    summaries.append(run_scene(scene, out, scene_text=text, device=args.device,
+                                               overwrite=args.overwrite, resume=args.resume,
+                                               progress=not args.quiet, force_unlock=args.force_unlock))
+                except Exception as err:       # noqa: BLE001 - reported with its scene, the rest go on
+                    from dem_warp.apps.errors import Interrupted
+                    message = user_message(err, "run")
+                    if isinstance(err, Interrupted) or message is None or args.debug:
+                        raise
+                    summaries.append({"error": message, "out": str(out)})
+                if "error" not in summaries[-1]:
+                    print_summary(summaries[-1])
+                    summaries[-1]["printed"] = True
     failed = 0
     for summary in summaries:
         if "error" in summary:
             failed += 1
-            print(f"{summary['out']}: FAILED: {summary['error']}")
-            continue
-        print_summary(summary)
+            print(f"dem-warp run: {summary['out']}: FAILED: {summary['error']}", file=sys.stderr)
+        elif not summary.get("printed"):
+            print_summary(summary)
     return 1 if failed else 0
 
 
@@ -238,12 +349,17 @@ def parse_overrides(items: list[str]) -> dict:
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
-        if not sep or "." not in key.strip():
+        if not sep or "." not in key.strip() or not all(part.strip() for part in key.split(".")):
             raise SceneError(f"--set {item!r}: write SECTION.KEY=VALUE, e.g. --set protocol.strain_rate=2.0.")
+        if any(c in item for c in "\n\r\x00"):
+            raise SceneError(f"--set {item!r}: a value is one line (it holds a line break).")
         try:
-            out[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
+            parsed = tomllib.loads(f"v = {value.strip()}")
         except tomllib.TOMLDecodeError:
-            out[key.strip()] = value.strip()
+            parsed = {"v": value.strip()}      # a bare word: a string
+        if set(parsed) != {"v"}:
+            raise SceneError(f"--set {item!r}: the value must be one TOML value (a number, true, a quoted string).")
+        out[key.strip()] = parsed["v"]
     return out
 
 
@@ -253,6 +369,9 @@ def scene_of_argument(scene, overrides: list[str]) -> tuple[dict, str, str]:
     from dem_warp.scene.builtin import builtin_scenes, scene_text
     from dem_warp.scene.schema import SceneError, parse_scene_text, read_scene_file, scene_from_dict
     from dem_warp.apps.sweep import apply_overrides
+    if scene is not None and not str(scene).strip():
+        raise SceneError("dem-warp run '': an empty scene name; give a scene file, a built-in scene's name, or "
+                         "nothing for the demo.")
     name = scene or "demo"
     path = Path(name)
     if path.suffix != ".toml" and not path.exists() and name in builtin_scenes():
@@ -286,18 +405,15 @@ def _scenes(args) -> int:
     target = where / f"{name}.toml"
     if target.exists():
         sys.exit(f"dem-warp scenes: {target} exists; it is left as it is.")
-    target.write_text(scene_text(name))
+    write_text(target, scene_text(name))
     print(target)
     return 0
 
 
 def _convert(args) -> int:
     from dem_warp.specimen.convert import convert
-    try:
-        written = convert(args.input, args.output, args.source, args.target, density=args.density,
-                          overwrite=args.overwrite)
-    except (ValueError, FileNotFoundError, FileExistsError) as err:
-        sys.exit(f"dem-warp convert: {err}")
+    written = convert(args.input, args.output, args.source, args.target, density=args.density,
+                      overwrite=args.overwrite)
     print(f"{written} spheres written to {args.output}")
     return 0
 
@@ -329,12 +445,12 @@ def _identify(args) -> int:
                           device=args.device, batched=args.batch)
     except UnreachableTarget as err:      # the runs made so far are kept
         if args.out:
-            args.out.write_text(json.dumps({"error": str(err), "runs": runs_of(err.runs)}, indent=1))
+            write_text(args.out, json.dumps({"error": str(err), "runs": runs_of(err.runs)}, indent=1))
         sys.exit(f"dem-warp identify: {err}" + (f" (runs so far in {args.out})" if args.out else ""))
     print(report.format())
     if args.out:
         m = report.material
-        args.out.write_text(json.dumps({
+        write_text(args.out, json.dumps({
             "material": {k: getattr(m, k) for k in ("young", "poisson", "cohesion", "tensile_strength", "softening",
                                                    "internal_friction_angle", "contact_friction_angle", "density")},
             "residuals": report.residuals, "confirmed": report.confirmed, "runs": runs_of(report.runs)}, indent=1))
@@ -343,37 +459,27 @@ def _identify(args) -> int:
 
 
 def _sweep(args) -> int:
-    from dem_warp.scene.schema import SceneError
-    from dem_warp.apps.sweep import load_sweep, run_sweep
-    try:
-        base, tasks, base_dir = load_sweep(args.sweep)
-        if args.overrides:
-            from dem_warp.apps.sweep import apply_overrides
-            base = apply_overrides(base, parse_overrides(args.overrides))
-    except SceneError as err:
-        sys.exit(f"dem-warp sweep: {err}")
-    out = args.out or Path(f"dem-warp-sweep-{args.sweep.stem}")
     import importlib.util
-    try:
-        if args.batch:
-            if args.scheduler or args.workers:
-                sys.exit("dem-warp sweep: --batch runs the tasks on one device in this process; it takes no "
-                         "--scheduler or --workers.")
-            from dem_warp.apps.sweep import run_batched
-            rows = run_batched(base, tasks, out, base_dir=base_dir, device=args.device)
-        elif importlib.util.find_spec("distributed") is None:
-            if args.scheduler or args.workers:
-                sys.exit("dem-warp sweep: --scheduler and --workers need dask.distributed: "
-                         "python3 -m pip install \"dem-warp[sweep]\".")
-            print("dem-warp sweep: dask.distributed is not installed, so the tasks run one after the other here "
-                  "(python3 -m pip install \"dem-warp[sweep]\" for parallel workers).", file=sys.stderr)
-            from dem_warp.apps.sweep import run_serial
-            rows = run_serial(base, tasks, out, base_dir=base_dir, device=args.device)
-        else:
-            rows = run_sweep(base, tasks, out, base_dir=base_dir, scheduler=args.scheduler, workers=args.workers,
-                             device=args.device)
-    except SceneError as err:
-        sys.exit(f"dem-warp sweep: {err}")
+    from dem_warp.apps.sweep import apply_overrides, load_sweep, run_batched, run_serial, run_sweep
+    base, tasks, base_dir = load_sweep(args.sweep)
+    if args.overrides:
+        base = apply_overrides(base, parse_overrides(args.overrides))
+    out = args.out or Path(f"dem-warp-sweep-{args.sweep.stem}")
+    if args.batch:
+        if args.scheduler or args.workers:
+            sys.exit("dem-warp sweep: --batch runs the tasks on one device in this process; it takes no "
+                     "--scheduler or --workers.")
+        rows = run_batched(base, tasks, out, base_dir=base_dir, device=args.device)
+    elif importlib.util.find_spec("distributed") is None:
+        if args.scheduler or args.workers:
+            sys.exit("dem-warp sweep: --scheduler and --workers need dask.distributed: "
+                     "python3 -m pip install \"dem-warp[sweep]\".")
+        print("dem-warp sweep: dask.distributed is not installed, so the tasks run one after the other here "
+              "(python3 -m pip install \"dem-warp[sweep]\" for parallel workers).", file=sys.stderr)
+        rows = run_serial(base, tasks, out, base_dir=base_dir, device=args.device)
+    else:
+        rows = run_sweep(base, tasks, out, base_dir=base_dir, scheduler=args.scheduler, workers=args.workers,
+                         device=args.device)
     for r in rows:
         peak = r.get("peak_axial_stress")
         shown = f"peak {peak / 1e6:8.2f} MPa" if isinstance(peak, float) and peak == peak else ""
@@ -384,27 +490,27 @@ def _sweep(args) -> int:
 
 
 def _plot(args) -> int:
-    from dem_warp.output.results import plot_result, read_result
-    try:
-        result = read_result(args.result)
-    except (FileNotFoundError, ValueError) as err:
-        sys.exit(f"dem-warp plot: {err}")
+    from dem_warp.output.result_folder import writing_into
+    from dem_warp.output.results import PLOTS, plot_result, read_result
+    result = read_result(args.result)
     out = args.out or args.result.parent
-    out.mkdir(parents=True, exist_ok=True)
-    for p in plot_result(result, out, tuple(args.format)):
+    names = [f"{name}.{fmt}" for name in PLOTS for fmt in args.format]
+    with writing_into(out, names, args.overwrite):
+        paths = plot_result(result, out, tuple(args.format))
+    for p in paths:
         print(p)
     return 0
 
 
 def _view(args) -> int:
-    from dem_warp.output.pictures import render
+    from dem_warp.output.pictures import MOVIE, PICTURES, render
+    from dem_warp.output.result_folder import writing_into
     if not (args.result_dir / "result.h5").exists():
         sys.exit(f"dem-warp view: {args.result_dir} holds no result.h5 (give the --out folder of 'dem-warp run').")
-    try:
-        paths, how = render(args.result_dir, args.out, movie=args.movie,
+    out = args.out or args.result_dir
+    with writing_into(out, list(PICTURES) + ([MOVIE] if args.movie else []), args.overwrite):
+        paths, how = render(args.result_dir, out, movie=args.movie,
                             backend="matplotlib" if args.matplotlib else "auto")
-    except ValueError as err:
-        sys.exit(f"dem-warp view: {err}")
     print(f"drawn with {how}")
     for p in paths:
         print(p)
@@ -482,9 +588,13 @@ def _info(args) -> int:
 def check_specimen_out(path: Path, overwrite: bool) -> None:
     """``specimen --out``: a new file, or with --overwrite an existing specimen file (never a
     result, a checkpoint or a file of another program); the folder must be writable."""
+    from dem_warp.fileio import NAME_MAX
     from dem_warp.output.result_folder import check_writable
     if path.is_dir():
         sys.exit(f"dem-warp specimen: --out {path} is a directory; give a file name ending in .h5.")
+    if len(path.name.encode()) > NAME_MAX:
+        sys.exit(f"dem-warp specimen: --out {path.name[:40]}...: the name is {len(path.name.encode())} bytes, more "
+                 f"than the {NAME_MAX} a file name may have.")
     check_writable(path.parent if str(path.parent) else Path("."))
     if not path.exists():
         return
@@ -504,24 +614,27 @@ def check_specimen_out(path: Path, overwrite: bool) -> None:
 def _specimen(args) -> int:
     from dem_warp.specimen.build import build_specimen
     from dem_warp.specimen.report import format_report
+    from dem_warp.apps.errors import StopSignals
+    from dem_warp.fileio import refuse_existing
     if args.scene is not None:
-        from dem_warp.scene.schema import SceneError, load_scene
-        try:
-            sp = load_scene(args.scene)[0]["specimen"]
-        except SceneError as err:
-            sys.exit(f"dem-warp specimen: {err}")
+        from dem_warp.scene.schema import load_scene
+        sp = load_scene(args.scene)[0]["specimen"]
         args.shape, args.size, args.height = sp["shape"], sp["size"], sp["height"] or None
         args.rmin, args.rmax, args.k1, args.seed = sp["r_min"], sp["r_max"], sp["k1"], sp["seed"]
         args.mesostructure, args.voxel_size = sp["mesostructure"] or None, sp["voxel_size"]
     check_specimen_out(args.out, args.overwrite)
-    try:
+    for option, side in (("--vtk", args.vtk), ("--slice-png", args.slice_png), ("--volume-out", args.volume_out)):
+        if side:       # before the build: a file that is there stays unless --overwrite
+            refuse_existing(side, args.overwrite, option)
+    with StopSignals() as signals:      # a signal stops the build between its stages, nothing written
         spec, report = build_specimen(args.shape, args.size, args.height, args.rmin, args.rmax, args.k1,
                                       mesh_file=args.mesh, mesostructure=args.mesostructure, seed=args.seed,
                                       voxel_size=args.voxel_size, mortar_label=args.mortar_label,
-                                      pore_label=args.pore_label, dataset=args.dataset, volume_out=args.volume_out)
-    except (ValueError, FileNotFoundError) as err:
-        sys.exit(f"dem-warp specimen: {err}")
-    spec.save(args.out)
+                                      pore_label=args.pore_label, dataset=args.dataset, volume_out=args.volume_out,
+                                      stop=signals.stop_here)
+        signals.stop_here()
+        signals.deferring = True       # the files are written whole
+        spec.save(args.out)
     print(format_report(report))
     print(f"specimen written to {args.out}")
     if args.vtk:

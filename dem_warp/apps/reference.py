@@ -16,6 +16,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+from dem_warp.fileio import write_text
+
 ROOT = Path(__file__).resolve().parents[2]
 MAP_BEGIN = "<!-- file map: `python -m dem_warp.apps.reference --readme README.md` makes this block; do not edit it -->"
 MAP_END = "<!-- end of the file map -->"
@@ -105,11 +107,11 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--readme"]:
         path = Path(argv[1])
-        path.write_text(readme_with_map(path.read_text()))
+        write_text(path, readme_with_map(path.read_text()))
         return 0
     text = reference_markdown()
     if argv:
-        Path(argv[0]).write_text(text)
+        write_text(argv[0], text)
     else:
         print(text, end="")
     return 0

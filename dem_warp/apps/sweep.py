@@ -23,8 +23,10 @@ import traceback
 from pathlib import Path
 
 import numpy as np
+from h5py import string_dtype
 
 from dem_warp.apps.errors import Interrupted
+from dem_warp.fileio import atomic_file, atomic_h5, keeping, write_text
 from dem_warp.output.results import derived_quantities, read_result
 from dem_warp.scene.schema import SCHEMA, SceneError, scene_from_dict
 
@@ -49,10 +51,14 @@ def apply_overrides(base: dict, overrides: dict) -> dict:
     """The raw scene dict with dotted keys set (validated later with the whole scene)."""
     data = copy.deepcopy(base)
     for key, value in overrides.items():
-        parts = key.split(".")
+        parts = str(key).split(".")
+        if not all(parts):
+            raise SceneError(f"{key!r}: a key is SECTION.KEY, e.g. protocol.strain_rate.")
         node = data
-        for p in parts[:-1]:
+        for k, p in enumerate(parts[:-1]):
             node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise SceneError(f"{key!r}: {'.'.join(parts[:k + 1])} is a value, not a section.")
         node[parts[-1]] = value
     return data
 
@@ -111,7 +117,7 @@ def run_task(base: dict, overrides: dict, out_dir: str, base_dir: str | None, de
             resume = (Path(out_dir) / "checkpoint.h5").exists()     # a killed task continues
             run_scene(scene, out_dir, scene_text=json.dumps(apply_overrides(base, overrides), default=str),
                       device=device, overwrite=not resume, resume=resume, progress=False)
-            (Path(out_dir) / "variant.json").write_text(json.dumps(overrides, indent=1, default=str))
+            write_variant(Path(out_dir), overrides)
             row["status"] = "done (resumed)" if resume else "done"
         row.update(derived_quantities(read_result(result_file)))
         row["error"] = ""
@@ -122,6 +128,12 @@ def run_task(base: dict, overrides: dict, out_dir: str, base_dir: str | None, de
         row["error"] = f"{type(err).__name__}: {err}"
         row["traceback"] = traceback.format_exc(limit=3)
     return row
+
+
+def write_variant(folder: Path, overrides: dict) -> None:
+    """The task's overrides beside its result (its folder's ledger owns the file, as the run's)."""
+    with keeping(folder):
+        write_text(folder / "variant.json", json.dumps(overrides, indent=1, default=str))
 
 
 def worker_device() -> str:
@@ -281,7 +293,7 @@ def run_batched_sweeps(sweeps: list[tuple], *, base_dir=None, device: str | None
         if "error" in summary:
             row.update(status="failed", error=summary["error"])
             continue
-        item[1].joinpath("variant.json").write_text(json.dumps(task, indent=1, default=str))
+        write_variant(item[1], task)
         row["status"] = "done (resumed)" if item[3] else "done"
     for rows, out_dir in tables:
         for row in rows:
@@ -303,17 +315,16 @@ def table_unit(column: str) -> str:
 
 
 def write_table(rows: list[dict], out_dir: Path) -> None:
-    import h5py
     keys = []
     for r in rows:
         for k in r:
             if k not in keys and k != "traceback":
                 keys.append(k)
-    with open(out_dir / "sweep.csv", "w", newline="") as f:
+    with atomic_file(out_dir / "sweep.csv") as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
-    with h5py.File(out_dir / "sweep.h5", "w") as f:
+    with atomic_h5(out_dir / "sweep.h5") as f:
         f.attrs["format"] = "dem-warp-sweep"
         f.attrs["version"] = 1
         for k in keys:
@@ -322,7 +333,7 @@ def write_table(rows: list[dict], out_dir: Path) -> None:
                 d = f.create_dataset(k.replace("/", "_"), data=np.asarray(values, dtype=float))
             else:
                 d = f.create_dataset(k.replace("/", "_"), data=np.asarray([str(v) for v in values], dtype=object),
-                                     dtype=h5py.string_dtype())
+                                     dtype=string_dtype())
             d.attrs["units"] = table_unit(k)
 
 
@@ -409,7 +420,18 @@ def load_sweep(path) -> tuple[dict, list[dict], Path]:
             raise SceneError(f"[sweep] scene {scene_path} does not exist.")
         base = read_scene_file(scene_path)[0]
         base_dir = scene_path.parent
-    tasks = variants_of(sweep.get("grid"), sweep.get("variants"))
+    if "scene" in sweep and not isinstance(sweep["scene"], str):
+        raise SceneError(f"{path}: [sweep] scene = {sweep['scene']!r} must be the name of a scene file (a string).")
+    grid, variants = sweep.get("grid"), sweep.get("variants")
+    if grid is not None and not isinstance(grid, dict):
+        raise SceneError(f"{path}: [sweep.grid] must be a table of KEY = [values], not {grid!r}.")
+    if variants is not None and not (isinstance(variants, list) and all(isinstance(v, dict) for v in variants)):
+        raise SceneError(f"{path}: [[sweep.variants]] must be tables of KEY = value, not {variants!r}.")
+    for key, values in (grid or {}).items():
+        if isinstance(values, dict):
+            raise SceneError(f"{path}: [sweep.grid] {key} must be a list of values (write the key dotted: "
+                             f"\"{key}.NAME\" = [...]).")
+    tasks = variants_of(grid, variants)
     for t in tasks:        # every variant must make a valid scene before anything runs
         scene_from_dict(apply_overrides(base, t), base_dir)
     return base, tasks, base_dir

@@ -24,6 +24,7 @@ import numpy as np
 from dem_warp.fileio import atomic_file, save_figure
 
 PICTURES = ("view_damage.png", "view_phases.png", "view_cracks.png", "view_cracks_by_type.png")
+MOVIE = "view_damage.gif"
 _PROBE = """
 import numpy as np, pyvista as pv
 p = pv.Plotter(off_screen=True, window_size=(64, 48))

@@ -23,7 +23,7 @@ import socket
 import sys
 import tempfile
 import time
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 from dem_warp.fileio import MANIFEST, Ledger, keeping
@@ -79,6 +79,24 @@ def read_lock(lock: Path) -> dict | None:
     if not (isinstance(data, dict) and isinstance(data.get("pid"), int) and isinstance(data.get("host"), str)):
         return None
     return {"pid": data["pid"], "host": data["host"], "started": str(data.get("started", "?"))}
+
+
+@contextmanager
+def writing_into(folder, names, overwrite: bool = False):
+    """A command (``plot``, ``view``) writes ``names`` into ``folder``: a file there that no
+    dem-warp command wrote (the folder's ledger says which) stays unless ``overwrite``; what the
+    block writes joins the ledger."""
+    folder = Path(folder)
+    if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+        raise FileExistsError(f"{folder} is a link or a file; give a folder for the pictures.")
+    folder.mkdir(parents=True, exist_ok=True)
+    ledger = Ledger(folder)
+    taken = [n for n in names if (folder / n).exists() and not ledger.owns(n)]
+    if taken and not overwrite:
+        raise FileExistsError(f"{folder} holds {', '.join(taken)}, which dem-warp did not write (or which "
+                              "changed since): move them, or pass --overwrite to replace them.")
+    with keeping(folder):
+        yield
 
 
 class OutputDir:

@@ -20,6 +20,7 @@ import numpy as np
 from dem_warp.fileio import atomic_file, atomic_h5, reading, save_figure
 
 FORMAT = "dem-warp-result"
+PLOTS = ("stress_strain", "volumetric", "damage")        # the plots of a result, each in its formats
 VERSION = 2
 READS = (1, 2)
 CURVE_REQUIRED = ("step", "time", "axial_strain", "axial_stress", "lateral_strain", "lateral_stress",
@@ -118,7 +119,9 @@ def sphere_table(model, state, damage: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def read_result(path) -> dict:
-    """{'attrs', 'curve', 'summary', 'scene'}; refuses files of another format or version."""
+    """{'attrs', 'curve', 'summary', 'scene'} (and, version 2, 'cracks', 'spheres'); refuses files
+    of another format or version, and a result that lacks what every reader of it uses
+    (:func:`check_result`), naming the missing dataset."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"result file {path} does not exist.")
@@ -128,6 +131,9 @@ def read_result(path) -> dict:
         if int(f.attrs.get("version", -1)) not in READS:
             raise ValueError(f"{path} has result version {f.attrs.get('version')}; this dem-warp reads "
                              f"versions {', '.join(map(str, READS))}.")
+        if "curve" not in f or "summary" not in f:
+            raise ValueError(f"{path} lacks its {'curve' if 'curve' not in f else 'summary'} group: the file is "
+                             "damaged or not a dem-warp result.")
         attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
         curve = {k: f["curve"][k][()] for k in f["curve"]}
         summary = {}
@@ -143,7 +149,49 @@ def read_result(path) -> dict:
                 out[group] = {k: f[group][k][()] for k in f[group]}
                 if "legend" in f[group].attrs:
                     out[f"{group}_legend"] = {int(k): v for k, v in json.loads(f[group].attrs["legend"]).items()}
+    check_result(out, path)
     return out
+
+
+def check_result(result: dict, path) -> None:
+    """What every reader of a result uses is there and is numbers of the right shape: the curve's
+    required columns (1-D, one length, at least one point), the attributes, and, where the groups
+    are (version 2), the spheres' and the cracks' columns."""
+    curve, attrs = result["curve"], result["attrs"]
+    missing = [f"curve/{k}" for k in CURVE_REQUIRED if k not in curve] + \
+        [f"attribute {k}" for k in ATTRS_REQUIRED if k not in attrs]
+    if missing:
+        raise ValueError(f"{path} lacks {', '.join(missing)}: the file is damaged or of another program.")
+    lengths = set()
+    for k, v in curve.items():
+        v = np.asarray(v)
+        if v.ndim != 1 or not np.issubdtype(v.dtype, np.number):
+            raise ValueError(f"{path}: curve/{k} is {v.dtype} of shape {v.shape}, not a column of numbers.")
+        lengths.add(len(v))
+    if len(lengths) != 1 or 0 in lengths:
+        raise ValueError(f"{path}: the curve's columns have {sorted(lengths)} points (one length, at least one "
+                         "point expected).")
+    for key in ("n_spheres", "n_links", "steps"):
+        if key in attrs and not isinstance(attrs[key], (int, np.integer)):
+            raise ValueError(f"{path}: attribute {key} = {attrs[key]!r} is not an integer.")
+    from dem_warp.output.cracks import COLUMNS
+    for group, columns, vectors in (("spheres", SPHERE_COLUMNS, ("position", "displacement", "velocity")),
+                                    ("cracks", COLUMNS, ("position", "normal"))):
+        table = result.get(group)
+        if table is None:
+            continue
+        lacking = [f"{group}/{k}" for k in columns if k not in table]
+        if lacking:
+            raise ValueError(f"{path} lacks {', '.join(lacking)}: the file is damaged or of another program.")
+        n = {len(np.asarray(table[k])) for k in columns}
+        if len(n) != 1:
+            raise ValueError(f"{path}: the columns of {group} have {sorted(n)} rows (one count expected).")
+        for k in columns:
+            v = np.asarray(table[k])
+            want = 2 if k in vectors else 1
+            if v.ndim != want or (want == 2 and v.shape[1] != 3) or not np.issubdtype(v.dtype, np.number):
+                raise ValueError(f"{path}: {group}/{k} is {v.dtype} of shape {v.shape}; "
+                                 f"{'(N, 3) numbers' if want == 2 else 'a column of numbers'} expected.")
 
 
 def write_csv(path, curve: dict) -> None:

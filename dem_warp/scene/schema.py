@@ -32,6 +32,10 @@ LATER_KEYS = {("model", "alpha"): 3.7, ("model", "beta"): 2.198, ("model", "gamm
               ("protocol", "check_every"): 1000}
 
 
+MAX_SCENE_BYTES = 1 << 20        # a scene is a few keys; a larger file is something else
+MAX_NESTING = 8                  # [materials.mortar] and a sweep's [[sweep.variants]] nest three
+
+
 class SceneError(ValueError):
     """A scene that cannot run; the message says which key and what is expected."""
 
@@ -71,6 +75,9 @@ def _check_ranges(s: dict) -> None:
         if not (0.0 < sp["r_min"] < sp["r_max"] < sp["size"]):
             raise SceneError(f"[specimen] needs 0 < r_min < r_max < size (m); got r_min = {sp['r_min']}, "
                              f"r_max = {sp['r_max']}, size = {sp['size']}.")
+        if sp["height"] and not (2.0 * sp["r_max"] < sp["height"] <= 10.0):
+            raise SceneError(f"[specimen] height = {sp['height']} m must hold more than one sphere (> 2 r_max = "
+                             f"{2 * sp['r_max']:g} m) and be at most 10 m (0: the side, or twice the diameter).")
     for name in ("mortar", "rock"):
         mat = s["materials"][name]
         if 0 < mat["young"] < 1e6:
@@ -123,8 +130,15 @@ def read_scene_file(path) -> tuple[dict, str]:
         raise SceneError(f"scene file {path} does not exist.")
     if path.is_dir():
         raise SceneError(f"{path} is a directory, not a scene file (.toml).")
+    if not path.is_file():
+        raise SceneError(f"{path} is not a regular file (a device or a pipe): give a scene file (.toml).")
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as f:
+            raw = f.read(MAX_SCENE_BYTES + 1)
+        if len(raw) > MAX_SCENE_BYTES:
+            raise SceneError(f"scene file {path} is over {MAX_SCENE_BYTES // 1024} KiB: a scene is a few keys; "
+                             "give the specimen as a file ([specimen] file).")
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
         raise SceneError(f"scene file {path} is not UTF-8 text (TOML files are UTF-8; byte {err.start} cannot be "
                          "read): save it as UTF-8.") from None
@@ -133,9 +147,26 @@ def read_scene_file(path) -> tuple[dict, str]:
 
 def parse_scene_text(text: str, where) -> dict:
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SceneError(f"{where}: not valid TOML: {err}") from None
+    except RecursionError:
+        raise SceneError(f"{where}: its tables or arrays are nested too deep to read (a scene nests two "
+                         "levels).") from None
+    if nesting(data) > MAX_NESTING:
+        raise SceneError(f"{where}: nested {nesting(data)} levels deep; a scene nests at most {MAX_NESTING}.")
+    return data
+
+
+def nesting(value, depth: int = 0) -> int:
+    """How deep tables and arrays nest in a parsed TOML value (stops counting past MAX_NESTING)."""
+    if depth > MAX_NESTING:
+        return depth
+    if isinstance(value, dict):
+        return max((nesting(v, depth + 1) for v in value.values()), default=depth + 1)
+    if isinstance(value, list):
+        return max((nesting(v, depth + 1) for v in value), default=depth + 1)
+    return depth
 
 
 def load_scene(path) -> tuple[dict, str]:

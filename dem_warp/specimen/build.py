@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from pathlib import Path
 
 from dem_warp.scene.params import SpecimenOptions
 from dem_warp.specimen.jerier import jerier_packing
@@ -61,7 +62,13 @@ def check_build_inputs(shape, size, height, r_min, r_max, k1, voxel_size, mesost
     if not r_min < r_max:
         raise ValueError(f"R_min = {r_min} and R_max = {r_max} must satisfy 0 < R_min < R_max (m).")
     if mesh_file is not None:
+        if not Path(mesh_file).is_file():
+            raise FileNotFoundError(f"mesh file {mesh_file} does not exist.")
         return
+    for name, value in (("size", size), ("height", height)):
+        if value is not None and not value > 2.0 * r_max:
+            raise ValueError(f"{name} = {value} m holds no sphere of R_max = {r_max} m: the specimen must be "
+                             f"larger than 2 R_max = {2 * r_max:g} m (SI: m).")
     h = height or (2.0 * size if shape == "cylinder" else size)
     n = estimated_spheres(specimen_volume(shape, size, h), r_min, r_max)
     need = n * HOST_BYTES_PER_SPHERE
@@ -79,9 +86,12 @@ def build_specimen(shape: str = SpecimenOptions.shape, size: float = SpecimenOpt
                    k1: float = SpecimenOptions.k1, mesh_file=None, mesostructure: str | None = None,
                    seed: int = SpecimenOptions.seed, voxel_size: float = SpecimenOptions.voxel_size,
                    mortar_label: int = 0, pore_label: int = 1, dataset: str = "labels",
-                   volume_origin=(0.0, 0.0, 0.0), volume_out=None) -> tuple[Specimen, dict]:
+                   volume_origin=(0.0, 0.0, 0.0), volume_out=None, stop=None) -> tuple[Specimen, dict]:
     """Specimen and its report. ``mesostructure``: None (all mortar), "synthetic" (default
-    fractions, written to ``volume_out`` if given) or the path of a labelled volume."""
+    fractions, written to ``volume_out`` if given) or the path of a labelled volume. ``stop()``,
+    called between the stages (mesh, packing, phases), may raise to end the build there (a signal
+    noted by the command line: dem_warp.apps.errors.StopSignals)."""
+    stop = stop or (lambda: None)
     check_build_inputs(shape, size, height, r_min, r_max, k1, voxel_size, mesostructure, mesh_file)
     t = time.perf_counter()
     edge = mesh_edge(k1, r_min, r_max)
@@ -93,7 +103,9 @@ def build_specimen(shape: str = SpecimenOptions.shape, size: float = SpecimenOpt
         mesh = cylinder_mesh(size, height or 2.0 * size, edge=edge)
     else:
         raise ValueError(f"shape = {shape!r} must be 'box' or 'cylinder'.")
+    stop()
     packing = jerier_packing(mesh, r_min, r_max, k1=k1, seed=seed)
+    stop()
     t_pack = time.perf_counter() - t
     spec = Specimen.from_packing(packing, generator="jerier", k1=k1, seed=seed, mesh_edge=edge,
                                  mesh_tetrahedra=len(mesh.tets))
@@ -101,6 +113,7 @@ def build_specimen(shape: str = SpecimenOptions.shape, size: float = SpecimenOpt
     if mesostructure:
         if mesostructure == "synthetic":
             volume = synthetic_volume(mesh.domain.lo, mesh.domain.hi, voxel_size, seed=seed)
+            stop()
             if volume_out is not None:
                 volume.save(volume_out)
         else:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_warp.fileio import write_text
+from dem_warp.fileio import refuse_existing, write_text
 from dem_warp.specimen.files import MORTAR_PHASE, PHASE_NAMES, Specimen
 
 SUFFIXES = {".h5": "dem-warp", ".hdf5": "dem-warp", ".txt": "yade", ".dat": "yade", ".yade": "yade",
@@ -37,6 +37,21 @@ def _box(center: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return (center - radius[:, None]).min(axis=0), (center + radius[:, None]).max(axis=0)
 
 
+def check_spheres(path, center: np.ndarray, radius: np.ndarray, first_line: int = 1) -> None:
+    """Refuses spheres that mean nothing: a centre that is not finite, a radius that is not a
+    finite number > 0 (the sphere's line in the file is named, counted from ``first_line``)."""
+    bad_c = np.flatnonzero(~np.all(np.isfinite(center), axis=1))
+    bad_r = np.flatnonzero(~(np.isfinite(radius) & (radius > 0.0)))
+    if len(bad_c):
+        i = int(bad_c[0])
+        raise ValueError(f"{path}: sphere {i + 1} has the centre {center[i].tolist()}: centres must be finite "
+                         f"({len(bad_c)} such spheres).")
+    if len(bad_r):
+        i = int(bad_r[0])
+        raise ValueError(f"{path}: sphere {i + 1} has the radius {radius[i]}: radii must be finite and > 0 "
+                         f"({len(bad_r)} such spheres).")
+
+
 def read_yade(path) -> Specimen:
     """Spheres of a YADE text file (``x y z r`` a line)."""
     rows = []
@@ -55,6 +70,7 @@ def read_yade(path) -> Specimen:
         raise ValueError(f"{path} holds no sphere.")
     data = np.array(rows)
     center, radius = data[:, :3], data[:, 3]
+    check_spheres(path, center, radius)
     lo, hi = _box(center, radius)
     n = len(radius)
     return Specimen(center, radius, np.full(n, MORTAR_PHASE, np.int8), np.full(n, -1, np.int32), "box", lo, hi,
@@ -83,6 +99,8 @@ def read_liggghts(path) -> Specimen:
             break
     if atoms is None or start is None:
         raise ValueError(f"{path}: not a LIGGGHTS data file (no 'N atoms' line or no 'Atoms' section).")
+    if atoms < 1:
+        raise ValueError(f"{path} holds no sphere ({atoms} atoms).")
     rows = []
     for line in lines[start:]:
         words = line.split("#", 1)[0].split()
@@ -92,7 +110,10 @@ def read_liggghts(path) -> Specimen:
             continue
         if len(words) < 7:
             raise ValueError(f"{path}: atom line {line!r} has fewer than 7 columns (id type diameter density x y z).")
-        rows.append([float(w) for w in words[:7]])
+        try:
+            rows.append([float(w) for w in words[:7]])
+        except ValueError:
+            raise ValueError(f"{path}: atom line {line!r} is not numbers.") from None
         if len(rows) == atoms:
             break
     if len(rows) != atoms:
@@ -102,6 +123,7 @@ def read_liggghts(path) -> Specimen:
     kinds = data[:, 1].astype(int) - 1
     phase = np.where(np.isin(kinds, list(PHASE_NAMES)), kinds, MORTAR_PHASE).astype(np.int8)
     center, radius = data[:, 4:7], 0.5 * data[:, 2]
+    check_spheres(path, center, radius)
     lo, hi = _box(center, radius)
     if len(bounds) == 3:
         lo = np.array([bounds[a][0] for a in "xyz"])
@@ -131,10 +153,12 @@ def convert(source, target, source_format: str | None = None, target_format: str
     source, target = Path(source), Path(target)
     if not source.exists():
         raise FileNotFoundError(f"{source} does not exist.")
-    if target.exists() and not overwrite:
-        raise FileExistsError(f"{target} exists; pass --overwrite to replace it.")
+    refuse_existing(target, overwrite, "the output")
+    if not (np.isfinite(density) and density > 0.0):
+        raise ValueError(f"--density = {density} must be a finite density > 0 (kg/m3).")
     fmt_in, fmt_out = format_of(source, source_format), format_of(target, target_format)
     spec = READERS[fmt_in](source)
+    check_spheres(source, np.asarray(spec.center), np.asarray(spec.radius))
     if fmt_out == "dem-warp":
         spec.save(target)
     elif fmt_out == "yade":

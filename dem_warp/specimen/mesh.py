@@ -167,7 +167,13 @@ def cylinder_mesh(diameter: float = 0.07, height: float = 0.14, edge: float = 3e
 def read_mesh(path: str | Path) -> TetMesh:
     """Any tetrahedral mesh meshio reads (.msh, .vtu, .mesh, ...); its domain is its bounding box."""
     import meshio
-    m = meshio.read(path)
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"mesh file {path} does not exist.")
+    try:
+        m = meshio.read(path)
+    except (meshio.ReadError, OSError, ValueError, KeyError, IndexError) as err:
+        raise ValueError(f"{path} cannot be read as a mesh ({type(err).__name__}: {err}): give a tetrahedral "
+                         "mesh in a format meshio reads (.msh, .vtu, .mesh...).") from err
     tets = [c.data for c in m.cells if c.type == "tetra"]
     if not tets:
         raise ValueError(f"{path}: the mesh has no tetrahedra (cell types: {[c.type for c in m.cells]}).")
