@@ -241,8 +241,10 @@ def main(argv=None) -> int:
     if not isinstance(given, QuietStdout):
         sys.stdout = QuietStdout(given)
     try:
-        if hasattr(signal, "SIGPIPE"):
-            signal.signal(signal.SIGPIPE, signal.SIG_IGN)      # a closed pipe is an error to handle, not a kill
+        # a closed pipe and a file-size limit are errors to handle (EPIPE, EFBIG), not kills
+        for name in ("SIGPIPE", "SIGXFSZ"):
+            if hasattr(signal, name):
+                signal.signal(getattr(signal, name), signal.SIG_IGN)
         check_address_space()
         status = command(args)
         sys.stdout.flush()

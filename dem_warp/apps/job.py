@@ -63,7 +63,7 @@ def check_specimen_fits(scene: dict, device: str) -> None:
                             scene["solver"]["precision"])
 
 
-def specimen_of(scene: dict, out_dir: Path, resume: bool) -> Specimen:
+def specimen_of(scene: dict, out_dir: Path, resume: bool, stop=None) -> Specimen:
     sp = scene["specimen"]
     saved = out_dir / "specimen.h5"
     if resume and saved.exists():
@@ -79,7 +79,7 @@ def specimen_of(scene: dict, out_dir: Path, resume: bool) -> Specimen:
     from dem_warp.specimen.build import build_specimen
     spec, _ = build_specimen(sp["shape"], sp["size"], sp["height"] or None, sp["r_min"], sp["r_max"], sp["k1"],
                              mesostructure=sp["mesostructure"] or None, seed=sp["seed"],
-                             voxel_size=sp["voxel_size"])
+                             voxel_size=sp["voxel_size"], stop=stop)
     return spec
 
 
@@ -111,7 +111,8 @@ class Job:
 
 
 def prepare_scene(scene: dict, out_dir, *, device: str | None = None, overwrite: bool = False,
-                  resume: bool = False, make: bool = True, force_unlock: bool = False) -> tuple["Job", OutputDir]:
+                  resume: bool = False, make: bool = True, force_unlock: bool = False,
+                  stop=None) -> tuple["Job", OutputDir]:
     """The lock of the result folder, the checks, the specimen and the model of one scene's run
     (nothing written yet). The caller releases the folder (``target.release()``), also when this
     raises after the lock was taken (it releases it itself then)."""
@@ -122,7 +123,7 @@ def prepare_scene(scene: dict, out_dir, *, device: str | None = None, overwrite:
     target.acquire()               # before anything in the folder is looked at
     try:
         target.check()
-        specimen = specimen_of(scene, target.work, resume)
+        specimen = specimen_of(scene, target.work, resume, stop)
         job = Job(scene, specimen, device, make=make)
         target.check_overwrite()       # only now: the scene, specimen and model are good
     except BaseException:
@@ -140,14 +141,14 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
     and the curve so far), e.g. to draw the curve as it grows in a notebook.
     ``stop_after_points`` ends the run early (as a kill would, after a checkpoint) - for tests.
     """
-    job, target = prepare_scene(scene, out_dir, device=device, overwrite=overwrite, resume=resume,
-                                force_unlock=force_unlock)
-    try:
-        target.open()
-        output = SceneOutput(job, target, scene_text, resume, progress, stop_after_points, on_record)
-        signals = StopSignals()
-        output.signals = signals
-        with signals:
+    with StopSignals() as signals:    # from the start: a signal during the build stops it, nothing written
+        job, target = prepare_scene(scene, out_dir, device=device, overwrite=overwrite, resume=resume,
+                                    force_unlock=force_unlock, stop=signals.stop_here)
+        try:
+            signals.stop_here()
+            target.open()
+            output = SceneOutput(job, target, scene_text, resume, progress, stop_after_points, on_record)
+            output.signals = signals
             try:
                 summary = job.runner.run()
             except _Stop:
@@ -160,9 +161,9 @@ def run_scene(scene: dict, out_dir, *, scene_text: str = "", device: str | None 
             signals.deferring = True     # the run has ended: its files are written whole first
             result = output.finish(summary)
             signals.stop_here(f"the run had ended; its files are written in {target.path}.")
-        return result
-    finally:
-        target.release()
+            return result
+        finally:
+            target.release()
 
 
 def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwrite: bool = False,
@@ -179,43 +180,43 @@ def run_scenes_batched(scenes: list[tuple], *, device: str | None = None, overwr
     from dem_warp.apps.batch import Batch, SceneSpec, batch_key
     from dem_warp.apps.errors import user_message
     items = [(tuple(s) + (resume, overwrite)[len(s) - 3:])[:5] for s in scenes]
-    jobs, failed = [], {}
-    for k, (scene, out, _, again, replace) in enumerate(items):
-        try:
-            jobs.append(prepare_scene(scene, out, device=device, overwrite=replace, resume=again, make=False))
-        except Exception as err:     # noqa: BLE001 - a scene that cannot start is its own failure
-            if len(items) == 1:
-                raise
-            jobs.append((None, None))
-            failed[k] = {"error": user_message(err) or f"{type(err).__name__}: {err}", "out": str(out)}
-    specs = {k: SceneSpec(job.model, job.protocol, job.run_options(), str(k)) for k, (job, _) in enumerate(jobs)
-             if job is not None}
-    groups: dict = {}
-    for k, spec in specs.items():
-        groups.setdefault(batch_key(spec.model, spec.options), []).append(k)
-    signals = StopSignals()
-    outputs: dict[int, SceneOutput] = {}
-
-    def start(scene, spec):
-        k = int(spec.name)
-        job, target = jobs[k]
-        job.attach(scene.run)
-        try:
-            target.open()
-            output = SceneOutput(job, target, items[k][2], items[k][3], progress, None, None)
-        except BaseException:
-            target.release()
-            raise
-        output.signals = signals
-        outputs[k] = output
-        scene.on_end = output.ended
-
+    jobs, failed, outputs = [], {}, {}
     errors, ran = [], []
-    with signals:
-        # every group's batch at once (each sized by the memory the ones before it left), stepped
-        # in turns: groups of similar length then take the time of one, not of all in a row
-        running = []
+    with StopSignals() as signals:    # from the start: a signal while scenes are built stops before any runs
         try:
+            for k, (scene, out, _, again, replace) in enumerate(items):
+                try:
+                    jobs.append(prepare_scene(scene, out, device=device, overwrite=replace, resume=again, make=False,
+                                              stop=signals.stop_here))
+                except Exception as err:     # noqa: BLE001 - a scene that cannot start is its own failure
+                    if len(items) == 1:
+                        raise
+                    jobs.append((None, None))
+                    failed[k] = {"error": user_message(err) or f"{type(err).__name__}: {err}", "out": str(out)}
+            signals.stop_here()
+            specs = {k: SceneSpec(job.model, job.protocol, job.run_options(), str(k))
+                     for k, (job, _) in enumerate(jobs) if job is not None}
+            groups: dict = {}
+            for k, spec in specs.items():
+                groups.setdefault(batch_key(spec.model, spec.options), []).append(k)
+
+            def start(scene, spec):
+                k = int(spec.name)
+                job, target = jobs[k]
+                job.attach(scene.run)
+                try:
+                    target.open()
+                    output = SceneOutput(job, target, items[k][2], items[k][3], progress, None, None)
+                except BaseException:
+                    target.release()
+                    raise
+                output.signals = signals
+                outputs[k] = output
+                scene.on_end = output.ended
+
+            # every group's batch at once (each sized by the memory the ones before it left), stepped
+            # in turns: groups of similar length then take the time of one, not of all in a row
+            running = []
             for members in groups.values():
                 room = min(len(members), max_scenes or len(members), scenes_that_fit(specs, members))
                 batch = Batch([specs[k] for k in members[:room]])

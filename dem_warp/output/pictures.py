@@ -57,9 +57,10 @@ def load_end_state(result_dir: Path) -> dict:
     from dem_warp.output.results import describe, read_result
     path = result_dir / "result.h5"
     r = read_result(path)
-    if "spheres" not in r:
-        raise ValueError(f"{path} holds no final sphere state (a result file of version 1): run it again "
-                         "with this dem-warp to get the pictures.")
+    for group in ("spheres", "cracks"):
+        if group not in r:
+            raise ValueError(f"{path} holds no {group} group (the final state of a result file of version 2): run "
+                             "it again with this dem-warp to get the pictures.")
     c = r["curve"]
     strain = float(c["axial_strain"][-1])
     return {"spheres": r["spheres"], "cracks": r["cracks"], "legend": r.get("cracks_legend", {}),

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+import signal
+import threading
 
 import numpy as np
 
@@ -112,31 +114,66 @@ def orient(nodes: np.ndarray, tets: np.ndarray) -> np.ndarray:
     return tets
 
 
+class SignalHandlersKept:
+    """Puts back the process' signal handlers after a library reset them: gmsh.initialize sets
+    SIGTERM, SIGHUP and SIGPIPE to their defaults (measured, gmsh 4.15), which would let a
+    SIGTERM kill a run without its checkpoint and a closed pipe kill a command."""
+
+    def __enter__(self):
+        self.handlers = {}
+        if threading.current_thread() is threading.main_thread():
+            for s in signal.valid_signals():
+                try:
+                    handler = signal.getsignal(s)
+                except (OSError, ValueError):
+                    continue
+                if handler is not None:
+                    self.handlers[s] = handler
+        return self
+
+    def restore(self) -> None:
+        for s, handler in self.handlers.items():
+            try:
+                signal.signal(s, handler)
+            except (OSError, ValueError):   # SIGKILL, SIGSTOP
+                pass
+
+    def __exit__(self, *exc):
+        self.restore()
+        return False
+
+
 def _gmsh_mesh(build, edge: float) -> tuple[np.ndarray, np.ndarray]:
     import gmsh
     # not interruptible: gmsh would install a SIGINT handler, which fails outside the main thread
     # (a dask worker runs its tasks in a thread)
-    gmsh.initialize(interruptible=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.model.add("specimen")
-        build(gmsh.model.occ)
-        gmsh.model.occ.synchronize()
-        gmsh.option.setNumber("Mesh.MeshSizeMin", edge)
-        gmsh.option.setNumber("Mesh.MeshSizeMax", edge)
-        gmsh.option.setNumber("Mesh.Algorithm3D", 1)
-        gmsh.model.mesh.generate(3)
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        nodes = coords.reshape(-1, 3)
-        index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
-        index[tags.astype(np.int64)] = np.arange(len(tags))
-        types, _, conn = gmsh.model.mesh.getElements(3)
-        tet = [c for t, c in zip(types, conn) if t == 4]
-        if not tet:
-            raise ValueError("gmsh produced no tetrahedra.")
-        tets = index[np.concatenate(tet).astype(np.int64)].reshape(-1, 4)
-    finally:
-        gmsh.finalize()
+    with SignalHandlersKept() as kept:
+        gmsh.initialize(interruptible=False)
+        kept.restore()
+        try:
+            return _mesh_of(gmsh, build, edge)
+        finally:
+            gmsh.finalize()
+
+
+def _mesh_of(gmsh, build, edge: float) -> tuple[np.ndarray, np.ndarray]:
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("specimen")
+    build(gmsh.model.occ)
+    gmsh.model.occ.synchronize()
+    gmsh.option.setNumber("Mesh.MeshSizeMin", edge)
+    gmsh.option.setNumber("Mesh.MeshSizeMax", edge)
+    gmsh.option.setNumber("Mesh.Algorithm3D", 1)
+    gmsh.model.mesh.generate(3)
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    nodes = coords.reshape(-1, 3)
+    index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
+    index[tags.astype(np.int64)] = np.arange(len(tags))
+    types, _, conn = gmsh.model.mesh.getElements(3)
+    tet = [c for t, c in zip(types, conn) if t == 4]
+    if not tet:
+        raise ValueError("gmsh produced no tetrahedra.")
+    tets = index[np.concatenate(tet).astype(np.int64)].reshape(-1, 4)
     used = np.unique(tets)
     remap = np.full(len(nodes), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
