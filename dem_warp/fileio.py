@@ -127,10 +127,12 @@ def atomic_file(path, suffix: str = ""):
     try:
         yield tmp
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         tmp.unlink(missing_ok=True)
         if ledger is not None:
             ledger.end(tmp, None)
+        if isinstance(err, OSError) and err.filename in (None, str(tmp), tmp):
+            err.filename = str(path)       # (HDF5 names no file): the message names the one being written
         raise
     if ledger is not None:
         ledger.end(tmp, path)

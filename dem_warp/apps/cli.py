@@ -543,8 +543,8 @@ def _info(args) -> int:
     try:
         with h5py.File(path, "r") as f:
             kind = f.attrs.get("format")
-    except OSError:
-        sys.exit(f"dem-warp info: {path} is not an HDF5 file (a dem-warp specimen or result).")
+    except OSError as err:
+        raise ValueError(f"{path} is not an HDF5 file (a dem-warp specimen or result).") from err
     if kind == "dem-warp-result":
         from dem_warp.output.results import read_result
         from dem_warp.output.results import derived_quantities
@@ -635,18 +635,19 @@ def _specimen(args) -> int:
                                       pore_label=args.pore_label, dataset=args.dataset, volume_out=args.volume_out,
                                       stop=signals.stop_here)
         signals.stop_here()
-        signals.deferring = True       # the files are written whole
+        signals.deferring = True       # the files are written whole, the side outputs too
         spec.save(args.out)
-    print(format_report(report))
-    print(f"specimen written to {args.out}")
-    if args.vtk:
-        from dem_warp.output.specimen_views import write_vtk
-        write_vtk(spec, args.vtk)
-        print(f"VTK points written to {args.vtk}")
-    if args.slice_png:
-        from dem_warp.output.specimen_views import slice_png
-        slice_png(spec, args.slice_png)
-        print(f"slice view written to {args.slice_png}")
+        print(format_report(report))
+        print(f"specimen written to {args.out}")
+        if args.vtk:
+            from dem_warp.output.specimen_views import write_vtk
+            write_vtk(spec, args.vtk)
+            print(f"VTK points written to {args.vtk}")
+        if args.slice_png:
+            from dem_warp.output.specimen_views import slice_png
+            slice_png(spec, args.slice_png)
+            print(f"slice view written to {args.slice_png}")
+        signals.stop_here("the specimen had been built; its files are written.")
     return 0
 
 

@@ -413,6 +413,8 @@ def load_sweep(path) -> tuple[dict, list[dict], Path]:
     if unknown:
         raise SceneError(f"unknown key(s) {sorted(unknown)} in [sweep] (valid: scene, grid, variants).")
     base, base_dir = data, path.parent
+    if "scene" in sweep and not isinstance(sweep["scene"], str):
+        raise SceneError(f"{path}: [sweep] scene = {sweep['scene']!r} must be the name of a scene file (a string).")
     if "scene" in sweep:
         scene_path = Path(sweep["scene"])
         scene_path = scene_path if scene_path.is_absolute() else path.parent / scene_path
@@ -420,8 +422,6 @@ def load_sweep(path) -> tuple[dict, list[dict], Path]:
             raise SceneError(f"[sweep] scene {scene_path} does not exist.")
         base = read_scene_file(scene_path)[0]
         base_dir = scene_path.parent
-    if "scene" in sweep and not isinstance(sweep["scene"], str):
-        raise SceneError(f"{path}: [sweep] scene = {sweep['scene']!r} must be the name of a scene file (a string).")
     grid, variants = sweep.get("grid"), sweep.get("variants")
     if grid is not None and not isinstance(grid, dict):
         raise SceneError(f"{path}: [sweep.grid] must be a table of KEY = [values], not {grid!r}.")

@@ -1,10 +1,12 @@
 """Tetrahedral meshes of the specimen domain (gmsh), or any tetrahedral mesh read by meshio."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from pathlib import Path
+import contextlib
+import io
 import signal
 import threading
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -206,10 +208,13 @@ def read_mesh(path: str | Path) -> TetMesh:
     import meshio
     if not Path(path).is_file():
         raise FileNotFoundError(f"mesh file {path} does not exist.")
-    try:
-        m = meshio.read(path)
-    except (meshio.ReadError, OSError, ValueError, KeyError, IndexError) as err:
-        raise ValueError(f"{path} cannot be read as a mesh ({type(err).__name__}: {err}): give a tetrahedral "
+    said = io.StringIO()
+    try:        # meshio prints its complaints, and exits when no reader of the suffix can read it
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            m = meshio.read(path)
+    except (meshio.ReadError, OSError, ValueError, KeyError, IndexError, SystemExit) as err:
+        why = " ".join(said.getvalue().split()) or f"{type(err).__name__}: {err}"
+        raise ValueError(f"{path} cannot be read as a mesh ({why}): give a tetrahedral "
                          "mesh in a format meshio reads (.msh, .vtu, .mesh...).") from err
     tets = [c.data for c in m.cells if c.type == "tetra"]
     if not tets:
