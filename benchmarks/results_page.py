@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "benchmarks" / "results" / "speed"
 PAGE = ROOT / "benchmarks" / "RESULTS.md"
-CASES = ("throughput", "scenes", "batch", "reads", "protocols", "sweep")
+CASES = ("throughput", "scenes", "batch", "reads", "protocols", "sweep", "fields")
 
 HEADER = """\
 # Speed: the latest measurements

@@ -39,7 +39,13 @@ _LAZY = {"Model": "dem_warp.core.model", "Simulator": "dem_warp.core.simulator",
          "make_run": "dem_warp.loading.run", "Walls": "dem_warp.loading.walls",
          "GluedPlatens": "dem_warp.loading.platens", "build_specimen": "dem_warp.specimen.build",
          "concrete_model": "dem_warp.specimen.concrete", "Specimen": "dem_warp.specimen.files",
-         "run_scene": "dem_warp.apps.job", "load_scene": "dem_warp.scene.schema"}
+         "run_scene": "dem_warp.apps.job", "load_scene": "dem_warp.scene.schema",
+         "open_result": "dem_warp.output.opened", "Result": "dem_warp.output.opened",
+         "render": "dem_warp.output.pictures", "vtu_texts": "dem_warp.output.results",
+         "compute_fields": "dem_warp.output.fields", "specimen_picture": "dem_warp.output.pictures",
+         "slice_png": "dem_warp.output.specimen_views", "format_report": "dem_warp.specimen.report",
+         "scene_from_dict": "dem_warp.scene.schema", "identify": "dem_warp.apps.identify",
+         "Targets": "dem_warp.apps.identify", "run_sweep": "dem_warp.apps.sweep"}
 
 
 def __getattr__(name):
@@ -49,7 +55,9 @@ def __getattr__(name):
 
 
 __all__ = ["Model", "State", "Simulator", "make_run", "Walls", "GluedPlatens", "build_specimen", "concrete_model",
-           "Specimen", "run_scene", "load_scene", "Material", "MicroMacro", "LinkLaw", "Compaction", "MORTAR", "ROCK",
+           "Specimen", "run_scene", "load_scene", "open_result", "Result", "render", "vtu_texts", "compute_fields",
+           "specimen_picture", "slice_png", "format_report", "scene_from_dict", "identify", "Targets", "run_sweep",
+           "Material", "MicroMacro", "LinkLaw", "Compaction", "MORTAR", "ROCK",
            "Protocol", "SpecimenOptions", "ModelOptions", "Physics", "Solver", "Output",
            "DivergenceError", "ContactCapacityError", "QuasiStaticWarning"]
 __version__ = "0.1.0"

@@ -193,3 +193,19 @@ def reading(path, kind: str):
             raise
         raise ValueError(f"{path} cannot be read as a dem-warp {kind} file ({type(err).__name__}: {err}); it may be "
                          "truncated, damaged or of another program.") from err
+
+
+def file_format(path) -> str | None:
+    """The ``format`` attribute of an HDF5 file of dem-warp (``dem-warp-result``,
+    ``dem-warp-specimen``...), or None for any other file."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            if f.read(8) != b"\x89HDF\r\n\x1a\n":
+                return None
+        import h5py
+        with h5py.File(path, "r") as f:
+            value = f.attrs.get("format")
+    except OSError:
+        return None
+    return value.decode() if isinstance(value, bytes) else (str(value) if value is not None else None)

@@ -107,6 +107,20 @@ def wall_gap(W: WallSet, w: int, x0: Any, u: Any, i: int, r: wp.float64):
     return wp.float64(float(W.side[w])) * (x - (W.pos0[w] + W.disp[w])) - r
 
 
+@wp.func
+def wall_normal_force(k_w: Any, gap: wp.float64):
+    """The wall's push on an overlapping sphere, N: K_w times the overlap (gap < 0)."""
+    return -wp.float64(k_w) * gap
+
+
+@wp.func
+def membrane_force(W: WallSet, membrane: int, weight: Any, h: Any):
+    """The membrane's force on a sphere of share ``weight`` whose centre is at ``h`` from the
+    axis (horizontal): radially inwards, the pressure times the lateral area times the share."""
+    total = type(weight)(W.target_now[membrane] * W.area[membrane])
+    return -(total * weight / wp.length(h)) * h
+
+
 @functools.cache
 def wall_kernels(real=wp.float32, batched: bool = False):
     """The sphere-wall, membrane and wall-update kernels for a run of precision ``real``, as a
@@ -141,7 +155,7 @@ def wall_kernels(real=wp.float32, batched: bool = False):
             gap = wall_gap(W, w, x0, u, i, r)
             if gap < wp.float64(0.0):
                 kw = wall_k[i]
-                fn = -wp.float64(kw) * gap
+                fn = wall_normal_force(kw, gap)
                 k = W.axis[w]
                 f[k] = f[k] + real(W.side[w]) * real(fn)
                 wp.atomic_add(W.force, w, fn)
@@ -160,14 +174,50 @@ def wall_kernels(real=wp.float32, batched: bool = False):
         i = ids[k]
         x = x0[i] + u[i]
         h = vec3(x[0], x[1], real(0.0))
-        rr = wp.length(h)
-        if rr == real(0.0):
+        if wp.length(h) == real(0.0):
             return
-        total = real(W.target_now[membrane] * W.area[membrane])
-        f = -(total * weight[k] / rr) * h
+        f = membrane_force(W, membrane, weight[k], h)
         force[i] = force[i] + f
         if track_energy != 0:
             driver_work[i] = driver_work[i] + wp.float64(wp.dot(f, v[i]) * dt_value[i])
+
+    @kernel(module=module)
+    def wall_moments(W: WallSet, x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
+                     radius: wp.array(dtype=real), wall_k: wp.array(dtype=real),
+                     moment: wp.array(dtype=wp.mat33d)):
+        """Adds (P_c - G_i) (x) f of each sphere-wall contact to ``moment`` (kernels.stress),
+        the contact point on the wall's plane."""
+        i = wp.tid()
+        r = wp.float64(radius[i])
+        m = wp.mat33d()
+        for w in range(W.axis.shape[0]):
+            gap = wall_gap(W, w, x0, u, i, r)
+            if gap < wp.float64(0.0):
+                k = W.axis[w]
+                side = wp.float64(float(W.side[w]))
+                arm = wp.vec3d()
+                arm[k] = -side * (r + gap)
+                f = wp.vec3d()
+                f[k] = side * wall_normal_force(wall_k[i], gap)
+                m += wp.outer(arm, f)
+        moment[i] = moment[i] + m
+
+    @kernel(module=module)
+    def membrane_moments(W: WallSet, membrane: int, ids: wp.array(dtype=wp.int32), weight: wp.array(dtype=real),
+                         x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3), radius: wp.array(dtype=real),
+                         moment: wp.array(dtype=wp.mat33d)):
+        """Adds (P_c - G_i) (x) f of the membrane's push on each of its spheres, at the sphere's
+        outer point."""
+        k = wp.tid()
+        i = ids[k]
+        x = x0[i] + u[i]
+        h = vec3(x[0], x[1], real(0.0))
+        rr = wp.length(h)
+        if rr == real(0.0):
+            return
+        f = wp.vec3d(membrane_force(W, membrane, weight[k], h))
+        arm = wp.vec3d((radius[i] / rr) * h)
+        moment[i] = moment[i] + wp.outer(arm, f)
 
     @kernel(module=module)
     def wall_energy(W: WallSet, x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
@@ -275,4 +325,5 @@ def wall_kernels(real=wp.float32, batched: bool = False):
 
     return SimpleNamespace(wall_contacts=wall_contacts, membrane_forces=membrane_forces, wall_energy=wall_energy,
                            update_walls=update_walls, gather_walls=gather_walls,
-                           wall_stiffness=wall_stiffness)
+                           wall_stiffness=wall_stiffness, wall_moments=wall_moments,
+                           membrane_moments=membrane_moments)

@@ -161,8 +161,10 @@ def contents(out: Path) -> dict[str, np.ndarray]:
         summary = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f["summary"].attrs.items()
                    if k != "wall_time_s"}
         got["summary"] = np.array(json.dumps({k: str(v) for k, v in sorted(summary.items())}))
-        # a specimen file's path is in the scene, so in its fingerprint: a temporary folder's
-        skip = ("wall_time_s", "device_name") + (("scene_hash",) if "file =" in f["scene"][()].decode() else ())
+        # a specimen file's path is in the scene, so in its fingerprint and the scene as it ran: a
+        # temporary folder's
+        skip = ("wall_time_s", "device_name") + (("scene_hash", "scene_run") if "file =" in f["scene"][()].decode()
+                                                 else ())
         got["attrs"] = np.array(json.dumps({k: str(f.attrs[k]) for k in sorted(f.attrs) if k not in skip}))
     got["curve.csv"] = np.array(hashlib.sha256((out / "curve.csv").read_bytes()).hexdigest())
     return got

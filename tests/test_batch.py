@@ -119,7 +119,12 @@ def test_dem_warp_run_batch_writes_each_scenes_folder_as_the_scene_alone(tmp_pat
             assert sorted(fa["curve"]) == sorted(fb["curve"])
             for k in fa["curve"]:
                 assert np.array_equal(fa["curve"][k][()], fb["curve"][k][()]), (name, k)
-            assert np.array_equal(fa["spheres/position"][()], fb["spheres/position"][()])
+            assert np.array_equal(fa["spheres/center"][()], fb["spheres/center"][()])
+            # the fields of a scene of a batch are those of the scene alone (its own contacts, walls)
+            for k in ("stress", "coordination"):
+                assert np.allclose(fa[f"spheres/{k}"][()], fb[f"spheres/{k}"][()], rtol=1e-12, atol=0.0), (name, k)
+            for k in ("sphere_a", "sphere_b", "normal_force"):
+                assert np.array_equal(fa[f"links/{k}"][()], fb[f"links/{k}"][()]), (name, k)
 
 
 def test_ended_scenes_make_room_for_queued_ones_which_give_their_curves_alone():
@@ -242,7 +247,12 @@ def test_batches_of_different_kernels_take_turns_and_give_the_scenes_alone(tmp_p
         with h5py.File(a / "result.h5") as fa, h5py.File(b / "result.h5") as fb:
             for k in fa["curve"]:
                 assert np.array_equal(fa["curve"][k][()], fb["curve"][k][()]), (name, k)
-            assert np.array_equal(fa["spheres/position"][()], fb["spheres/position"][()])
+            assert np.array_equal(fa["spheres/center"][()], fb["spheres/center"][()])
+            # the fields of a scene of a batch are those of the scene alone (its own contacts, walls)
+            for k in ("stress", "coordination"):
+                assert np.allclose(fa[f"spheres/{k}"][()], fb[f"spheres/{k}"][()], rtol=1e-12, atol=0.0), (name, k)
+            for k in ("sphere_a", "sphere_b", "normal_force"):
+                assert np.array_equal(fa[f"links/{k}"][()], fb[f"links/{k}"][()]), (name, k)
 
 
 @pytest.mark.parametrize("compaction", [False, True])

@@ -73,18 +73,31 @@ def test_tension_cracks_are_normal_to_the_load_and_compression_ones_along_it(run
     assert mean_abs_component(c) < 0.45           # splitting: normals across z (random directions give 0.5)
 
 
-def test_result_file_holds_cracks_and_the_final_spheres_and_version_1_still_reads(runs, tmp_path):
+def test_result_file_holds_cracks_and_the_final_spheres_and_versions_1_and_2_still_read(runs, tmp_path):
     from dem_warp.specimen.files import Specimen
     path = runs["compression"] / "result.h5"
     r = read_result(path)
-    assert r["attrs"]["version"] == 2
+    assert r["attrs"]["version"] == 3
     assert r["cracks_legend"][0] == "mortar"
     assert len(r["cracks"]["step"]) == round(r["curve"]["broken_link_fraction"][-1] * r["attrs"]["n_links"])
     sp, used = r["spheres"], Specimen.load(runs["compression"] / "specimen.h5")
     assert np.array_equal(np.sort(sp["sphere_id"]), sp["sphere_id"])
-    assert np.allclose(sp["position"] - sp["displacement"], used.center[sp["sphere_id"]], atol=1e-12)
+    assert np.allclose(sp["center"] - sp["displacement"], used.center[sp["sphere_id"]], atol=1e-12)
     with h5py.File(path, "r") as f:
-        assert f["cracks/time"].attrs["units"] == "s" and f["spheres/position"].attrs["units"] == "m"
+        assert f["cracks/time"].attrs["units"] == "s" and f["spheres/center"].attrs["units"] == "m"
+        assert f["spheres/stress"].attrs["units"] == "Pa" and f["links/normal_force"].attrs["units"] == "N"
+    two = tmp_path / "v2.h5"         # version 2 named the centre spheres/position and had no links
+    with h5py.File(path, "r") as src, h5py.File(two, "w") as dst:
+        for key in ("curve", "summary", "scene", "cracks"):
+            src.copy(key, dst)
+        g = dst.create_group("spheres")
+        for key in src["spheres"]:
+            if key not in ("stress", "mean_stress", "von_mises", "coordination"):
+                src.copy(f"spheres/{key}", g, name="position" if key == "center" else key)
+        dst.attrs.update(src.attrs)
+        dst.attrs["version"] = 2
+    r2 = read_result(two)
+    assert np.array_equal(r2["spheres"]["center"], sp["center"]) and "links" not in r2
     old = tmp_path / "v1.h5"
     with h5py.File(path, "r") as src, h5py.File(old, "w") as dst:
         for key in ("curve", "summary", "scene"):
@@ -123,23 +136,67 @@ def _check_picture(path):
 
 
 def test_view_draws_the_pictures_with_matplotlib(runs, tmp_path, capsys):
+    from dem_warp.output.pictures import PICTURES
     assert main(["view", str(runs["compression"]), "--out", str(tmp_path), "--matplotlib"]) == 0
     assert "matplotlib" in capsys.readouterr().out
-    for name in ("view_damage.png", "view_phases.png", "view_cracks.png", "view_cracks_by_type.png"):
+    for name in PICTURES:
         _check_picture(tmp_path / name)
 
 
-def test_view_renders_off_screen_with_vtk_and_makes_a_movie(runs, tmp_path, capsys):
-    from dem_warp.output.pictures import vtk_backend
+def test_view_renders_off_screen_with_vtk(runs, tmp_path, capsys):
+    from dem_warp.output.pictures import PICTURES, vtk_backend
     if vtk_backend() is None:
         pytest.skip("VTK cannot render on this host (no display, EGL or OSMesa): the matplotlib test covers view")
-    assert main(["view", str(runs["tension"]), "--out", str(tmp_path), "--movie"]) == 0
+    assert main(["view", str(runs["tension"]), "--out", str(tmp_path)]) == 0
     assert "pyvista" in capsys.readouterr().out
-    for name in ("view_damage.png", "view_phases.png", "view_cracks.png", "view_cracks_by_type.png"):
+    for name in PICTURES:
         _check_picture(tmp_path / name)
+
+
+def test_the_movie_has_a_frame_per_snapshot_each_with_its_own_strain_and_one_colour_range(runs, tmp_path):
+    import imageio.v2 as imageio
     from PIL import Image
+    assert main(["view", str(runs["tension"]), "--out", str(tmp_path), "--movie", "--matplotlib"]) == 0
+    snapshots = len(list(runs["tension"].glob("snapshot_*.vtu")))
     gif = Image.open(tmp_path / "view_damage.gif")
-    assert gif.n_frames == len(list(runs["tension"].glob("snapshot_*.vtu"))) >= 2
+    assert gif.n_frames == snapshots >= 2
+    assert imageio.get_reader(tmp_path / "view_damage.mp4").count_frames() == snapshots
+    frames = []
+    for k in range(gif.n_frames):
+        gif.seek(k)
+        frames.append(np.asarray(gif.convert("RGB")))
+    assert not np.array_equal(frames[0], frames[-1])        # its own strain and damage on each frame
+    # the frames' titles differ (their strain), their colour bars are the same (the movie's range;
+    # a GIF's palette may move a colour by a few levels)
+    h, w = frames[0].shape[:2]
+    title, bar = (slice(0, h // 12), slice(None)), (slice(h // 12, h), slice(int(0.8 * w), w))
+    differ = [np.abs(frames[0][r].astype(int) - frames[-1][r].astype(int)).mean() for r in (title, bar)]
+    assert differ[0] > 1.0 and differ[1] < 0.2 * differ[0]
+
+
+def test_view_movie_of_a_run_without_snapshots_says_so_and_writes_nothing(runs, tmp_path):
+    with pytest.raises(SystemExit, match="no snapshots"):
+        main(["view", str(runs["compression"]), "--out", str(tmp_path / "pics"), "--movie"])
+    assert not (tmp_path / "pics").exists() or not any((tmp_path / "pics").iterdir())
+
+
+def test_the_section_picture_is_a_true_section_with_the_range_of_the_section(runs):
+    """The plane cuts each sphere in a disc of radius sqrt(R^2 - d^2); the colour range is the
+    section's, so a section with damage shows it whatever the rest of the specimen holds."""
+    from dem_warp.output.pictures import crack_traces, load_end_state, section
+    end = load_end_state(runs["tension"])
+    sp = end["spheres"]
+    keep, radii, at = section(sp)
+    d = sp["center"][keep, 1] - at
+    assert np.allclose(radii ** 2 + d ** 2, sp["radius"][keep] ** 2) and np.all(radii > 0)
+    assert keep.sum() < len(keep) and np.all(np.abs(sp["center"][~keep, 1] - at) >= sp["radius"][~keep])
+    traces, reach = crack_traces(end["cracks"], at, 0.25 * np.ptp(sp["center"][:, 1]))
+    assert len(traces) > 0 and reach <= 0.25 * np.ptp(sp["center"][:, 1])
+    nearest, near = crack_traces(end["cracks"], at, 1.0, most=3)
+    assert len(nearest) == 3 and near <= reach
+    # a tension crack runs across the load: its traces lie nearly along x
+    along = traces[:, 1] - traces[:, 0]
+    assert np.mean(np.abs(along[:, 0]) / np.linalg.norm(along, axis=1)) > 0.8
 
 
 def test_view_of_a_folder_without_a_result_says_so(tmp_path):

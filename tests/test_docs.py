@@ -35,6 +35,13 @@ def code_blocks(lang: str) -> list[str]:
     return re.findall(rf"```{lang}\n(.*?)```", README, flags=re.S)
 
 
+def python_block(word: str) -> str:
+    """The README's Python block that holds ``word``: the step-by-step run (build_specimen) or the
+    result object's lines (open_result)."""
+    (code,) = [c for c in code_blocks("python") if word in c]
+    return code
+
+
 def test_readme_scene_is_valid():
     (scene,) = code_blocks("toml")
     s = scene_from_dict(tomllib.loads(scene))
@@ -43,7 +50,7 @@ def test_readme_scene_is_valid():
 
 @pytest.mark.slow
 def test_readme_python_quick_start_runs(tmp_path):
-    (code,) = code_blocks("python")
+    code = python_block("build_specimen")
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr
     peak = float(out.stdout.split()[-2])
@@ -53,8 +60,9 @@ def test_readme_python_quick_start_runs(tmp_path):
 @pytest.mark.slow
 def test_the_readme_python_lines_and_the_command_line_give_the_same_numbers(tmp_path):
     """The quick start's scene run by `dem-warp run` and its Python lines give one peak, to the bit:
-    the Python constructors' defaults are the scene keys' (issue of one declaration)."""
-    (code,) = code_blocks("python")
+    the Python constructors' defaults are the scene keys' (issue of one declaration); the result
+    object's lines run on the command line's folder and read the same peak."""
+    code = python_block("build_specimen")
     (scene,) = code_blocks("toml")
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr
@@ -67,6 +75,12 @@ def test_the_readme_python_lines_and_the_command_line_give_the_same_numbers(tmp_
     result = read_result(tmp_path / "tension" / "result.h5")
     assert python_peak == -result["summary"]["peak_axial_stress"] / 1e6
     assert 5.0 < python_peak < 40.0
+    lines = python_block("open_result") + "\nprint(-result.summary['peak_axial_stress'] / 1e6, len(result.links))"
+    opened = subprocess.run([sys.executable, "-c", lines], cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    assert opened.returncode == 0, opened.stderr
+    peak, links = opened.stdout.split()[-2:]
+    assert float(peak) == python_peak and int(links) > 0
+    assert (tmp_path / "tension" / "view_force_chains.png").exists()
 
 
 def test_the_readme_file_map_is_the_generated_one():

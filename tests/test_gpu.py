@@ -116,3 +116,25 @@ def test_a_batch_on_cuda_gives_the_scenes_alone_within_float32_round_off():
         assert scene.error is None and scene.sim.state.step == a.sim.state.step
         ref, got = (np.asarray(r.runner.curve["axial_stress"]) for r in (a, scene.run))
         assert np.max(np.abs(got - ref)) <= 1e-4 * np.max(np.abs(ref))
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("kind, protocol", [("uniaxial_compression", {"max_strain": 0.003}),
+                                            ("uniaxial_tension", {"max_strain": 0.0008})])
+def test_love_weber_identity_on_cuda_and_its_fields_match_the_cpu(kind, protocol):
+    """The Love-Weber average of the sphere stresses is the platens' stress on CUDA too, and the
+    per-sphere stresses of the CUDA run match the CPU run's (float32 round-off)."""
+    from test_fields import love_points
+    from dem_warp.output.fields import compute_fields
+    rows, _, run_gpu = love_points(kind, device="cuda", **protocol)
+    measured, love = rows[:, 0], rows[:, 1]
+    peak = int(np.argmax(np.abs(measured)))
+    loaded = np.abs(measured) > 0.2 * np.abs(measured).max()
+    loaded[peak + 1:] = False
+    assert loaded.sum() >= 3 and np.all(np.abs(love[loaded] / measured[loaded] - 1.0) < 0.01)
+    cpu_rows, _, run_cpu = love_points(kind, device="cpu", **protocol)
+    assert len(cpu_rows) == len(rows)
+    assert np.allclose(cpu_rows[:, 1], rows[:, 1], rtol=1e-3, atol=1e-3 * np.abs(rows[:, 1]).max())
+    s_gpu = compute_fields(run_gpu.sim, run_gpu.loading).stress
+    s_cpu = compute_fields(run_cpu.sim, run_cpu.loading).stress
+    assert np.abs(s_gpu - s_cpu).max() < 2e-3 * np.abs(s_cpu).max()

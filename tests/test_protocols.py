@@ -203,6 +203,10 @@ def test_triaxial_compression_of_a_cylinder_between_platens_and_membrane(cylinde
     assert (c["axial_stress"] - c["lateral_stress"])[loading].max() > 10e6
     assert c["lateral_strain"][-1] < c["lateral_strain"][np.argmax(loading)]  # the specimen bulges
     assert c["volumetric_strain"][-1] == pytest.approx(c["axial_strain"][-1] + 2 * c["lateral_strain"][-1])
+    # the strain limit counts from the phase's start, and the stop says both strains
+    start = c["axial_strain"][np.argmax(loading) - 1]
+    assert summary["stops"][-1] == (f"compression: axial strain limit 0.004 of the phase reached (axial strain "
+                                    f"{c['axial_strain'][-1]:.4g} in all, {start:.4g} at the phase's start)")
 
 
 def test_loading_too_fast_is_reported_with_cause_and_remedy(cube):

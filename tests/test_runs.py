@@ -74,7 +74,7 @@ def test_result_file_round_trip(tmp_path):
              "device": "cpu", "precision": "float32", "wall_time_s": 1.5}
     write_result(tmp_path / "r.h5", curve, attrs, {"stops": ["x"], "peak": 3.0}, "scene text")
     r = read_result(tmp_path / "r.h5")
-    assert r["attrs"]["format"] == "dem-warp-result" and r["attrs"]["version"] == 2
+    assert r["attrs"]["format"] == "dem-warp-result" and r["attrs"]["version"] == 3
     for k, v in attrs.items():
         assert r["attrs"][k] == v
     for k, v in curve.items():

@@ -22,7 +22,7 @@ Ownership of the run folder (the folder's manifest says what its runs wrote)
 
 Tracebacks, now one message naming the file, key or dataset (exit 1, or 2 for a bad option)
 - view/info/plot of a result lacking spheres/damage, cracks (view only: the others need no
-  cracks), curve/lateral_stress, n_spheres, or with a 2-D position, an empty curve, a text
+  cracks), curve/lateral_stress, n_spheres, or with a 2-D centre, an empty curve, a text
   column (test_info_plot_and_view_name_what_a_damaged_result_lacks)
 - LIGGGHTS with 0 atoms, ``--set protocol.strain_rate.x=1``, a TOML nested 100,000 deep,
   ``height = 1e-9``, sweeps with grid="abc", variants=[1,2], scene=5, ``--mesh nope.msh`` and a
@@ -606,9 +606,9 @@ def damaged_result(tmp_path, damage: str) -> Path:
     path = folder / "result.h5"
     path.write_bytes((tmp_path / "good" / "result.h5").read_bytes())
     with h5py.File(path, "a") as f:
-        if damage == "2-D position":
-            del f["spheres/position"]
-            f["spheres/position"] = np.zeros((len(f["spheres/radius"]), 2))
+        if damage == "2-D center":
+            del f["spheres/center"]
+            f["spheres/center"] = np.zeros((len(f["spheres/radius"]), 2))
         elif damage == "empty curve":
             for k in list(f["curve"]):
                 del f[f"curve/{k}"]
@@ -625,7 +625,7 @@ def damaged_result(tmp_path, damage: str) -> Path:
 
 @pytest.mark.parametrize("damage, named, needed_by", [
     ("spheres/damage", "spheres/damage", "info plot view"), ("cracks", "cracks", "view"),
-    ("2-D position", "spheres/position", "info plot view"), ("empty curve", "points", "info plot view"),
+    ("2-D center", "spheres/center", "info plot view"), ("empty curve", "points", "info plot view"),
     ("curve/lateral_stress", "curve/lateral_stress", "info plot view"),
     ("string column", "curve/axial_stress", "info plot view"), ("no n_spheres", "n_spheres", "info plot view")])
 def test_info_plot_and_view_name_what_a_damaged_result_lacks(tmp_path, damage, named, needed_by):

@@ -63,10 +63,10 @@ def test_concrete_link_rules():
     def rows(mask):
         return {names[i] for i in np.unique(law[mask])}
     assert rows((ph[a] == 0) & (ph[b] == 0)) == {"mortar"}
-    assert rows((ph[a] == 1) & (ph[b] == 1) & (agg[a] == agg[b])) == {"rock"}
-    assert rows(ph[a] != ph[b]) == {"mortar-rock"}
+    assert rows((ph[a] == 1) & (ph[b] == 1) & (agg[a] == agg[b])) == {"aggregate"}
+    assert rows(ph[a] != ph[b]) == {"interface"}
     assert rows((ph[a] == 1) & (ph[b] == 1) & (agg[a] != agg[b])) == {"between aggregates"}
-    row = model.law_rows[names.index("mortar-rock")]
+    row = model.law_rows[names.index("interface")]
     assert row.tensile_strength == pytest.approx(dw.MORTAR.tensile_strength / 3)
     assert row.cohesion == pytest.approx(dw.MORTAR.cohesion / 3)
     assert row.young == pytest.approx(0.5 * (dw.MORTAR.young + dw.ROCK.young))
@@ -160,7 +160,7 @@ def test_the_interface_zone_with_pores_kept_is_the_scene_default_and_the_earlier
     direct = concrete_model(s, interface_factor=INTERFACE_CALIBRATED.factor, interface_zone=h)
     np.testing.assert_array_equal(model.links.law.numpy(), direct.links.law.numpy())
     names = [row.name for row in model.law_rows]
-    for name in ("interface zone", "mortar-rock"):
+    for name in ("interface zone", "interface"):
         row = model.law_rows[names.index(name)]
         assert row.tensile_strength == pytest.approx(dw.MORTAR.tensile_strength / 2.5)
         assert row.cohesion == pytest.approx(dw.MORTAR.cohesion / 2.5)

@@ -52,9 +52,10 @@ def test_sweep_on_two_workers_reports_failures_and_skips_finished_tasks(tmp_path
     rows = list(csv.DictReader(open(out / "sweep.csv")))
     assert [r["status"] for r in rows] == ["done", "done", "failed"]
     assert "does not exist" in rows[2]["error"]
-    peaks = [float(r["peak_axial_stress"]) for r in rows[:2]]
+    peaks = [float(r["peak_axial_stress_Pa"]) for r in rows[:2]]     # units in the header, as curve.csv's
     assert all(p > 10e6 for p in peaks)
-    assert all(float(r["young_modulus"]) > 5e9 for r in rows[:2])
+    assert all(float(r["young_modulus_Pa"]) > 5e9 for r in rows[:2])
+    assert "param:protocol.strain_rate_1/s" in rows[0]
     first = [os.path.getmtime(out / r["task"] / "result.h5") for r in rows[:2]]
     again = run_sweep(base, tasks, out, base_dir=base_dir, workers=2, device="cpu")
     assert [r["status"] for r in again] == ["done (skipped)", "done (skipped)", "failed"]
@@ -133,7 +134,7 @@ def test_a_batched_sweep_gives_the_serial_sweeps_table_and_reports_failures(tmp_
     assert [r["status"] for r in rows] == ["done", "done", "done", "failed"]
     assert "does not exist" in rows[3]["error"]
     for r, s in zip(rows[:3], serial[:3]):
-        assert float(r["peak_axial_stress"]) == s["peak_axial_stress"] and int(r["steps"]) == s["steps"]
+        assert float(r["peak_axial_stress_Pa"]) == s["peak_axial_stress"] and int(r["steps"]) == s["steps"]
     assert (tmp_path / "batched" / rows[2]["task"] / "variant.json").exists()
 
 

@@ -37,7 +37,7 @@ def interface_share(f: Path, zone: float, keep_pores: bool) -> dict:
     model = concrete_model(Specimen.load(f), interface_zone=zone, keep_pores=keep_pores)
     law = model.links.law.numpy()
     names = [row.name for row in model.law_rows]
-    weak = np.isin(law, [i for i, n in enumerate(names) if n not in ("mortar", "rock")])
+    weak = np.isin(law, [i for i, n in enumerate(names) if n not in ("mortar", "aggregate")])
     return {"n_spheres": model.n_spheres, "r_mean": float(model.radii.mean()), "interface_share": float(weak.mean()),
             "share_by_law": {n: float(np.mean(law == i)) for i, n in enumerate(names)}}
 

@@ -23,7 +23,7 @@ def version_text() -> str:
     return f"dem-warp {dem_warp.__version__} (warp-lang {warp}, Python {sys.version.split()[0]})"
 
 
-FORMATS = ("dem-warp", "yade", "liggghts")
+FORMATS = ("dem-warp", "yade", "liggghts", "lammps-dump")
 
 
 def number(lo: float | None = None, hi: float | None = None, open_lo: bool = True, kind=float):
@@ -138,8 +138,10 @@ def build_parser() -> Parser:
     scenes.add_argument("--copy", nargs="+", metavar=("NAME", "DIR"), help="write scene NAME to DIR (default: here) "
                                                                        "as NAME.toml")
     conv = ap.add_command(sub, "convert", help="convert a specimen between dem-warp (.h5) and the sphere text formats of "
-                                          "YADE (x y z r) and LIGGGHTS (read_data)")
-    conv.add_argument("input", type=Path, help="specimen to read (.h5, .txt / .dat / .yade, .data / .lmp)")
+                                          "YADE (x y z r) and LIGGGHTS (read_data), or export a run's final state "
+                                          "(its result.h5) to those and a LAMMPS dump (.dump) with damage and stress")
+    conv.add_argument("input", type=Path, help="specimen to read (.h5, .txt / .dat / .yade, .data / .lmp), or a "
+                                               "result.h5")
     conv.add_argument("output", type=Path, help="file to write; its format from --to or its suffix")
     conv.add_argument("--from", dest="source", choices=FORMATS, help="format of the input (default: from its suffix)")
     conv.add_argument("--to", dest="target", choices=FORMATS, help="format of the output (default: from its suffix)")
@@ -413,7 +415,16 @@ def _scenes(args) -> int:
 
 
 def _convert(args) -> int:
+    from dem_warp.fileio import file_format
     from dem_warp.specimen.convert import convert
+    if args.source in (None, "dem-warp") and file_format(args.input) == "dem-warp-result":
+        from dem_warp.output.export import export_result
+        written = export_result(args.input, args.output, args.target, density=args.density, overwrite=args.overwrite)
+        print(f"{written} spheres of the run's final state written to {args.output}")
+        return 0
+    if args.target == "lammps-dump":
+        sys.exit(f"dem-warp convert: a LAMMPS dump is written from a run's result.h5 (the final state), not from "
+                 f"{args.input}.")
     written = convert(args.input, args.output, args.source, args.target, density=args.density,
                       overwrite=args.overwrite)
     print(f"{written} spheres written to {args.output}")
@@ -482,9 +493,10 @@ def _sweep(args) -> int:
     else:
         rows = run_sweep(base, tasks, out, base_dir=base_dir, scheduler=args.scheduler, workers=args.workers,
                          device=args.device)
+    from dem_warp.output.results import peak_text
     for r in rows:
         peak = r.get("peak_axial_stress")
-        shown = f"peak {peak / 1e6:8.2f} MPa" if isinstance(peak, float) and peak == peak else ""
+        shown = f"peak {peak_text(peak)}" if isinstance(peak, float) and peak == peak else ""
         print(f"{r['task']:40s} {r['status']:16s} {shown} {r.get('error', '')}")
     failed = sum(r["status"] == "failed" for r in rows)
     print(f"{len(rows)} tasks, {failed} failed; table in {out / 'sweep.csv'} and {out / 'sweep.h5'}")
@@ -505,12 +517,12 @@ def _plot(args) -> int:
 
 
 def _view(args) -> int:
-    from dem_warp.output.pictures import MOVIE, PICTURES, render
+    from dem_warp.output.pictures import MOVIES, PICTURES, render
     from dem_warp.output.result_folder import writing_into
     if not (args.result_dir / "result.h5").exists():
         sys.exit(f"dem-warp view: {args.result_dir} holds no result.h5 (give the --out folder of 'dem-warp run').")
     out = args.out or args.result_dir
-    with writing_into(out, list(PICTURES) + ([MOVIE] if args.movie else []), args.overwrite):
+    with writing_into(out, list(PICTURES) + (list(MOVIES) if args.movie else []), args.overwrite):
         paths, how = render(args.result_dir, out, movie=args.movie,
                             backend="matplotlib" if args.matplotlib else "auto")
     print(f"drawn with {how}")

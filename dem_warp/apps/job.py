@@ -8,6 +8,7 @@ plots, ``cracks.vtu`` (the broken links as discs, once one broke), ``specimen.h5
 """
 from __future__ import annotations
 
+import json
 import re
 import time
 import warnings
@@ -20,7 +21,8 @@ from dem_warp.output.checkpoint import restore_checkpoint, save_checkpoint
 from dem_warp.apps.errors import Interrupted, StopSignals
 from dem_warp.output.result_folder import OutputDir
 from dem_warp.output.cracks import crack_table, write_discs
-from dem_warp.output.results import VtkSeries, plot_result, sphere_table, write_csv, write_result
+from dem_warp.output.fields import compute_fields, link_group
+from dem_warp.output.results import VtkSeries, phase_legend, plot_result, sphere_table, write_csv, write_result
 from dem_warp.scene.params import ModelOptions, Solver
 from dem_warp.scene.schema import SceneError, materials_of, protocol_of, scene_hash, simulator_options
 from dem_warp.loading.run import make_run
@@ -286,6 +288,7 @@ class SceneOutput:
         out = scene["output"]
         self.vtk = VtkSeries(out_dir) if out["snapshot_every"] > 0 else None
         self.crack_vtk = VtkSeries(out_dir, "cracks") if out["snapshot_every"] > 0 else None
+        self.link_vtk = VtkSeries(out_dir, "links") if out["snapshot_every"] > 0 and out["snapshot_links"] else None
         self.wall_before = 0.0
         if resume:
             extra = restore_checkpoint(out_dir / "checkpoint.h5", sim, job.runner, self.fingerprint)
@@ -293,6 +296,8 @@ class SceneOutput:
             if self.vtk is not None:
                 self.vtk.entries = [tuple(e) for e in extra.get("vtk", [])]
                 self.crack_vtk.entries = [tuple(e) for e in extra.get("vtk_cracks", [])]
+                if self.link_vtk is not None:
+                    self.link_vtk.entries = [tuple(e) for e in extra.get("vtk_links", [])]
         else:
             job.specimen.save(out_dir / "specimen.h5")
         self.t0 = time.perf_counter()
@@ -310,7 +315,8 @@ class SceneOutput:
         save_checkpoint(path, self.job.sim, run, self.fingerprint,
                         {"wall_time_s": self.wall_before + time.perf_counter() - self.t0,
                          "vtk": self.vtk.entries if self.vtk else [],
-                         "vtk_cracks": self.crack_vtk.entries if self.vtk else []})
+                         "vtk_cracks": self.crack_vtk.entries if self.vtk else [],
+                         "vtk_links": self.link_vtk.entries if self.link_vtk else []})
         return path
 
     def after_chunk(self, run) -> None:
@@ -331,8 +337,12 @@ class SceneOutput:
             bar.update(point["step"] - bar.n)
             bar.set_postfix(strain=f"{point['axial_strain']:.2e}", stress=f"{point['axial_stress'] / 1e6:.1f}MPa")
         if self.vtk is not None and n % out["snapshot_every"] == 0:
+            fields = compute_fields(sim, job.loading)
             self.vtk.write(job.model, sim.state, job.measurement.damage.per_sphere(sim.state), sim.state.time,
-                           sim.state.step)
+                           sim.state.step, fields)
+            if self.link_vtk is not None:
+                self.link_vtk.write_lines(job.model, sim.state, fields, job.measurement.damage.names, sim.state.time,
+                                          sim.state.step)
             cracks = crack_table(sim)
             if len(cracks["step"]):      # meshio reads no empty VTK file: the series starts at the first crack
                 self.crack_vtk.write_cracks(cracks, sim.state.time, sim.state.step)
@@ -348,7 +358,8 @@ class SceneOutput:
 
     def close(self) -> None:
         if self.bar is not None:
-            self.bar.close()
+            from dem_warp.output.progress import finish_bar
+            finish_bar(self.bar)
             self.bar = None
 
     def ended(self, scene) -> None:
@@ -373,12 +384,15 @@ class SceneOutput:
                  "device_name": wp.get_device(m.device).name,
                  "precision": precision_label(m.precision), "wall_time_s": wall,
                  "steps": sim.state.step, "interaction_radius": float(m.interaction_radius), "shape": job.shape,
-                 "scene_hash": self.fingerprint, "specimen_spheres": len(job.specimen.radius)}
+                 "scene_hash": self.fingerprint, "specimen_spheres": len(job.specimen.radius),
+                 "scene_run": json.dumps(job.scene, default=str)}
         curve = {k: np.asarray(v) for k, v in runner.curve.items()}
         cracks = crack_table(sim)
-        spheres = sphere_table(m, sim.state, job.measurement.damage.per_sphere(sim.state))
+        fields = compute_fields(sim, job.loading)
+        spheres = sphere_table(m, sim.state, job.measurement.damage.per_sphere(sim.state), fields)
         write_result(out_dir / "result.h5", curve, attrs, summary, self.scene_text, [p.name for p in runner.phases],
-                     cracks=cracks, link_types=job.measurement.damage.names, spheres=spheres)
+                     cracks=cracks, link_types=job.measurement.damage.names, spheres=spheres,
+                     spheres_legend=phase_legend(m), links=link_group(m, sim.state, fields))
         write_csv(out_dir / "curve.csv", curve)
         files = [out_dir / "result.h5", out_dir / "curve.csv"]
         if len(cracks["step"]):
@@ -388,7 +402,8 @@ class SceneOutput:
             from dem_warp.output.results import read_result
             files += plot_result(read_result(out_dir / "result.h5"), out_dir)
         if self.vtk is not None:
-            files += [out_dir / "snapshot.pvd"] + ([out_dir / "cracks.pvd"] if self.crack_vtk.entries else [])
+            files += [out_dir / "snapshot.pvd"] + ([out_dir / "cracks.pvd"] if self.crack_vtk.entries else []) + \
+                ([out_dir / "links.pvd"] if self.link_vtk is not None and self.link_vtk.entries else [])
         target.finish()          # the new files replace the earlier run's
         files = [target.path / f.name for f in files]
         summary.update(files=[str(f) for f in files], wall_time_s=wall, steps=sim.state.step,

@@ -27,10 +27,10 @@ from h5py import string_dtype
 
 from dem_warp.apps.errors import Interrupted
 from dem_warp.fileio import atomic_file, atomic_h5, keeping, write_text
-from dem_warp.output.results import derived_quantities, read_result
+from dem_warp.output.results import derived_quantities, peak_text, read_result
 from dem_warp.scene.schema import SCHEMA, SceneError, scene_from_dict
 
-DERIVED = ("peak_axial_stress", "peak_axial_strain", "peak_deviator", "young_modulus", "poisson_ratio",
+DERIVED = ("peak_axial_stress", "peak_axial_strain", "peak_deviator", "young_modulus", "poisson_ratio", "bulk_modulus",
            "final_broken_link_fraction", "steps", "wall_time_s")
 
 
@@ -232,7 +232,7 @@ class SweepProgress:
         elapsed = time.perf_counter() - self._t0
         eta = elapsed / self.finished * left
         peak = row.get("peak_axial_stress")
-        shown = f", peak {abs(peak) / 1e6:.2f} MPa" if isinstance(peak, float) and peak == peak else ""
+        shown = f", peak {peak_text(peak)}" if isinstance(peak, float) and peak == peak else ""
         line = (f"[{self.finished}/{self.total} done, {min(left, self.workers)} running, {self.failed} failed, "
                 f"about {eta:.0f} s left] {row.get('task', '?')}: {row.get('status', '?')}{shown}")
         print(line, file=self.stream, flush=True)
@@ -311,7 +311,8 @@ def table_unit(column: str) -> str:
         section, _, name = key.rpartition(".")
         unit = SCHEMA.get(section, {}).get(name, (None, "-"))[1]
         return "1" if unit == "-" else unit
-    return {"peak_axial_stress": "Pa", "peak_deviator": "Pa", "young_modulus": "Pa", "wall_time_s": "s"}.get(column, "1")
+    return {"peak_axial_stress": "Pa", "peak_deviator": "Pa", "young_modulus": "Pa", "bulk_modulus": "Pa",
+            "wall_time_s": "s"}.get(column, "1")
 
 
 def write_table(rows: list[dict], out_dir: Path) -> None:
@@ -321,9 +322,10 @@ def write_table(rows: list[dict], out_dir: Path) -> None:
             if k not in keys and k != "traceback":
                 keys.append(k)
     with atomic_file(out_dir / "sweep.csv") as tmp, open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
+        # a column with a unit carries it after an underscore, as curve.csv's do
+        w = csv.writer(f)
+        w.writerow([k if table_unit(k) == "1" else f"{k}_{table_unit(k)}" for k in keys])
+        w.writerows([[r.get(k, "") for k in keys] for r in rows])
     with atomic_h5(out_dir / "sweep.h5") as f:
         f.attrs["format"] = "dem-warp-sweep"
         f.attrs["version"] = 1

@@ -109,13 +109,14 @@ class Model:
 
     def __init__(self, *, centers, radii, phase, materials, micro_macro, link_set, compactness,
                  interface_factor, order, device, aggregate=None, precision: str = Solver.precision,
-                 interface_zone: float = ModelOptions.interface_zone):
+                 interface_zone: float = ModelOptions.interface_zone, phase_names=None):
         self.device = wp.get_device(device)
         self.precision = precision
         self.real = real = real_of(precision)
         self.vec3 = vec3 = vec3_of(real)
         fp = numpy_of(real)
         self.materials = list(materials)
+        self.phase_names = list(phase_names) if phase_names is not None else [m.name for m in self.materials]
         self.micro_macro = micro_macro
         self.order = order
         self.centers = centers
@@ -125,7 +126,7 @@ class Model:
         self.compactness = compactness
         self.interaction_radius = link_set.interaction_radius
         self.links_per_sphere = link_set.links_per_sphere
-        rows, pair = law_table(self.materials, interface_factor)
+        rows, pair = law_table(self.materials, interface_factor, self.phase_names)
         la, lb = link_set.a, link_set.b
         law = np.array(pair, dtype=np.int32)[phase[la], phase[lb]] if len(la) else np.zeros(0, np.int32)
         self.aggregate = aggregate
@@ -218,7 +219,7 @@ class Model:
                      model: ModelOptions | None = None, micro_macro: MicroMacro | None = None,
                      precision: str = Solver.precision, device: str = Solver.device, aggregate=None,
                      compactness: float | None = None, tolerance: float = 0.1, sort: bool = True,
-                     **keys) -> "Model":
+                     phase_names=None, **keys) -> "Model":
         """Model of spheres (centres in m, radii in m) with links made at t = 0 (MODEL.md §3).
 
         ``model``: the [model] options (dem_warp.scene.params.ModelOptions: links per sphere, a fixed
@@ -231,7 +232,8 @@ class Model:
         array on the device (MODEL.md §1); ``device`` a Warp device, or 'auto' (the default: Warp's
         default device, CUDA where there is one; the tests set it to the CPU). With ``aggregate``, ``interface_zone`` (m) gives the interface law to
         the links of the first phase whose midpoint lies within that distance of an aggregate
-        (MODEL.md §2); 0 keeps it to the links that cross a surface.
+        (MODEL.md §2); 0 keeps it to the links that cross a surface. ``phase_names`` name the
+        phases (default: the materials' names) and the link types after them.
         """
         if keys.get("interaction_radius", 0.0) is None:
             keys["interaction_radius"] = 0.0
@@ -274,7 +276,8 @@ class Model:
                               opts.interaction_radius or None)
         return cls(centers=centers, radii=radii, phase=phase, materials=materials, micro_macro=micro_macro,
                    link_set=link_set, compactness=compactness, interface_factor=opts.interface_factor, order=order,
-                   device=dev, aggregate=aggregate, precision=precision, interface_zone=opts.interface_zone)
+                   device=dev, aggregate=aggregate, precision=precision, interface_zone=opts.interface_zone,
+                   phase_names=phase_names)
 
     # batches ------------------------------------------------------------------------------------
     SPHERE_ARRAYS = ("x0", "radius", "mass", "inertia", "inv_mass", "inv_inertia", "flags")

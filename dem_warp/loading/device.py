@@ -91,6 +91,13 @@ class LoadingDevice:
     def add_stiffness(self, k_t) -> None:
         """Adds the device's stiffness on each sphere (N/m, per axis) to ``k_t`` (the time step)."""
 
+    # what the fields ask ------------------------------------------------------------------------
+    def add_boundary_moments(self, moment) -> None:
+        """Adds, for each sphere, the sum of (P_c - G_i) (x) f over the device's forces on it at
+        their points P_c (N m; ``moment``: float64 3x3 per sphere, on the device) for the
+        Love-Weber stress (kernels.stress). Glued platens add nothing: they hold their spheres
+        at the centre."""
+
     # checkpoints and batches --------------------------------------------------------------------
     def state_dict(self) -> dict:
         return {}

@@ -56,7 +56,9 @@ def loading_stop(protocol: Protocol, phase: Loading, point: dict, rs: RunnerStat
     rs.track_peak(load, len(curve["step"]) - 1)
     strain = abs(point["axial_strain"] - rs.phase_start_strain)
     if strain >= p.max_strain:
-        return f"{phase.name}: axial strain limit {p.max_strain:g} reached"
+        # max_strain counts from the phase's start (a triaxial's confinement ramp strains first)
+        return (f"{phase.name}: axial strain limit {p.max_strain:g} of the phase reached (axial strain "
+                f"{point['axial_strain']:.4g} in all, {rs.phase_start_strain:.4g} at the phase's start)")
     peak_strain = (abs(curve["axial_strain"][rs.peak_index] - rs.phase_start_strain) if rs.peak_index >= 0 else 0.0)
     # a peak within the servo's tolerance of the confinement is the servo's noise, not a
     # strength: a 1.3 cm fine concrete cube at 500 MPa once stopped at 0.05 % strain on a

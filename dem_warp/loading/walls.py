@@ -283,6 +283,15 @@ class Walls(LoadingDevice):
                   inputs=[self.W, wall_positions(*where), x0, self.host.state.u, radius, mirror, float(m.r_max), k_t],
                   device=m.device)
 
+    def add_boundary_moments(self, moment: wp.array) -> None:
+        m, s = self.model, self.host.state
+        wp.launch(self.kernels.wall_moments, m.n_spheres, inputs=[self.W, m.x0, s.u, m.radius, self.wall_k, moment],
+                  device=m.device)
+        if self.membrane is not None:
+            ids, weight = self.membrane
+            wp.launch(self.kernels.membrane_moments, len(self.membrane_ids),
+                      inputs=[self.W, self.n - 1, ids, weight, m.x0, s.u, m.radius, moment], device=m.device)
+
     def elastic_energy(self, out: wp.array) -> None:
         """Adds the energy stored in the sphere-wall contacts (J) to ``out[0]`` (float64, on the
         device; the measurement reads it with the other terms)."""

@@ -54,6 +54,18 @@ class LogProgress:
         if self.n > self._n0 and self._fraction() < 1.0:
             self._line()
 
+    def refresh(self) -> None:
+        self._line()
+
+
+def finish_bar(bar) -> None:
+    """Ends a bar at the step the run ended on: a run that stops on its rules before the most
+    steps it could take shows 100 %, not the fraction of that bound."""
+    if bar.n and bar.n < bar.total:
+        bar.total = bar.n
+        bar.refresh()
+    bar.close()
+
 
 def progress_bar(total: int, initial: int = 0, desc: str = ""):
     """A tqdm bar on a terminal, a notebook widget in Jupyter, else a :class:`LogProgress`."""

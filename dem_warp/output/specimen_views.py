@@ -7,27 +7,39 @@ import numpy as np
 
 from dem_warp.fileio import atomic_file, save_figure
 
-PHASE_COLORS = {0: "#b9b9b9", 1: "#5b7fb5", 2: "#202020"}   # mortar, aggregate, pore
+# one palette for the phases everywhere (slices, views, notebooks): mortar, aggregate, pore
+PHASE_COLORS = {0: "#b8b8b8", 1: "#c8823c", 2: "#3a78c2"}
 PHASE_NAMES = {0: "mortar", 1: "aggregate", 2: "pore"}
 
 
 def write_vtk(spec, path: str | Path, point_data: dict | None = None) -> None:
     """Spheres as VTK points (ParaView: Point Gaussian or Glyph by ``radius``), with radius,
     phase, aggregate id, Jerier type and any extra per-sphere arrays."""
-    import pyvista as pv
-    cloud = pv.PolyData(np.asarray(spec.center, dtype=np.float64))
-    cloud.point_data["radius"] = spec.radius
-    cloud.point_data["phase"] = spec.phase.astype(np.int32)
-    cloud.point_data["aggregate"] = spec.aggregate
-    if spec.sphere_type is not None:
-        cloud.point_data["sphere_type"] = spec.sphere_type.astype(np.int32)
-    for k, v in (point_data or {}).items():
-        cloud.point_data[k] = v
     path = Path(path)
     if path.suffix not in (".vtp", ".vtk", ".vtu"):
-        raise ValueError(f"{path}: a VTK file of spheres is .vtp (ParaView's points), .vtu or .vtk.")
+        raise ValueError(f"{path}: a VTK file of spheres is .vtu, .vtk or .vtp (ParaView's points).")
+    data = {"radius": np.asarray(spec.radius, dtype=np.float64), "phase": spec.phase.astype(np.int32),
+            "aggregate": np.asarray(spec.aggregate)}
+    if spec.sphere_type is not None:
+        data["sphere_type"] = spec.sphere_type.astype(np.int32)
+    data.update(point_data or {})
+    x = np.asarray(spec.center, dtype=np.float64)
+    if path.suffix == ".vtp":        # polydata: pyvista (the [view] extra)
+        try:
+            import pyvista as pv
+        except ImportError:
+            raise ValueError(f"{path}: .vtp files are written with pyvista (python3 -m pip install "
+                             "\"dem-warp[view]\"); .vtu holds the same points without it.") from None
+        cloud = pv.PolyData(x)
+        for k, v in data.items():
+            cloud.point_data[k] = v
+        with atomic_file(path, path.suffix) as tmp:
+            cloud.save(tmp)
+        return
+    import meshio
+    mesh = meshio.Mesh(x, [("vertex", np.arange(len(x), dtype=np.int64)[:, None])], point_data=data)
     with atomic_file(path, path.suffix) as tmp:
-        (cloud.cast_to_unstructured_grid() if path.suffix == ".vtu" else cloud).save(tmp)
+        meshio.write(tmp, mesh, file_format="vtu" if path.suffix == ".vtu" else "vtk")
 
 
 def slice_png(spec, path: str | Path, axis: int = 2, position: float | None = None, dpi: int = 150) -> None:

@@ -177,20 +177,24 @@ def validate_material(m: Material | LawRow, micro_macro: MicroMacro) -> None:
     micro_macro.check(m.poisson, what)
 
 
-def law_table(materials: list[Material], interface_factor: float = ModelOptions.interface_factor
-              ) -> tuple[list[LawRow], list[list[int]]]:
-    """Rows of the law table and the phase-pair -> row matrix.
+def law_table(materials: list[Material], interface_factor: float = ModelOptions.interface_factor,
+              names: list[str] | None = None) -> tuple[list[LawRow], list[list[int]]]:
+    """Rows of the law table and the phase-pair -> row matrix; each row is named by the link
+    type it is (MODEL.md §2): a pair of one phase by the phase's name (``names``, default the
+    materials'), a pair of two phases "interface" (with more than two phases, "interface a-b").
 
     A pair of one phase uses that phase; a pair of two phases uses :func:`interface_law`
     with the phase of lower tensile strength as the weaker one.
     """
-    rows = [LawRow.of(m) for m in materials]
+    names = list(names) if names is not None else [m.name for m in materials]
+    rows = [LawRow.of(m, name) for m, name in zip(materials, names)]
     n = len(materials)
     pair = [[i if i == j else -1 for j in range(n)] for i in range(n)]
     for i in range(n):
         for j in range(i + 1, n):
             weak, strong = sorted((materials[i], materials[j]), key=lambda m: m.tensile_strength)
-            rows.append(interface_law(weak, strong, interface_factor))
+            name = "interface" if n == 2 else f"interface {names[i]}-{names[j]}"
+            rows.append(interface_law(weak, strong, interface_factor).with_name(name))
             pair[i][j] = pair[j][i] = len(rows) - 1
     return rows, pair
 

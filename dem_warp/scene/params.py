@@ -244,3 +244,5 @@ class Output(Checked):
     snapshot_every: int = param(0, "points", "curve points between two VTK snapshots (0: none)", lo=0)
     checkpoint_every: int = param(20, "points", "curve points between two checkpoints (0: none)", lo=0)
     plots: bool = param(True, "-", "write the PNG plots")
+    snapshot_links: bool = param(True, "-", "snapshots also hold the intact links and touching contacts as lines "
+                                 "(links_*.vtu, with their forces)")

@@ -9,12 +9,19 @@ from dem_warp.scene.params import Solver, SpecimenOptions
 from dem_warp.specimen.files import AGGREGATE_PHASE, PORE_PHASE, Specimen
 
 
+# the phases of a concrete model and the link types named after them (MODEL.md §2): "mortar",
+# "aggregate" (links within one aggregate, of rock), "interface" (mortar-aggregate), "between
+# aggregates", "interface zone"
+PHASES = ("mortar", "aggregate")
+
+
 def concrete_model(specimen: Specimen, mortar=None, rock=None, *, keep_pores: bool = SpecimenOptions.keep_pores,
                    device: str = Solver.device, **options):
     """Model of a specimen with the link rules of MODEL.md §2; ``options`` go to
     Model.from_spheres (``model=ModelOptions(...)`` or its fields by name, ``precision``...).
 
-    mortar-mortar: mortar; same aggregate: rock; mortar-aggregate: mean E and nu, mortar C0 and
+    mortar-mortar ("mortar" links): mortar; same aggregate ("aggregate"): rock; mortar-aggregate
+    ("interface"): mean E and nu, mortar C0 and
     T / interface_factor; different aggregates: mortar E and nu, mortar C0 and T /
     interface_factor; with ``interface_zone`` > 0 (m) also the mortar-mortar links whose midpoint
     lies within that distance of an aggregate: mortar E and nu, C0 and T / interface_factor. Pore
@@ -29,6 +36,6 @@ def concrete_model(specimen: Specimen, mortar=None, rock=None, *, keep_pores: bo
     phase = np.where(specimen.phase[keep] == AGGREGATE_PHASE, 1, 0)
     aggregate = np.where(phase == 1, specimen.aggregate[keep], -1)
     model = Model.from_spheres(specimen.center[keep], specimen.radius[keep], [mortar, rock], phase,
-                               aggregate=aggregate, device=device, **options)
+                               aggregate=aggregate, device=device, phase_names=PHASES, **options)
     model.specimen_rows = np.flatnonzero(keep)[model.order]    # device sphere -> row of the specimen file
     return model
