@@ -31,7 +31,8 @@ def is_linked(adj_offsets: wp.array(dtype=wp.int32), adj_other: wp.array(dtype=w
 def contact_types(real=wp.float32):
     """The inputs every contact kernel shares, as two structs of precision ``real`` (one launch
     argument each, built once per launch by :func:`contact_rows` and :func:`pair_law`), and the
-    law of a pair (``law_of(pairs, a, b)``: the row of the phases' pair).
+    law of a pair (``law_of(pairs, a, b)``: the row of the phases' pair) and a touching pair's
+    normal force (``contact_normal``).
 
     ContactRows: ``capacity`` slots per sphere, each row's partners ``other`` (relative to the
     scene's first sphere), ``count`` and shear force ``shear``. PairLaw: what the law of a contact
@@ -63,7 +64,16 @@ def contact_types(real=wp.float32):
     def law_of(pairs: PairLaw, a: int, b: int):
         return pairs.laws[pairs.pair_law[pairs.phase[a] * pairs.n_phases + pairs.phase[b]]]
 
-    return SimpleNamespace(ContactRows=ContactRows, PairLaw=PairLaw, law_of=law_of)
+    @wp.func
+    def contact_normal(pairs: PairLaw, a: int, b: int, ra: real, rb: real, d_c: real, dist: real):
+        """The law of the touching pair a-b, its K_n (D_eq = lambda_c (R_a + R_b)) and f_n at
+        centre distance ``dist`` (MODEL.md §4)."""
+        law = law_of(pairs, a, b)
+        k_n = normal_stiffness(law.young, law.poisson, interaction_area(ra, rb), d_c, pairs.alpha, pairs.beta,
+                               pairs.gamma)
+        return law, k_n, contact_normal_force(dist - d_c, k_n)
+
+    return SimpleNamespace(ContactRows=ContactRows, PairLaw=PairLaw, law_of=law_of, contact_normal=contact_normal)
 
 
 def contact_rows(state, real):
@@ -140,7 +150,7 @@ def contact_kernel(track_energy: bool = False, real=wp.float32):
     friction dissipation of each sphere a's row to ``friction_work[a]``."""
     vec3 = vec3_of(real)
     types = contact_types(real)
-    ContactRows, PairLaw, law_of = types.ContactRows, types.PairLaw, types.law_of
+    ContactRows, PairLaw, contact_normal = types.ContactRows, types.PairLaw, types.contact_normal
 
     @kernel(module="unique")
     def contact_forces(rows: ContactRows, pairs: PairLaw, base: wp.array(dtype=wp.int32), flags: wp.array(dtype=wp.int32),
@@ -178,10 +188,7 @@ def contact_kernel(track_energy: bool = False, real=wp.float32):
             if dist >= d_c:
                 rows.shear[s] = vec3()
                 continue
-            law = law_of(pairs, a, b)
-            k_n = normal_stiffness(law.young, law.poisson, interaction_area(ra, rb), d_c, pairs.alpha, pairs.beta,
-                                   pairs.gamma)
-            f_n = contact_normal_force(dist - d_c, k_n)
+            law, k_n, f_n = contact_normal(pairs, a, b, ra, rb, d_c, dist)
             n, arm_a, arm_b = arms_at(d, dist, ra, rb)
             vb = v[b]
             wb = vec3()

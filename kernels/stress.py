@@ -23,9 +23,7 @@ from .constants import BROKEN, HELD
 from .contacts import contact_types
 from .geometry import arms_at
 from .links import link_arrays
-from .normal_law import contact_normal_force
 from .precision import name_of, vec3_of
-from .stiffness import interaction_area, normal_stiffness
 
 
 @wp.func
@@ -41,7 +39,7 @@ def stress_kernels(real=wp.float32):
     vec3 = vec3_of(real)
     LinkArrays = link_arrays(real)
     types = contact_types(real)
-    ContactRows, PairLaw, law_of = types.ContactRows, types.PairLaw, types.law_of
+    ContactRows, PairLaw, contact_normal = types.ContactRows, types.PairLaw, types.contact_normal
     module = f"kernels.stress.{name_of(real)}"
 
     @kernel(module=module)
@@ -74,9 +72,9 @@ def stress_kernels(real=wp.float32):
     def contact_moments(rows: ContactRows, pairs: PairLaw, base: wp.array(dtype=wp.int32),
                         flags: wp.array(dtype=wp.int32), x0: wp.array(dtype=vec3), u: wp.array(dtype=vec3),
                         moment: wp.array(dtype=wp.mat33d), coordination: wp.array(dtype=wp.int32),
-                        contact_normal: wp.array(dtype=real)):
+                        normal_force: wp.array(dtype=real)):
         """Contacts that touch (kernels.contacts.contact_forces' law); writes each slot's normal
-        force f_n (N, <= 0: compression) into ``contact_normal`` (0 where not touching)."""
+        force f_n (N, <= 0: compression) into ``normal_force`` (0 where not touching)."""
         a = wp.tid()
         if (flags[a] & HELD) != 0:
             return
@@ -91,15 +89,12 @@ def stress_kernels(real=wp.float32):
             d_c = pairs.contact_radius * (ra + rb)
             dist = wp.length(d)
             if dist >= d_c:
-                contact_normal[s] = real(0.0)
+                normal_force[s] = real(0.0)
                 continue
-            law = law_of(pairs, a, b)
-            k_n = normal_stiffness(law.young, law.poisson, interaction_area(ra, rb), d_c, pairs.alpha, pairs.beta,
-                                   pairs.gamma)
-            f_n = contact_normal_force(dist - d_c, k_n)
+            law, k_n, f_n = contact_normal(pairs, a, b, ra, rb, d_c, dist)
             n, arm_a, arm_b = arms_at(d, dist, ra, rb)
             fd = wp.vec3d(f_n * n - rows.shear[s])
-            contact_normal[s] = f_n
+            normal_force[s] = f_n
             m += moment_of(wp.vec3d(arm_a), fd)
             wp.atomic_add(moment, b, -moment_of(wp.vec3d(arm_b), fd))
             wp.atomic_add(coordination, b, 1)

@@ -313,11 +313,14 @@ def render(result_dir, out_dir=None, *, movie: bool = False, backend: str = "aut
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [damage_section(end, out_dir / "view_damage.png"), phase_section(end, out_dir / "view_phases.png"),
              stress_section(end, out_dir / "view_stress.png"), force_chain_picture(end, out_dir / "view_force_chains.png")]
-    if backend == "auto":
+    from importlib.util import find_spec
+    why = "VTK cannot render on this host (no display, no EGL or OSMesa library)"
+    if backend == "auto" and find_spec("pyvista") is None:
+        backend, why = None, "pyvista is not installed (python3 -m pip install \"dem-warp[view]\")"
+    elif backend == "auto":
         backend = vtk_backend()
     if backend is None or backend == "matplotlib":
-        how = "matplotlib (asked for)" if backend == "matplotlib" else \
-            "matplotlib: VTK cannot render on this host (no display, no EGL or OSMesa library)"
+        how = "matplotlib (asked for)" if backend == "matplotlib" else f"matplotlib: {why}"
         paths += _cracks_matplotlib(end, out_dir)
     else:
         if backend:
@@ -433,7 +436,7 @@ def _cracks_matplotlib(end: dict, out_dir: Path) -> list[Path]:
             ax.set_ylabel("y (mm)")
             ax.set_zlabel("z (mm), load")
         fig.legend(handles=[Patch(color=MODE_COLORS[k], label=f"{v} rupture") for k, v in MODE_NAMES.items()],
-                   loc="lower center", ncols=2, fontsize=8, frameon=False)
+                   loc="outside lower center", ncols=2, fontsize=8, frameon=False)
         fig.suptitle(f"{end['title']}, {strain_text(end['protocol'], end['strain'])}: broken links as discs normal "
                      f"to them ({_mode_counts(cr)})", fontsize=9, wrap=True)
         paths.append(save_figure(fig, out_dir / name, dpi=110))
