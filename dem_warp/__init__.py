@@ -30,7 +30,7 @@ if not (Path(__file__).resolve().parent / "kernels").is_dir():
     sys.meta_path.insert(0, _SourceKernels())
 
 from dem_warp.core.guard import ContactCapacityError, DivergenceError, QuasiStaticWarning  # noqa: E402
-from dem_warp.scene.materials import MORTAR, ROCK, Compaction, LinkLaw, Material, MicroMacro  # noqa: E402
+from dem_warp.scene.materials import MORTAR, ROCK, Compaction, LinkLaw, Material, MicroMacro, MomentLaw  # noqa: E402
 from dem_warp.scene.params import ModelOptions, Output, Physics, Solver, SpecimenOptions  # noqa: E402
 from dem_warp.scene.protocol import Protocol  # noqa: E402
 
@@ -57,7 +57,7 @@ def __getattr__(name):
 __all__ = ["Model", "State", "Simulator", "make_run", "Walls", "GluedPlatens", "build_specimen", "concrete_model",
            "Specimen", "run_scene", "load_scene", "open_result", "Result", "render", "vtu_texts", "compute_fields",
            "specimen_picture", "slice_png", "format_report", "scene_from_dict", "identify", "Targets", "run_sweep",
-           "Material", "MicroMacro", "LinkLaw", "Compaction", "MORTAR", "ROCK",
+           "Material", "MicroMacro", "LinkLaw", "Compaction", "MomentLaw", "MORTAR", "ROCK",
            "Protocol", "SpecimenOptions", "ModelOptions", "Physics", "Solver", "Output",
            "DivergenceError", "ContactCapacityError", "QuasiStaticWarning"]
 __version__ = "0.1.0"

@@ -14,6 +14,7 @@ from .compaction import compaction_law, compaction_slider, compaction_spring_for
 from .constants import BROKEN, CONTACT, HELD, SOFTENING, STATUS_PAIR_ERROR
 from .geometry import arms_at, relative_velocity, step_geometry, stretch_at
 from .laws import interaction_law
+from .moment_law import link_moment, moment_law, turn_moment
 from .normal_law import cohesive_normal_force, contact_normal_force, remaining_capacity
 from .precision import vec3_of
 from .shear_law import (SHEAR_COHESION_LOST, SHEAR_KEPT, SHEAR_SCALED, cap_shear, cohesive_shear_limit,
@@ -87,6 +88,7 @@ def link_arrays(real=wp.float32):
         broken_step: wp.array(dtype=wp.int32)   # the step at which the link broke (0: never)
         clock: wp.array(dtype=wp.int32)         # steps done, per sphere (counted by the leapfrog; one per scene of a batch)
         flags: wp.array(dtype=wp.int32)         # sphere flags: links of HELD spheres are skipped
+        moment: wp.array(dtype=vec3)            # moment on a, N m (read only with the moment law)
 
     return LinkArrays
 
@@ -101,6 +103,7 @@ def link_inputs(model, state):
     arrays.state, arrays.shear, arrays.u_max, arrays.f_n = s.link_state, s.link_shear, s.link_u_max, s.link_f_n
     arrays.slip = s.link_slip
     arrays.broken_step, arrays.clock, arrays.flags = s.link_broken_step, s.clock, model.flags
+    arrays.moment = s.link_moment
     return arrays
 
 
@@ -139,7 +142,7 @@ def link_shares(model, link_kernel: str) -> LinkShares:
 
 @functools.cache
 def link_kernels(compaction: bool = False, track_energy: bool = False, real=wp.float32,
-                 softening_shear: int = SHEAR_KEPT, shear_rupture: bool = False):
+                 softening_shear: int = SHEAR_KEPT, shear_rupture: bool = False, moments: bool = False):
     """The link kernels for one set of physics switches, in precision ``real``
     (kernels.precision), by the Simulator's ``link_kernel`` name: a thread per sphere or per link,
     adding to the spheres with atomics, or storing each link's shares for a gather kernel that
@@ -149,6 +152,7 @@ def link_kernels(compaction: bool = False, track_energy: bool = False, real=wp.f
     tracking runs code that has neither, so it pays nothing for them. ``softening_shear``
     (kernels.shear_law.SOFTENING_SHEAR) and ``shear_rupture`` are the readings of the cohesive
     law that MODEL.md §4 leaves open; their defaults are the law as the thesis writes it.
+    ``moments`` (compile-time) adds the moment law (kernels.moment_law) to every link.
     """
     scale_stiffness = softening_shear == SHEAR_SCALED
     cohesion_lost = 1 if softening_shear == SHEAR_COHESION_LOST else 0
@@ -156,11 +160,13 @@ def link_kernels(compaction: bool = False, track_energy: bool = False, real=wp.f
     LinkArrays = link_arrays(real)
     InteractionLaw = interaction_law(real)
     CompactionLaw = compaction_law(real)
+    MomentLaw = moment_law(real)
 
     @wp.func
     def link_force(l: int, ia: int, ib: int, L: LinkArrays, laws: wp.array(dtype=InteractionLaw),
-                   compaction_law: CompactionLaw, radius: wp.array(dtype=real), u: wp.array(dtype=vec3),
-                   v: wp.array(dtype=vec3), w: wp.array(dtype=vec3), dt: real, rotations: int):
+                   compaction_law: CompactionLaw, moments_law: MomentLaw, radius: wp.array(dtype=real),
+                   u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3), dt: real,
+                   rotations: int):
         """Law of link l (MODEL.md §4); updates its history and returns (force on a, torque on a,
         torque on b, energy dissipated by sliding). The force on b is the opposite of a's."""
         zero = vec3()
@@ -252,13 +258,31 @@ def link_kernels(compaction: bool = False, track_energy: bool = False, real=wp.f
             L.state[l] = state
         L.shear[l] = shear
         L.f_n[l] = f_n
-        return f_n * n - shear, -wp.cross(arm_a, shear), wp.cross(arm_b, shear), work
+        torque_a = -wp.cross(arm_a, shear)
+        torque_b = wp.cross(arm_b, shear)
+        if wp.static(moments):
+            # rolling and twisting resistance (MODEL.md §4, "Moment law"): a couple, M on a, -M on b
+            m = zero
+            if state != BROKEN and rotations != 0:
+                r2 = s_int / real(wp.pi)
+                hold = wp.max(-f_n, real(0.0))
+                if state != CONTACT:
+                    hold += s_int * law.tensile_strength
+                k_base = L.k_s[l] * r2
+                reach = wp.sqrt(r2) * hold
+                m = link_moment(turn_moment(L.moment[l], n_old, n, wa, wb, dt), n, (wb - wa) * dt,
+                                moments_law.rolling_stiffness * k_base, moments_law.twisting_stiffness * k_base,
+                                moments_law.rolling_limit * reach, moments_law.twisting_limit * reach)
+            L.moment[l] = m
+            torque_a += m
+            torque_b -= m
+        return f_n * n - shear, torque_a, torque_b, work
 
     def per_link(store: bool):
         @kernel(module="unique")
         def link_forces(L: LinkArrays, laws: wp.array(dtype=InteractionLaw), compaction_law: CompactionLaw,
-                        radius: wp.array(dtype=real), u: wp.array(dtype=vec3), v: wp.array(dtype=vec3),
-                        w: wp.array(dtype=vec3), dt_value: wp.array(dtype=real), rotations: int,
+                        moments_law: MomentLaw, radius: wp.array(dtype=real), u: wp.array(dtype=vec3),
+                        v: wp.array(dtype=vec3), w: wp.array(dtype=vec3), dt_value: wp.array(dtype=real), rotations: int,
                         force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3),
                         friction_work: wp.array(dtype=wp.float64), share_f: wp.array(dtype=vec3),
                         share_ta: wp.array(dtype=vec3), share_tb: wp.array(dtype=vec3)):
@@ -269,8 +293,8 @@ def link_kernels(compaction: bool = False, track_energy: bool = False, real=wp.f
             ib = L.b[l]
             if (L.flags[ia] & HELD) != 0:
                 return
-            fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt_value[ia],
-                                          rotations)
+            fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, moments_law, radius, u, v, w,
+                                          dt_value[ia], rotations)
             if wp.static(store):
                 share_f[l] = fa
                 if rotations != 0:
@@ -290,7 +314,8 @@ def link_kernels(compaction: bool = False, track_energy: bool = False, real=wp.f
     def by_sphere(store: bool):
         @kernel(module="unique")
         def link_forces_by_sphere(L: LinkArrays, laws: wp.array(dtype=InteractionLaw),
-                                  compaction_law: CompactionLaw, radius: wp.array(dtype=real),
+                                  compaction_law: CompactionLaw, moments_law: MomentLaw,
+                                  radius: wp.array(dtype=real),
                                   u: wp.array(dtype=vec3), v: wp.array(dtype=vec3), w: wp.array(dtype=vec3),
                                   dt_value: wp.array(dtype=real), rotations: int,
                                   force: wp.array(dtype=vec3), torque: wp.array(dtype=vec3),
@@ -314,7 +339,8 @@ def link_kernels(compaction: bool = False, track_energy: bool = False, real=wp.f
             dissipated = real(0.0)
             for l in range(start, end):
                 ib = L.b[l]
-                fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, radius, u, v, w, dt, rotations)
+                fa, ta, tb, work = link_force(l, ia, ib, L, laws, compaction_law, moments_law, radius, u, v, w, dt,
+                                              rotations)
                 f_sum += fa
                 dissipated += work
                 if rotations != 0:

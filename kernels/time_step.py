@@ -15,6 +15,7 @@ from . import kernel
 from .constants import BROKEN, CONTACT
 from .contacts import contact_types
 from .geometry import contact_arms, stretch
+from .moment_law import moment_stiffness
 from .precision import name_of, vec3_of
 from .reductions import block_min
 from .stiffness import interaction_area, normal_stiffness, shear_stiffness
@@ -63,11 +64,13 @@ def time_step_kernels(real=wp.float32):
                        link_k_n: wp.array(dtype=real), link_k_s: wp.array(dtype=real),
                        link_state: wp.array(dtype=wp.int32),
                        radius: wp.array(dtype=real), u: wp.array(dtype=vec3), normal_factor: real,
+                       link_s_int: wp.array(dtype=real), rolling: real, twisting: real,
                        k_t: wp.array(dtype=vec3), k_r: wp.array(dtype=vec3)):
         """Equivalent stiffness of the links that carry load (:func:`link_is_stiff`), one thread
         per sphere a over its links (a, b > a), a's share summed in registers; K_n is scaled by
         normal_factor (the largest tangent stiffness of the normal law over K_n, e.g. with
-        compaction)."""
+        compaction); with the moment law (``rolling``, ``twisting``: its beta_r, beta_t, else 0) the
+        rotational stiffness of its springs too."""
         ia = wp.tid()
         kt_a = vec3()
         kr_a = vec3()
@@ -81,9 +84,13 @@ def time_step_kernels(real=wp.float32):
             k_n = normal_factor * link_k_n[l]
             k_s = link_k_s[l]
             ta, ra = pair_stiffness(n, arm_a, k_n, k_s)
+            tb, rb = pair_stiffness(n, arm_b, k_n, k_s)
+            if rolling + twisting > real(0.0):
+                spring = moment_stiffness(n, k_s, link_s_int[l], rolling, twisting)
+                ra += spring
+                rb += spring
             kt_a += ta
             kr_a += ra
-            tb, rb = pair_stiffness(n, arm_b, k_n, k_s)
             wp.atomic_add(k_t, ib, tb)
             wp.atomic_add(k_r, ib, rb)
         wp.atomic_add(k_t, ia, kt_a)
@@ -95,6 +102,7 @@ def time_step_kernels(real=wp.float32):
                               link_k_n: wp.array(dtype=real),
                               link_k_s: wp.array(dtype=real), link_state: wp.array(dtype=wp.int32),
                               radius: wp.array(dtype=real), u: wp.array(dtype=vec3), normal_factor: real,
+                              link_s_int: wp.array(dtype=real), rolling: real, twisting: real,
                               share_t: wp.array(dtype=vec3), share_ra: wp.array(dtype=vec3),
                               share_rb: wp.array(dtype=vec3)):
         """One thread per link: the translational stiffness (the same at both ends) and the
@@ -113,6 +121,10 @@ def time_step_kernels(real=wp.float32):
             k_s = link_k_s[l]
             t, ra = pair_stiffness(n, arm_a, k_n, k_s)
             t, rb = pair_stiffness(n, arm_b, k_n, k_s)
+            if rolling + twisting > real(0.0):
+                spring = moment_stiffness(n, k_s, link_s_int[l], rolling, twisting)
+                ra += spring
+                rb += spring
         share_t[l] = t
         share_ra[l] = ra
         share_rb[l] = rb

@@ -255,19 +255,20 @@ def test_batches_of_different_kernels_take_turns_and_give_the_scenes_alone(tmp_p
                 assert np.array_equal(fa[f"links/{k}"][()], fb[f"links/{k}"][()]), (name, k)
 
 
-@pytest.mark.parametrize("compaction", [False, True])
-def test_every_state_array_of_a_scene_is_a_view_of_the_batch(compaction):
+@pytest.mark.parametrize("compaction, moments", [(False, False), (True, False), (False, True)])
+def test_every_state_array_of_a_scene_is_a_view_of_the_batch(compaction, moments):
     """A State array added later and forgotten in SceneState would leave a scene stepping an
     array the batch never sees: each one but the scene's own status lies inside the batch's."""
     from dem_warp.scene.materials import Compaction
     from dem_warp.core.state import State
-    opts = dict(OPTS, compaction=Compaction() if compaction else None, track_energy=compaction)
+    opts = dict(OPTS, compaction=Compaction() if compaction else None, track_energy=compaction, moment_law=moments)
     batch = Batch([SceneSpec(concrete_model(small_cube(seed)), three_protocols()[0], opts) for seed in (0, 1)])
     for scene in batch.scenes:
         mine = scene.sim.state
         for k in State.ARRAYS:
             a, whole = getattr(mine, k), getattr(batch.state, k)
-            placeholder = k in ("link_slip", "friction_work", "damping_work", "driver_work") and not compaction
+            placeholder = ((k in ("link_slip", "friction_work", "damping_work", "driver_work") and not compaction)
+                           or (k == "link_moment" and not moments))
             if k == "status" or placeholder:      # the scene's own; physics that is off
                 continue
             end = whole.ptr + whole.shape[0] * whole.strides[0]

@@ -49,6 +49,8 @@ def test_a_hydrostatic_test_gives_a_bulk_modulus_not_a_young_modulus(hydrostatic
 
 def test_peaks_read_the_same_everywhere():
     assert peak_text(-11.62e6) == "11.62 MPa tensile" and peak_text(60.0e6) == "60.00 MPa compressive"
+    assert peak_text(60.0e6, 60.0e6) == "60.00 MPa compressive"
+    assert peak_text(265e6, 215e6) == "sigma_1 265.00 MPa compressive, q 215.00 MPa"      # a triaxial
 
 
 def test_a_progress_bar_ends_at_the_step_the_run_ended_on():

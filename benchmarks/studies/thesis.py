@@ -191,10 +191,14 @@ def run(args) -> None:
 
 
 def print_rows(size: str, material: str, rows: list[dict]) -> None:
+    """A line per task; a triaxial's peak as q = sigma_1 - sigma_3 and sigma_1 apart."""
     for r in rows:
         peak = r.get("peak_axial_stress", float("nan"))
+        q = r.get("peak_deviator", float("nan"))
+        shown = (f"q {abs(q) / 1e6:8.2f} MPa, sigma_1 {abs(peak) / 1e6:8.2f} MPa" if "triaxial" in r["task"]
+                 else f"peak {abs(peak) / 1e6:8.2f} MPa")
         print(f"{size:<7} {material:<9} {r['task'][:60]:<60} {r['status']:<15} "
-              f"peak {abs(peak) / 1e6:8.2f} MPa  strain {abs(r.get('peak_axial_strain', np.nan)) * 100:7.4f} %  "
+              f"{shown}  strain {abs(r.get('peak_axial_strain', np.nan)) * 100:7.4f} %  "
               f"{r.get('wall_time_s', np.nan):8.1f} s  {r.get('error', '')}", flush=True)
 
 

@@ -61,9 +61,9 @@ NOT_STEPPING = ("shape", "record_every", "on_record", "record_energy", "max_cont
 def step_options(model, options: dict) -> StepOptions:
     """The StepOptions of a scene of make_run's keyword arguments ``options`` on ``model``."""
     given = {k: v for k, v in options.items() if k not in NOT_STEPPING}
-    compaction, law = given.pop("compaction", None), given.pop("law", None)
+    compaction, law, moments = given.pop("compaction", None), given.pop("law", None), given.pop("moment_law", None)
     solver, physics = run_options(None, None, law, given)
-    return StepOptions.of(physics, solver.damping, solver.link_kernel, model.device, compaction)
+    return StepOptions.of(physics, solver.damping, solver.link_kernel, model.device, compaction, moments)
 
 
 def batch_key(model, options: dict) -> tuple:
@@ -72,7 +72,8 @@ def batch_key(model, options: dict) -> tuple:
     (core.stepper.StepOptions); scenes with equal keys can be batched."""
     o = step_options(model, options)
     return (("device", str(model.device)), ("precision", model.precision), ("micro_macro", model.micro_macro),
-            ("damping", o.damping), ("link_kernel", o.link_kernel), ("compaction", o.compaction)) + \
+            ("damping", o.damping), ("link_kernel", o.link_kernel), ("compaction", o.compaction),
+            ("moment_law", o.moment_law)) + \
         tuple((k, v) for k, v in vars(o.physics).items())
 
 
@@ -137,7 +138,8 @@ class Batch:
         self.state = State(self.model, int(max(s.options.get("contact_capacity", Solver.contact_capacity)
                                                for s in specs)),
                            compaction=self.options.compaction is not None,
-                           track_energy=self.options.physics.track_energy)
+                           track_energy=self.options.physics.track_energy,
+                           moment_law=self.options.moment_law is not None)
         # the scenes' own models now see the batch's flags (glued platens set them) and its
         # static floats (one copy in memory)
         for model, place in zip(models, spheres):
@@ -223,7 +225,7 @@ class Batch:
             whole = getattr(st, k)
             per = whole.shape[0] // n
             whole[s0 * per:s1 * per].zero_()
-        for k in State.LINK + (("link_slip",) if st.compaction else ()):
+        for k in State.LINK + (("link_slip",) if st.compaction else ()) + (("link_moment",) if st.moment_law else ()):
             getattr(st, k)[l0:l1].zero_()
         if st.track_energy:
             for k in State.WORK:

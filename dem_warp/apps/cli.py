@@ -496,7 +496,7 @@ def _sweep(args) -> int:
     from dem_warp.output.results import peak_text
     for r in rows:
         peak = r.get("peak_axial_stress")
-        shown = f"peak {peak_text(peak)}" if isinstance(peak, float) and peak == peak else ""
+        shown = f"peak {peak_text(peak, r.get('peak_deviator'))}" if isinstance(peak, float) and peak == peak else ""
         print(f"{r['task']:40s} {r['status']:16s} {shown} {r.get('error', '')}")
     failed = sum(r["status"] == "failed" for r in rows)
     print(f"{len(rows)} tasks, {failed} failed; table in {out / 'sweep.csv'} and {out / 'sweep.h5'}")

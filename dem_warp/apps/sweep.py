@@ -232,7 +232,7 @@ class SweepProgress:
         elapsed = time.perf_counter() - self._t0
         eta = elapsed / self.finished * left
         peak = row.get("peak_axial_stress")
-        shown = f", peak {peak_text(peak)}" if isinstance(peak, float) and peak == peak else ""
+        shown = f", peak {peak_text(peak, row.get('peak_deviator'))}" if isinstance(peak, float) and peak == peak else ""
         line = (f"[{self.finished}/{self.total} done, {min(left, self.workers)} running, {self.failed} failed, "
                 f"about {eta:.0f} s left] {row.get('task', '?')}: {row.get('status', '?')}{shown}")
         print(line, file=self.stream, flush=True)

@@ -19,7 +19,7 @@ from dem_warp.core.readback import ReadBack
 from dem_warp.core.state import State
 from dem_warp.core.stepper import StepOptions, Stepper
 from dem_warp.core.time_step import CriticalTimeStep, TimeStep
-from dem_warp.scene.materials import Compaction, LinkLaw
+from dem_warp.scene.materials import Compaction, LinkLaw, MomentLaw
 from dem_warp.scene.params import Physics, Solver, options as options_of
 from dem_warp.kernels.constants import STATUS_NONFINITE
 from dem_warp.kernels.energy import energy_kernels
@@ -56,7 +56,8 @@ class Simulator:
     meaning and defaults in docs/REFERENCE.md): ``solver`` and ``physics`` objects, or their
     fields by name (``Simulator(model, damping=0.2, contacts=False)``; ``time_step=None`` is the p
     rule, as 0). ``law`` (dem_warp.scene.materials.LinkLaw) sets the two readings of the cohesive
-    law at once; ``compaction`` (Compaction) switches compaction on with those constants. The
+    law at once; ``compaction`` (Compaction) switches compaction on with those constants, and
+    ``moment_law`` (dem_warp.scene.materials.MomentLaw) the moment law with its. The
     model sets the device and precision. Not scene keys: ``max_contact_capacity`` (rows widen to at
     most this, default the larger of 64 and contact_capacity), ``energy_growth`` (the guard's
     factor, core.guard), ``use_graph`` (CUDA graphs) and ``stepping`` (False: a scene of a batch,
@@ -68,7 +69,7 @@ class Simulator:
 
     def __init__(self, model, state: State | None = None, *, solver: Solver | None = None,
                  physics: Physics | None = None, compaction: Compaction | None = None, law: LinkLaw | None = None,
-                 max_contact_capacity: int | None = None, energy_growth: float = 100.0, use_graph: bool = True,
+                 moment_law: MomentLaw | None = None, max_contact_capacity: int | None = None, energy_growth: float = 100.0, use_graph: bool = True,
                  stepping: bool = True, **options):
         self.solver, physics = run_options(solver, physics, law, options)
         s = self.solver
@@ -77,16 +78,18 @@ class Simulator:
         if self.max_contact_capacity < s.contact_capacity:
             raise ValueError(f"max_contact_capacity = {self.max_contact_capacity} is below contact_capacity = "
                              f"{s.contact_capacity}.")
-        self.options = StepOptions.of(physics, s.damping, s.link_kernel, model.device, compaction)
+        self.options = StepOptions.of(physics, s.damping, s.link_kernel, model.device, compaction, moment_law)
         self.model = model
         self.device = model.device
         track = self.options.physics.track_energy
         self.state = state if state is not None else State(model, s.contact_capacity,
                                                            compaction=self.options.compaction is not None,
-                                                           track_energy=track)
-        if (self.options.compaction is not None and not self.state.compaction) or (track and not self.state.track_energy):
+                                                           track_energy=track,
+                                                           moment_law=self.options.moment_law is not None)
+        if ((self.options.compaction is not None and not self.state.compaction) or (track and not self.state.track_energy)
+                or (self.options.moment_law is not None and not self.state.moment_law)):
             raise ValueError("the State was made without the arrays this run needs: make it with "
-                             "State(model, compaction=..., track_energy=...) matching the Simulator.")
+                             "State(model, compaction=..., track_energy=..., moment_law=...) matching the Simulator.")
         self.loadings: list = []
         self.on_invalidate: Callable[[], None] | None = None    # a scene of a batch: the batch's step changes
         self.stepper = Stepper(model, self.state, self.options, use_graph=use_graph) if stepping else None

@@ -19,9 +19,9 @@ def widened_rows(values: np.ndarray, old: int, capacity: int) -> np.ndarray:
 class State:
     ARRAYS = ("u", "v", "w", "force", "torque", "link_state", "link_shear", "link_u_max", "link_f_n", "link_slip",
               "contact_other", "contact_shear", "contact_count", "u_build", "u_chunk", "dt", "status",
-              "friction_work", "damping_work", "driver_work", "link_broken_step", "clock")
+              "friction_work", "damping_work", "driver_work", "link_broken_step", "clock", "link_moment")
     # arrays a checkpoint of an older version may lack: restored as zeros, the clock as ``step``
-    ADDED = ("link_broken_step", "clock")
+    ADDED = ("link_broken_step", "clock", "link_moment")
 
     """Everything that changes during a run. All arrays live on the model's device.
 
@@ -33,7 +33,8 @@ class State:
     cracks). ``clock`` counts the steps on the device (it equals ``step``).
     Contacts: ``contact_capacity`` slots per sphere with partner, shear force and count.
     Floats are in the model's precision (``model.real``); the energy sums are float64.
-    With ``compaction``, ``link_slip`` is the slip of each link's slider (m); with
+    With ``compaction``, ``link_slip`` is the slip of each link's slider (m); with ``moment_law``,
+    ``link_moment`` the moment of each link on its a end (N m, kernels.moment_law); with
     ``track_energy``, per-sphere float64 sums of the energy dissipated by sliding, removed by
     damping and done by the protocol on driven degrees of freedom.
     """
@@ -44,7 +45,7 @@ class State:
     WORK = ("friction_work", "damping_work", "driver_work")
 
     def __init__(self, model, contact_capacity: int = Solver.contact_capacity, *, compaction: bool = False,
-                 track_energy: bool = False):
+                 track_energy: bool = False, moment_law: bool = False):
         if not (isinstance(contact_capacity, int) and contact_capacity >= 1):
             raise ValueError(f"contact_capacity = {contact_capacity} must be an integer >= 1.")
         dev = model.device
@@ -67,6 +68,8 @@ class State:
         self.compaction = compaction
         self.track_energy = track_energy
         self.link_slip = wp.zeros(L if compaction else 1, dtype=real, device=dev)
+        self.moment_law = moment_law
+        self.link_moment = wp.zeros(L if moment_law else 1, dtype=vec3, device=dev)
         work_n = n if track_energy else 1
         self.friction_work = wp.zeros(work_n, dtype=wp.float64, device=dev)   # J dissipated by sliding, per sphere
         self.damping_work = wp.zeros(work_n, dtype=wp.float64, device=dev)    # J removed by local damping
@@ -92,7 +95,7 @@ class State:
         view = cls.__new__(cls)
         view.whole, view.spheres, view.links, view.widen = whole, spheres, links, widen
         view.device = whole.device
-        view.compaction, view.track_energy = whole.compaction, whole.track_energy
+        view.compaction, view.track_energy, view.moment_law = whole.compaction, whole.track_energy, whole.moment_law
         view.status = wp.zeros(STATUS_SIZE, dtype=float, device=whole.device)
         view.step, view.time = 0, 0.0
         view.attach()
@@ -108,6 +111,8 @@ class State:
             setattr(self, k, getattr(whole, k)[l0:l1])
         self.link_slip = whole.link_slip[l0:l1] if whole.compaction else wp.zeros(1, dtype=whole.link_slip.dtype,
                                                                                   device=self.device)
+        self.link_moment = whole.link_moment[l0:l1] if whole.moment_law else \
+            wp.zeros(1, dtype=whole.link_moment.dtype, device=self.device)
         for k in self.WORK:
             setattr(self, k, getattr(whole, k)[s0:s1] if whole.track_energy else
                     wp.zeros(1, dtype=wp.float64, device=self.device))

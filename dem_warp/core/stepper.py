@@ -17,10 +17,11 @@ from typing import Callable
 import warp as wp
 
 from dem_warp.core.memory import check_share_memory
-from dem_warp.scene.materials import Compaction, LinkLaw
+from dem_warp.scene.materials import Compaction, LinkLaw, MomentLaw
 from dem_warp.scene.params import LinkKernel, Physics
 from dem_warp.kernels import recorded_launch
 from dem_warp.kernels.compaction import compaction_inputs
+from dem_warp.kernels.moment_law import moment_inputs
 from dem_warp.kernels.contacts import contact_kernel, contact_rows, pair_law
 from dem_warp.kernels.integrate import leapfrog_kernel
 from dem_warp.kernels.links import GATHERED, link_inputs, link_kernels, link_shares
@@ -43,25 +44,36 @@ def graph_lengths(steps: int, captured) -> list[int]:
 class StepOptions:
     """What the step's kernels are compiled and launched with. Every scene of a batch shares it
     (the kernels take it once): the [physics] switches, the damping, the link kernel (resolved:
-    never 'auto') and the compaction constants (None: compaction off)."""
+    never 'auto'), the compaction constants (None: compaction off) and the moment law's (None:
+    off)."""
     physics: Physics
     damping: float
     link_kernel: str
     compaction: Compaction | None = None
+    moment_law: MomentLaw | None = None
 
     @classmethod
     def of(cls, physics: Physics, damping: float, link_kernel: str, device,
-           compaction: Compaction | None = None) -> "StepOptions":
+           compaction: Compaction | None = None, moment_law: MomentLaw | None = None) -> "StepOptions":
         """The options of a run on ``device``: 'auto' is 'per_link_gather' on CUDA (2x the others
         there), 'per_sphere' on the CPU (the fastest there); compaction is on with ``compaction``'s
-        constants, or the defaults where only the switch is on."""
+        constants, or the defaults where only the switch is on; the moment law likewise."""
         if link_kernel == LinkKernel.AUTO:
             link_kernel = LinkKernel.PER_LINK_GATHER if wp.get_device(device).is_cuda else LinkKernel.PER_SPHERE
         if compaction is None and physics.compaction:
             compaction = Compaction()
         if compaction is not None:
             compaction.check()
-        return cls(replace(physics, compaction=compaction is not None), float(damping), str(link_kernel), compaction)
+        moment_law = MomentLaw.of(moment_law)
+        if moment_law is None and physics.moment_law:
+            moment_law = MomentLaw()
+        if moment_law is not None:
+            moment_law.check()
+            if physics.track_energy:
+                raise ValueError("physics.track_energy does not count the moment law's springs and slips yet: "
+                                 "switch one of them off.")
+        return cls(replace(physics, compaction=compaction is not None, moment_law=moment_law is not None),
+                   float(damping), str(link_kernel), compaction, moment_law)
 
     @property
     def law(self) -> LinkLaw:
@@ -82,6 +94,7 @@ class Stepper:
             check_share_memory(model.links.count, model.n_spheres, options.link_kernel, model.precision, self.device)
         self.shares = link_shares(model, options.link_kernel)
         self.compaction_law = compaction_inputs(model.real, options.compaction)
+        self.moment_law = moment_inputs(model.real, options.moment_law)
         self.launches = 0
         self.graphs: dict[int, object] = {}    # captured graphs by step count (chunk, remainders)
         self.commands: list[Callable[[], None]] | None = None
@@ -122,9 +135,10 @@ class Stepper:
         if L.count:
             kernel, per_link, gather = link_kernels(o.compaction is not None, o.physics.track_energy, m.real,
                                                     SOFTENING_SHEAR[o.physics.softening_shear],
-                                                    o.physics.shear_rupture)[o.link_kernel]
+                                                    o.physics.shear_rupture, o.moment_law is not None)[o.link_kernel]
             cmds.append(recorded_launch(kernel, L.count if per_link else m.n_spheres,
-                                        [link_inputs(m, s), m.laws, self.compaction_law, m.radius, s.u, s.v, s.w, s.dt,
+                                        [link_inputs(m, s), m.laws, self.compaction_law, self.moment_law, m.radius,
+                                         s.u, s.v, s.w, s.dt,
                                          rotations, s.force, s.torque, s.friction_work, sh.force, sh.torque_a,
                                          sh.torque_b], dev))
             if gather is not None:

@@ -38,12 +38,14 @@ class CriticalTimeStep:
         k_t, k_r = self.k_t, self.k_r
         L = m.links
         factor = 1.0 if options.compaction is None else options.compaction.tangent_factor
+        moments = options.moment_law
+        rolling, twisting = (0.0, 0.0) if moments is None else (moments.rolling_stiffness, moments.twisting_stiffness)
         if L.count and options.link_kernel == "per_link_gather" and shares is not None:
             # a thread per link into the step's share buffers (rewritten by the next step), then a
             # gather that writes each sphere's sum: no atomics, so dt repeats bit for bit
             wp.launch(K.link_stiffness_shares, L.count,
-                      inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, s.link_state, m.radius, s.u, factor, shares.force,
-                              shares.torque_a, shares.torque_b], device=self.device)
+                      inputs=[L.a, L.b, L.d0, L.d_eq, L.k_n, L.k_s, s.link_state, m.radius, s.u, factor, L.s_int,
+                              rolling, twisting, shares.force, shares.torque_a, shares.torque_b], device=self.device)
             wp.launch(K.link_stiffness_gather, n, inputs=[L.first, shares.incoming_first, shares.incoming,
                                                           shares.force, shares.torque_a, shares.torque_b, k_t, k_r],
                       device=self.device)
@@ -52,7 +54,8 @@ class CriticalTimeStep:
             k_r.zero_()
             if L.count:
                 wp.launch(K.link_stiffness, n, inputs=[L.first, L.b, L.d0, L.d_eq, L.k_n, L.k_s, s.link_state,
-                                                       m.radius, s.u, factor, k_t, k_r], device=self.device)
+                                                       m.radius, s.u, factor, L.s_int, rolling, twisting, k_t, k_r],
+                          device=self.device)
         if options.physics.contacts:
             wp.launch(K.contact_stiffness, n,
                       inputs=[contact_rows(s, m.real), pair_law(m, options.physics.contact_interaction_radius), m.x0,

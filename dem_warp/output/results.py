@@ -256,9 +256,13 @@ def derived_quantities(result: dict) -> dict:
     return out
 
 
-def peak_text(peak: float) -> str:
-    """A peak axial stress (Pa, compression positive) as people read it: its size and its sense."""
-    return f"{abs(peak) / 1e6:.2f} MPa {'tensile' if peak < 0 else 'compressive'}"
+def peak_text(peak: float, deviator: float | None = None) -> str:
+    """A peak axial stress (Pa, compression positive) as people read it: its size and its sense,
+    and, where a lateral stress makes them differ (a triaxial), q = sigma_1 - sigma_3 apart."""
+    text = f"{abs(peak) / 1e6:.2f} MPa {'tensile' if peak < 0 else 'compressive'}"
+    if deviator is not None and deviator == deviator and abs(abs(peak) - abs(deviator)) > 1e-6 * abs(peak):
+        text = f"sigma_1 {text}, q {abs(deviator) / 1e6:.2f} MPa"
+    return text
 
 
 def no_peak_reached(summary: dict) -> bool:

@@ -235,3 +235,35 @@ class Compaction(Checked):
     def tangent_factor(self) -> float:
         """Largest tangent normal stiffness over K_n: bounds the critical time step."""
         return 1.0 + self.a + self.c
+
+
+@dataclass(frozen=True)
+class MomentLaw(Checked):
+    """Rolling and twisting resistance of the links (MODEL.md §4, "Moment law"; kernels.moment_law).
+
+    Each link carries a moment, incremented by the relative rotation of its spheres (rolling:
+    across the link, twisting: along it) with stiffnesses beta K_s R^2 (R = sqrt(S_int / pi), the
+    link's section radius), and capped at eta R times the force that holds the link: its bond
+    S_int T plus its compression. The thesis names the law (Sdec's "moment/rotation law in 3D",
+    Plassiard et al. 2007) but not its constants; these defaults are this project's starting point
+    for the factorial of docs/THESIS.md.
+    """
+
+    rolling_stiffness: float = param(1.0, "-", "beta_r: rolling stiffness k_r = beta_r K_s R^2", lo=0.0)
+    twisting_stiffness: float = param(1.0, "-", "beta_t: twisting stiffness k_t = beta_t K_s R^2", lo=0.0)
+    rolling_limit: float = param(1.0, "-", "eta_r: |M_r| <= eta_r R (S_int T + compression) (0: no moment "
+                                           "beyond the elastic step)", lo=0.0)
+    twisting_limit: float = param(1.0, "-", "eta_t: |M_t| <= eta_t R (S_int T + compression)", lo=0.0)
+
+    def check(self) -> None:
+        check(self)
+
+    @classmethod
+    def of(cls, value) -> "MomentLaw | None":
+        """A run's moment law from what a caller gave: a MomentLaw, True (the defaults), or
+        False / None (off)."""
+        if isinstance(value, cls) or value is None:
+            return value
+        if isinstance(value, bool):
+            return cls() if value else None
+        raise TypeError(f"moment_law = {value!r}: a MomentLaw, True or False.")

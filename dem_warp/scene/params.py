@@ -217,6 +217,8 @@ class Physics(Checked):
                                  "'cohesion_scaled' or 'scaled' (C0 and K_s; MODEL.md §4)", choices=SofteningShear)
     shear_rupture: bool = param(False, "-", "a link breaks when its shear reaches the Mohr-Coulomb limit "
                                             "(MODEL.md §4)")
+    moment_law: bool = param(False, "-", "rolling and twisting resistance of the links (MODEL.md §4, 'Moment "
+                                         "law'); constants in [moment_law]")
 
 
 @dataclass(frozen=True)

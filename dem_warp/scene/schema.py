@@ -12,13 +12,14 @@ import json
 import tomllib
 from pathlib import Path
 
-from dem_warp.scene.materials import MORTAR, ROCK, Compaction, LinkLaw, Material, MicroMacro
+from dem_warp.scene.materials import MORTAR, ROCK, Compaction, LinkLaw, Material, MicroMacro, MomentLaw
 from dem_warp.scene.params import ModelOptions, Output, Physics, Solver, SpecimenOptions, declared, interval, message, problem
 from dem_warp.scene.protocol import Protocol
 
 # section -> the typed class that declares its keys, and the instance that gives their defaults
 SECTIONS = {"specimen": SpecimenOptions(), "materials.mortar": MORTAR, "materials.rock": ROCK,
-            "model": ModelOptions(), "physics": Physics(), "compaction": Compaction(), "solver": Solver(),
+            "model": ModelOptions(), "physics": Physics(), "compaction": Compaction(), "moment_law": MomentLaw(),
+            "solver": Solver(),
             "protocol": Protocol(), "output": Output()}
 # section -> key -> (default, unit, description), made from the declarations (dem_warp.scene.params)
 SCHEMA: dict[str, dict[str, tuple]] = {
@@ -29,7 +30,7 @@ FIELDS = {section: {f.name: f for f in declared(type(obj))} for section, obj in 
 # out of the fingerprint at that value, so those checkpoints still resume (only) with that law
 LATER_KEYS = {("model", "alpha"): 3.7, ("model", "beta"): 2.198, ("model", "gamma"): 3.79,
               ("physics", "softening_shear"): "kept", ("physics", "shear_rupture"): False,
-              ("protocol", "check_every"): 1000}
+              ("protocol", "check_every"): 1000, ("physics", "moment_law"): False}
 
 
 MAX_SCENE_BYTES = 1 << 20        # a scene is a few keys; a larger file is something else
@@ -115,6 +116,7 @@ def scene_from_dict(data: dict, base_dir: Path | None = None) -> dict:
     nested = {k: v for k, v in scene.items() if "." not in k}
     nested["materials"] = {"mortar": scene["materials.mortar"], "rock": scene["materials.rock"]}
     nested["physics"]["compaction_law"] = nested.pop("compaction")
+    nested["physics"]["moment_law_constants"] = nested.pop("moment_law")
     _check_ranges(nested)
     if nested["specimen"]["file"] and base_dir is not None:
         path = Path(nested["specimen"]["file"])
@@ -181,6 +183,8 @@ def scene_hash(scene: dict) -> str:
     for (section, key), before in LATER_KEYS.items():
         if core[section].get(key) == before:
             del core[section][key]
+    if not scene["physics"].get("moment_law"):      # its constants change nothing while it is off
+        core["physics"].pop("moment_law_constants", None)
     # the device and the link kernel change only the order of sums, and the rows widen to what the
     # contacts need: a run resumes with any of them
     core["solver"] = {k: v for k, v in core["solver"].items()
@@ -209,15 +213,21 @@ def micro_macro_of(scene: dict) -> MicroMacro:
 
 # [solver] device and precision go to the model, [physics] compaction to the Compaction object,
 # softening_shear and shear_rupture to the law
-NOT_SIMULATOR = {"device", "precision", "compaction", "softening_shear", "shear_rupture"}
+NOT_SIMULATOR = {"device", "precision", "compaction", "softening_shear", "shear_rupture", "moment_law"}
 
 
 def simulator_options(scene: dict) -> dict:
     """The Simulator's keyword arguments of a scene: its [solver] and [physics] keys by their own
     names (dem_warp.scene.params), the compaction constants and the law."""
     out = {k: scene[section][k] for section in ("solver", "physics") for k in SCHEMA[section] if k not in NOT_SIMULATOR}
-    out.update(compaction=compaction_of(scene), law=link_law_of(scene))
+    out.update(compaction=compaction_of(scene), law=link_law_of(scene), moment_law=moment_law_of(scene))
     return out
+
+
+def moment_law_of(scene: dict) -> MomentLaw | None:
+    if not scene["physics"]["moment_law"]:
+        return None
+    return MomentLaw(**scene["physics"]["moment_law_constants"])
 
 
 def compaction_of(scene: dict) -> Compaction | None:
