@@ -123,12 +123,14 @@ def build_parser() -> Parser:
                       help="file formats of the plots (png; svg or pdf for papers)")
     plot.add_argument("--overwrite", action="store_true", help="replace plots that another program or a person "
                       "left there (a run's own are replaced anyway)")
-    view = ap.add_command(sub, "view", help="pictures of a run's end state (damage cut, crack discs, phases), drawn "
-                          "off-screen")
+    view = ap.add_command(sub, "view", help="pictures of a run's end state (sections by damage, phase and stress, "
+                          "force chains, crack discs), drawn off-screen")
     view.add_argument("result_dir", type=Path, help="a run folder (the --out of 'dem-warp run')")
     view.add_argument("--out", type=Path, help="folder of the pictures (default: the run folder)")
-    view.add_argument("--movie", action="store_true", help="also a GIF of the damage cut over the snapshots")
-    view.add_argument("--matplotlib", action="store_true", help="draw with matplotlib even where VTK can render")
+    view.add_argument("--movie", action="store_true", help="also a GIF and an MP4 of the damage section over the "
+                                                            "snapshots")
+    view.add_argument("--matplotlib", action="store_true", help="draw the 3-D pictures with matplotlib even where VTK "
+                                                                 "can render")
     view.add_argument("--overwrite", action="store_true", help="replace pictures that another program or a person "
                       "left there (those dem-warp drew are replaced anyway)")
     info = ap.add_command(sub, "info", help="summarise a specimen or result file")
