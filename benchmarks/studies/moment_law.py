@@ -13,7 +13,8 @@ The thesis' 2.5 cm cube at the coarse radii of benchmarks.studies.thesis (one ph
 thesis study (5 /s). Variants: rotations free (the default), blocked (physics.rotations = false),
 and the moment law at (beta, eta) = (0.3, 0.3), (1, 1), (3, 3) for rolling and twisting alike;
 rock's compression also at C0 x 0.5 and x 2 when rotations are blocked and under the moment law
-(1, 1). ``run --part K/N`` runs every N-th task from the K-th (one process per core); each row
+(1, 1); mortar free, blocked and under the law (1, 1) at 10 links per sphere too.
+``run --part K/N`` runs every N-th task from the K-th (one process per core); each row
 is appended to DIR/rows.jsonl, and a task already there is skipped; ``--only REGEX`` keeps the
 tasks whose key (material/test/variant/C0xF) matches.
 """
@@ -47,11 +48,15 @@ def tasks() -> list[dict]:
            for m in ("mortar", "rock") for t in ("tension", "compression") for v in VARIANTS]
     out += [{"material": "rock", "test": "compression", "variant": v, "c0_factor": f}
             for v, factors in C0_FACTORS.items() for f in factors]
+    out += [{"material": "mortar", "test": t, "variant": v, "c0_factor": 1.0, "links": 10.0}
+            for t in ("tension", "compression") for v in ("free", "blocked", "moment 1")]
     return out
 
 
 def key(task: dict) -> str:
-    return f"{task['material']}/{task['test']}/{task['variant']}/C0x{task['c0_factor']:g}"
+    links = task.get("links", 12.0)
+    return f"{task['material']}/{task['test']}/{task['variant']}/C0x{task['c0_factor']:g}" + \
+        ("" if links == 12.0 else f"/L{links:g}")
 
 
 def build(args) -> None:
@@ -73,7 +78,8 @@ def run_task(task: dict, spec_file: Path, device: str) -> dict:
     mats["cohesion"] = material.cohesion * task["c0_factor"]
     raw = {"specimen": {"file": spec_file.name}, "materials": {"mortar": mats},
            "output": {"record_every": 500, "plots": False, "checkpoint_every": 0}}
-    raw = apply_overrides(raw, {**overrides_of(task["test"], 0.0), **VARIANTS[task["variant"]]})
+    raw = apply_overrides(raw, {**overrides_of(task["test"], 0.0), **VARIANTS[task["variant"]],
+                                "model.links_per_sphere": task.get("links", 12.0)})
     scene = scene_from_dict(raw, spec_file.parent)
     job = Job(scene, Specimen.load(spec_file), resolve_device(device))
     t0 = time.perf_counter()
@@ -111,6 +117,12 @@ def report(args) -> None:
             lines.append(f"| {material} | {v} | {t['peak'] / 1e6 if t else float('nan'):.2f} | "
                          f"{c['peak'] / 1e6 if c else float('nan'):.2f} | {ratio:.3f} | "
                          f"{c['stop'] if c else '-'} |")
+    lines += ["", "| mortar, 10 links per sphere | tension (MPa) | compression (MPa) | tension / compression |",
+              "|---|---|---|---|"]
+    for v in ("free", "blocked", "moment 1"):
+        t, c = (rows.get(f"mortar/{test}/{v}/C0x1/L10") for test in ("tension", "compression"))
+        if t and c:
+            lines.append(f"| {v} | {t['peak'] / 1e6:.2f} | {c['peak'] / 1e6:.2f} | {t['peak'] / c['peak']:.3f} |")
     lines += ["", "| rock compression | C0 x 0.5 | C0 x 1 | C0 x 2 |", "|---|---|---|---|"]
     for v in C0_FACTORS:
         cells = [rows.get(f"rock/compression/{v}/C0x{f:g}") for f in (0.5, 1.0, 2.0)]
