@@ -576,7 +576,9 @@ def _info(args) -> int:
         print(f"{len(c['step'])} curve points; largest |deviator| "
               f"{abs(c['axial_stress'][i] - c['lateral_stress'][i]) / 1e6:.2f} MPa at axial strain "
               f"{100 * c['axial_strain'][i]:.4g} %; final broken-link fraction {c['broken_link_fraction'][-1]:.3f}")
-        for k, v in {**r["summary"], **{k: v for k, v in derived.items() if k not in r["summary"]}}.items():
+        # a modulus the test does not give (E of a hydrostatic test, K of an axial one) is left out
+        derived = {k: v for k, v in derived.items() if k not in r["summary"] and not (isinstance(v, float) and v != v)}
+        for k, v in {**r["summary"], **derived}.items():
             shown = "; ".join(v) if isinstance(v, list) else engineering(k, v)
             print(f"  {k}: {shown or '-'}")
     elif kind == "dem-warp-specimen":
