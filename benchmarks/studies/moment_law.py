@@ -27,6 +27,8 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
+import numpy as np
+
 from dem_warp.scene.materials import MORTAR, ROCK
 
 VARIANTS = {
@@ -67,7 +69,47 @@ def build(args) -> None:
     print(f"{rep['n_spheres']} spheres, {rep['links_per_sphere']:.2f} links per sphere")
 
 
-def run_task(task: dict, spec_file: Path, device: str) -> dict:
+def shear_use(job) -> np.ndarray:
+    """|F_s| over its Mohr-Coulomb limit for every link that holds (MODEL.md §4, the default
+    reading: C0 = 0 once a link softens; a revived contact's phi_c), from the State."""
+    from dem_warp.kernels.constants import BROKEN, CONTACT, SOFTENING
+    m, s = job.model, job.sim.state
+    rows = m.law_rows
+    law = m.links.law.numpy()
+    c0 = np.array([r.cohesion for r in rows])[law]
+    tan_i = np.tan(np.radians(np.array([r.internal_friction_angle for r in rows])))[law]
+    tan_c = np.tan(np.radians(np.array([r.contact_friction_angle for r in rows])))[law]
+    state, f_n = s.link_state.numpy(), s.link_f_n.numpy().astype(np.float64)
+    shear = np.linalg.norm(s.link_shear.numpy().astype(np.float64), axis=1)
+    s_int = m.links.s_int.numpy().astype(np.float64)
+    limit = np.where(state == int(CONTACT), -tan_c * f_n,
+                     np.where(state == int(SOFTENING), -tan_i * f_n, s_int * c0 - tan_i * f_n))
+    keep = state != int(BROKEN)
+    return np.where(limit[keep] > 0.0, shear[keep] / np.maximum(limit[keep], 1e-300), 0.0)
+
+
+def shear_use_task(task: dict, spec_file: Path, device: str) -> dict:
+    """The compression of ``task`` with the histogram of shear use at each curve point; kept: the
+    last point before the peak at or below 80 % of it."""
+    job = make_job(task, spec_file, device)
+    points = []
+
+    def on_record(run, point):
+        use = shear_use(job)
+        points.append((abs(point["axial_stress"]), np.histogram(np.minimum(use, 1.0), bins=10, range=(0.0, 1.0))[0],
+                       float(np.mean(use >= 0.999))))
+    job.runner.on_record = on_record
+    summary = job.runner.run()
+    peak = abs(float(summary["peak_axial_stress"]))
+    top = int(np.argmax([p[0] for p in points]))
+    before = [i for i in range(top + 1) if points[i][0] <= 0.8 * peak]
+    stress, hist, at_limit = points[before[-1]]
+    return {**task, "key": key(task) + "/shear_use", "peak": peak, "stress": stress, "histogram": hist.tolist(),
+            "at_limit": at_limit, "links": int(hist.sum())}
+
+
+def make_job(task: dict, spec_file: Path, device: str):
+    """The Job of one task (dem_warp.apps.job)."""
     from benchmarks.studies.thesis import overrides_of
     from dem_warp.apps.job import Job, resolve_device
     from dem_warp.apps.sweep import apply_overrides
@@ -81,7 +123,11 @@ def run_task(task: dict, spec_file: Path, device: str) -> dict:
     raw = apply_overrides(raw, {**overrides_of(task["test"], 0.0), **VARIANTS[task["variant"]],
                                 "model.links_per_sphere": task.get("links", 12.0)})
     scene = scene_from_dict(raw, spec_file.parent)
-    job = Job(scene, Specimen.load(spec_file), resolve_device(device))
+    return Job(scene, Specimen.load(spec_file), resolve_device(device))
+
+
+def run_task(task: dict, spec_file: Path, device: str) -> dict:
+    job = make_job(task, spec_file, device)
     t0 = time.perf_counter()
     summary = job.runner.run()
     peak = float(summary.get("peak_axial_stress", float("nan")))
@@ -96,6 +142,19 @@ def run(args) -> None:
     rows = args.out / "rows.jsonl"
     done = {json.loads(line)["key"] for line in rows.read_text().splitlines()} if rows.exists() else set()
     k, n = (int(x) for x in args.part.split("/"))
+    if args.shear_use:        # the compressions, with the shear use at 80 % of the peak
+        chosen = [{"material": m, "test": "compression", "variant": v, "c0_factor": 1.0}
+                  for m in ("mortar", "rock") for v in ("free", "blocked", "moment 1")]
+        rows = args.out / "shear_use.jsonl"
+        done = {json.loads(line)["key"] for line in rows.read_text().splitlines()} if rows.exists() else set()
+        for i, task in enumerate(chosen):
+            if i % n == k and key(task) + "/shear_use" not in done:
+                row = shear_use_task(task, args.out / "coarse_one_phase.h5", args.device)
+                with open(rows, "a") as f:
+                    f.write(json.dumps(row) + "\n")
+                print(f"{row['key']}: at {row['stress'] / 1e6:.1f} of {row['peak'] / 1e6:.1f} MPa, "
+                      f"{100 * row['at_limit']:.2f} % of the links at their limit", flush=True)
+        return
     chosen = [t for t in tasks() if not args.only or re.search(args.only, key(t))]
     for i, task in enumerate(chosen):
         if i % n != k or key(task) in done:
@@ -127,6 +186,14 @@ def report(args) -> None:
     for v in C0_FACTORS:
         cells = [rows.get(f"rock/compression/{v}/C0x{f:g}") for f in (0.5, 1.0, 2.0)]
         lines.append(f"| {v} | " + " | ".join(f"{r['peak'] / 1e6:.1f}" if r else "-" for r in cells) + " |")
+    use_file = args.out / "shear_use.jsonl"
+    if use_file.exists():
+        lines += ["", "| compression, shear use at 80 % of the peak | point (MPa) | links at the limit | "
+                      "use 0.5-0.9 | use < 0.5 |", "|---|---|---|---|---|"]
+        for r in map(json.loads, use_file.read_text().splitlines()):
+            h = np.asarray(r["histogram"], dtype=float) / max(r["links"], 1)
+            lines.append(f"| {r['material']} {r['variant']} | {r['stress'] / 1e6:.1f} of {r['peak'] / 1e6:.1f} | "
+                         f"{100 * r['at_limit']:.2f} % | {100 * h[5:9].sum():.1f} % | {100 * h[:5].sum():.1f} % |")
     any_row = next(iter(rows.values()))
     print(f"{any_row['n_spheres']:,} spheres, {any_row['links_per_sphere']:.2f} links per sphere, {any_row['device']}")
     print("\n".join(lines))
@@ -145,6 +212,8 @@ def main(argv=None) -> None:
             p.add_argument("--part", default="0/1")
             p.add_argument("--device", default="cpu")
             p.add_argument("--only", default="", help="the tasks whose key matches this regular expression")
+            p.add_argument("--shear-use", action="store_true", help="the compressions with the histogram of |F_s| "
+                                                                     "over its limit at 80 %% of the peak")
         if name == "report":
             p.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
