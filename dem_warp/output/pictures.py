@@ -191,9 +191,14 @@ def _add_traces(ax, end: dict, at: float, color: str = "black") -> None:
                                            "of the plane"))
 
 
-def damage_section(end: dict, path: Path, spheres=None, title=None, vmax=None) -> Path:
-    """The section coloured by damage (colour range of the section, or up to ``vmax``), with the
-    crack discs the plane cuts drawn as black segments."""
+def damage_section(end: dict, path: Path) -> Path:
+    """The section coloured by damage (the section's colour range), with the crack traces."""
+    return save_figure(damage_figure(end), path, dpi=130)
+
+
+def damage_figure(end: dict, spheres=None, title=None, vmax=None):
+    """The figure of :func:`damage_section`; given ``spheres`` (a snapshot's), a movie frame:
+    colours up to ``vmax``, axes at fixed places, no traces."""
     from matplotlib.colors import Normalize
     sp = spheres if spheres is not None else end["spheres"]
     keep, radii, at = section(sp)
@@ -210,7 +215,7 @@ def damage_section(end: dict, path: Path, spheres=None, title=None, vmax=None) -
     else:
         fig.colorbar(col, cax=fig.add_axes((0.82, 0.18, 0.03, 0.6)), label="damage")
     _frame(ax, sp, end["protocol"])
-    return save_figure(fig, path, dpi=130)
+    return fig
 
 
 def phase_section(end: dict, path: Path) -> Path:
@@ -460,6 +465,7 @@ def damage_movie(result_dir: Path, out_dir: Path, end: dict) -> list[Path]:
     """The damage section over the snapshots, as a GIF (Pillow) and an MP4 (imageio with its
     ffmpeg): each frame with its own strain, one colour range over the whole movie."""
     import meshio
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
     c = end["result"]["curve"]
     frames, data = [], []
@@ -472,12 +478,13 @@ def damage_movie(result_dir: Path, out_dir: Path, end: dict) -> list[Path]:
     top = max(max((float(d["damage"].max()) for *_, d in data), default=0.0), 1e-3)
     for t, step, sp in data:
         strain = float(np.interp(step, c["step"], c["axial_strain"]))
-        path = damage_section(end, out_dir / ".frame.png", spheres=sp, vmax=top,
-                              title=f"{end['title']}\nt = {1e3 * t:.4g} ms, {strain_text(end['protocol'], strain)}: "
-                              "damage in the section at mid-depth (y)")
-        frames.append(Image.open(path).convert("RGB"))
-        frames[-1].load()
-        path.unlink()
+        fig = damage_figure(end, spheres=sp, vmax=top,
+                            title=f"{end['title']}\nt = {1e3 * t:.4g} ms, {strain_text(end['protocol'], strain)}: "
+                            "damage in the section at mid-depth (y)")
+        fig.set_dpi(130)
+        canvas = FigureCanvasAgg(fig)       # drawn in memory: no frame file in the run folder
+        canvas.draw()
+        frames.append(Image.fromarray(np.asarray(canvas.buffer_rgba())).convert("RGB"))
     out = []
     gif = out_dir / "view_damage.gif"
     with atomic_file(gif, ".gif") as tmp:
